@@ -1,0 +1,150 @@
+"""The `siamgrasp` console command: a thin shell around the stages.
+
+Every user-facing error is a `SiamgraspError`; it is printed on one line and the command exits
+with status 2, leaving no half-written version behind (stages publish atomically).
+"""
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from siamgrasp.errors import SiamgraspError
+
+Handler = Callable[[argparse.Namespace], int]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args))
+    except SiamgraspError as error:
+        print(f"siamgrasp {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"siamgrasp {args.command}: interrupted; re-run the same command to resume",
+              file=sys.stderr)
+        return 130
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="siamgrasp",
+        description="Online self-supervised grasp learning (SSD + Siamese networks) "
+        "on versioned LeRobot datasets.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_presample(commands)
+    _add_collect(commands)
+    _add_versions(commands)
+    _add_run(commands)
+    return parser
+
+
+def _common(sub: argparse.ArgumentParser, *, seed: bool = True, world: bool = True) -> None:
+    sub.add_argument("--root", type=Path, required=True, help="run directory holding the versions")
+    if seed:
+        sub.add_argument("--seed", type=int, default=0, help="the stage's seed (default 0)")
+    if world:
+        sub.add_argument("--object", default="cylinder",
+                         help="cylinder, pen, scissors, ladle or rice_paddle (default cylinder)")
+        sub.add_argument("--optimum", default="center",
+                         help="designed optimum: center, left or right for the cylinder")
+    sub.add_argument("--redo", action="store_true",
+                     help="rebuild even if an identical run already made a version")
+
+
+def _add_presample(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("presample", help="make the pre-samples of the optimum (Alg. 1, l. 1)")
+    _common(sub)
+    sub.add_argument("--n-presamples", type=int, default=30, help="|d'| (default 30)")
+    sub.set_defaults(handler=_run_presample)
+
+
+def _add_collect(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("collect", help="run scenes of Algorithm 1 and append a trials version")
+    _common(sub)
+    sub.add_argument("--episodes", type=int, required=True, help="scenes to collect")
+    sub.add_argument("--n-obj", type=int, default=5, help="N_obj: objects per scene (default 5)")
+    sub.add_argument("--n-trial", type=int, default=5,
+                     help="N_trial: candidates tried before random poses (default 5)")
+    sub.add_argument("--max-attempts", type=int, default=40, help="grasp attempts per scene cap")
+    sub.add_argument("--input", default=None,
+                     help="trials version to append to, e.g. trials@3 (default: the latest)")
+    sub.add_argument("--fresh", action="store_true", help="start a new history (no base version)")
+    sub.set_defaults(handler=_run_collect)
+
+
+def _add_versions(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("versions", help="list every version in a run directory")
+    sub.add_argument("--root", type=Path, required=True, help="run directory")
+    sub.add_argument("--json", action="store_true", help="one JSON object per line")
+    sub.set_defaults(handler=_run_versions)
+
+
+def _add_run(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("run", help="the main job: pre-samples, a short collection, images")
+    _common(sub)
+    sub.add_argument("--episodes", type=int, default=3, help="scenes to collect (default 3)")
+    sub.add_argument("--n-obj", type=int, default=3, help="N_obj: objects per scene (default 3)")
+    sub.set_defaults(handler=_run_main)
+
+
+def _world_config(args: argparse.Namespace):
+    from siamgrasp.sim import WorldConfig
+
+    return WorldConfig(object=args.object, optimum=args.optimum)
+
+
+def _run_presample(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets import RunStore
+    from siamgrasp.pipeline.presample import PresampleConfig, presample
+
+    config = PresampleConfig(n_presamples=args.n_presamples, world=_world_config(args))
+    presample(RunStore(args.root), seed=args.seed, config=config, redo=args.redo)
+    return 0
+
+
+def _run_collect(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets import RunStore
+    from siamgrasp.pipeline.collect import TRIALS, CollectConfig, collect
+
+    store = RunStore(args.root)
+    config = CollectConfig(
+        n_obj=args.n_obj, n_trial=args.n_trial, max_attempts=args.max_attempts,
+        world=_world_config(args),
+    )
+    if args.fresh:
+        base = None
+    else:
+        base = store.resolve(args.input) if args.input else store.latest(TRIALS)
+    collect(store, episodes=args.episodes, seed=args.seed, config=config, base=base,
+            redo=args.redo)
+    return 0
+
+
+def _run_versions(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets import RunStore
+
+    for version in RunStore(args.root).versions():
+        if args.json:
+            print(json.dumps(version.to_json(), sort_keys=True))
+        else:
+            inputs = ", ".join(f"{i['name']}@v{i['version']}" for i in version.inputs) or "-"
+            print(f"{version.name}@v{version.version}  {version.stage:<10} "
+                  f"{version.content_hash[:12]}  inputs: {inputs}  {version.path}")
+    return 0
+
+
+def _run_main(args: argparse.Namespace) -> int:
+    from siamgrasp.pipeline.main_job import main_job
+
+    main_job(args.root, seed=args.seed, world=_world_config(args), episodes=args.episodes,
+             n_obj=args.n_obj, redo=args.redo)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

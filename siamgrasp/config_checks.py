@@ -1,0 +1,39 @@
+"""Small validators used by every config dataclass's `__post_init__`.
+
+Each raises `ConfigError` with a one-line message naming the field, so a broken value is
+reported the same way everywhere.
+"""
+
+from collections.abc import Iterable
+from typing import Any
+
+from siamgrasp.errors import ConfigError
+
+
+def require(condition: bool, message: str) -> None:
+    if not condition:
+        raise ConfigError(message)
+
+
+def positive(owner: str, name: str, value: float) -> None:
+    require(_is_number(value) and value > 0, f"{owner}.{name} must be > 0, got {value!r}")
+
+
+def non_negative(owner: str, name: str, value: float) -> None:
+    require(_is_number(value) and value >= 0, f"{owner}.{name} must be >= 0, got {value!r}")
+
+
+def in_range(owner: str, name: str, value: float, low: float, high: float) -> None:
+    require(
+        _is_number(value) and low <= value <= high,
+        f"{owner}.{name} must be in [{low}, {high}], got {value!r}",
+    )
+
+
+def one_of(owner: str, name: str, value: Any, choices: Iterable[Any]) -> None:
+    options = list(choices)
+    require(value in options, f"{owner}.{name} must be one of {options}, got {value!r}")
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and value == value

@@ -1,0 +1,142 @@
+"""The grasp score S of Eq. 6 and the figures that say how well S ranks grasps.
+
+S_d = norm(|f(d) - mean_{d'} f(d')|): the Euclidean distance D of a trial's SN embedding
+from the mean embedding of the optimum pre-samples d', mapped by `norm` so that S is large
+(near 1) at the optimum and small far from it, always in [0, 1]. The paper leaves `norm`
+undefined; `NORMS` lists the choices (see `normalise`).
+
+Numpy only.
+"""
+
+import numpy as np
+
+from siamgrasp.config_checks import one_of, positive
+from siamgrasp.errors import DatasetError
+
+NORMS = ("minmax", "exp", "clip")
+
+
+def optimum_centre(optimum_embeddings: np.ndarray) -> np.ndarray:
+    """Mean embedding of the optimum pre-samples: (M, E) -> (E,). The d-bar' of Eq. 6."""
+    emb = _as_embeddings(optimum_embeddings, "optimum_embeddings")
+    if emb.shape[0] == 0:
+        raise DatasetError("optimum_centre needs at least one optimum embedding")
+    return emb.mean(axis=0)
+
+
+def distances(embeddings: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """Euclidean distance D of each embedding from `centre`: (N, E), (E,) -> (N,)."""
+    emb = _as_embeddings(embeddings, "embeddings")
+    centre = np.asarray(centre, dtype=np.float64)
+    if centre.shape != (emb.shape[1],):
+        raise DatasetError(f"centre must have shape ({emb.shape[1]},), got {centre.shape}")
+    return np.sqrt(((emb - centre) ** 2).sum(axis=1))
+
+
+def normalise(D: np.ndarray, method: str, margin: float) -> np.ndarray:
+    """Map distances D >= 0 (N,) to scores S in [0, 1], large near the optimum.
+
+    - "minmax": 1 - (D - min D) / (max D - min D) over the scored set; all D equal -> 1.
+      Uses the whole set, so one trial's S changes when the set does.
+    - "exp": exp(-D^2 / margin). Per image; D^2 = margin (where the contrastive loss stops
+      pushing different pairs apart, Eq. 5) gives S = 1/e.
+    - "clip": clip(1 - D / sqrt(margin), 0, 1). Per image; 0 from D = sqrt(margin) on.
+    """
+    one_of("normalise", "method", method, NORMS)
+    positive("normalise", "margin", margin)
+    D = np.asarray(D, dtype=np.float64)
+    if D.ndim != 1:
+        raise DatasetError(f"distances must be a 1-D array, got shape {D.shape}")
+    if method == "minmax":
+        return _minmax(D)
+    if method == "exp":
+        return np.exp(-(D**2) / margin)
+    return np.clip(1.0 - D / np.sqrt(margin), 0.0, 1.0)
+
+
+def grasp_scores(
+    embeddings: np.ndarray, optimum_embeddings: np.ndarray, method: str, margin: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 6 end to end: `(S, D)` of each embedding (N, E) against the optimum group (M, E)."""
+    D = distances(embeddings, optimum_centre(optimum_embeddings))
+    return normalise(D, method, margin), D
+
+
+def _minmax(D: np.ndarray) -> np.ndarray:
+    if D.size == 0:
+        return D.copy()
+    low, high = float(D.min()), float(D.max())
+    if high - low <= 0.0:
+        return np.ones_like(D)
+    return 1.0 - (D - low) / (high - low)
+
+
+def _as_embeddings(values: np.ndarray, name: str) -> np.ndarray:
+    emb = np.asarray(values, dtype=np.float64)
+    if emb.ndim != 2:
+        raise DatasetError(f"{name} must be (N, E), got shape {emb.shape}")
+    return emb
+
+
+# --- How well S ranks grasps (numpy only: scipy and sklearn are not installed here) ---------
+
+
+def rank_average(values: np.ndarray) -> np.ndarray:
+    """1-based ranks of `values` (N,), ties sharing their average rank (as scipy's rankdata)."""
+    values = np.asarray(values, dtype=np.float64)
+    order = np.argsort(values, kind="stable")
+    sorted_values = values[order]
+    # Start index of each run of equal values, and the run each sorted element belongs to.
+    starts = np.flatnonzero(np.r_[True, sorted_values[1:] != sorted_values[:-1]])
+    run = np.cumsum(np.r_[True, sorted_values[1:] != sorted_values[:-1]]) - 1
+    ends = np.r_[starts[1:], len(values)]  # exclusive
+    average = (starts + 1 + ends) / 2.0  # mean of ranks starts+1 .. ends
+    ranks = np.empty(len(values), dtype=np.float64)
+    ranks[order] = average[run]
+    return ranks
+
+
+def spearman(x: np.ndarray, y: np.ndarray) -> float:
+    """Spearman rank correlation of two (N,) arrays; NaN when either is constant or N < 2."""
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if x.shape != y.shape or x.ndim != 1:
+        raise DatasetError(f"spearman needs two equal 1-D arrays, got {x.shape} and {y.shape}")
+    if len(x) < 2:
+        return float("nan")
+    rx, ry = rank_average(x) - (len(x) + 1) / 2.0, rank_average(y) - (len(y) + 1) / 2.0
+    denom = np.sqrt((rx**2).sum() * (ry**2).sum())
+    return float((rx * ry).sum() / denom) if denom > 0 else float("nan")
+
+
+def roc_auc(scores: np.ndarray, positive: np.ndarray) -> float:
+    """Area under the ROC curve of `scores` for the boolean `positive` (N,).
+
+    The Mann-Whitney form: the probability that a random positive scores above a random
+    negative, ties counting one half. NaN when either class is empty.
+    """
+    scores = np.asarray(scores, dtype=np.float64)
+    positive = np.asarray(positive, dtype=bool)
+    if scores.shape != positive.shape or scores.ndim != 1:
+        raise DatasetError(f"roc_auc needs two equal 1-D arrays, got {scores.shape}")
+    n_pos, n_neg = int(positive.sum()), int((~positive).sum())
+    if n_pos == 0 or n_neg == 0:
+        return float("nan")
+    rank_sum = rank_average(scores)[positive].sum()
+    return float((rank_sum - n_pos * (n_pos + 1) / 2.0) / (n_pos * n_neg))
+
+
+def ranking_figures(
+    S: np.ndarray, position_error_cm: np.ndarray, strict: np.ndarray
+) -> dict[str, float | int]:
+    """How well S ranks successful trials by their true distance from the optimum.
+
+    `S`, `position_error_cm` (N,) floats and `strict` (N,) bools (condition (1) met) of the
+    successful trials. Returns {"spearman": rho(S, error) (good: strongly negative),
+    "roc_auc": AUC of `strict` from S (good: near 1), "n": N, "n_strict": positives}.
+    """
+    return {
+        "spearman": spearman(S, position_error_cm),
+        "roc_auc": roc_auc(S, strict),
+        "n": int(np.asarray(S).shape[0]),
+        "n_strict": int(np.asarray(strict, dtype=bool).sum()),
+    }

@@ -1,0 +1,161 @@
+"""The SN teaching signal y (Section III-D): are two camera-2 images "different"?
+
+Two images are different when the number of pixels whose difference exceeds
+`pixel_threshold` is above `count_threshold` (y = 1), else the same (y = 0). The count
+threshold is calibrated on the pre-samples: optimum-vs-optimum pairs are "same",
+optimum-vs-sub-optimum pairs are "different".
+
+Why it works: camera 2 sees the object hanging from the gripper; a grasp off the optimum
+makes the object droop (tilt) and shift, so the count of changed pixels grows with the offset.
+
+Numpy only. Images are (H, W, 3) uint8 arrays, compared at the resolution they are given.
+"""
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from siamgrasp.config_checks import in_range, non_negative, require
+from siamgrasp.datasets.records import LABEL_DIFFERENT, LABEL_SAME
+from siamgrasp.errors import ConfigError, DatasetError
+
+# Per-pixel threshold on the max-over-channels absolute difference (0..255). 30 is ~12% of the
+# range: well above sensor-like noise (a few levels) and far below an object/background edge.
+DEFAULT_PIXEL_THRESHOLD = 30
+
+
+def pixel_difference_count(a: np.ndarray, b: np.ndarray, pixel_threshold: int) -> int:
+    """Number of pixels whose max-over-channels |a - b| exceeds `pixel_threshold`.
+
+    `a`, `b`: (H, W, 3) uint8 of the same shape. Returns an int in [0, H*W].
+    """
+    _check_image(a, "a")
+    _check_image(b, "b")
+    if a.shape != b.shape:
+        raise DatasetError(f"cannot compare images of shapes {a.shape} and {b.shape}")
+    diff = np.abs(a.astype(np.int16) - b.astype(np.int16)).max(axis=-1)  # (H, W)
+    return int(np.count_nonzero(diff > pixel_threshold))
+
+
+@dataclass(frozen=True)
+class TeachingSignal:
+    """The calibrated pixel-difference test of Section III-D."""
+
+    pixel_threshold: int = DEFAULT_PIXEL_THRESHOLD  # per-pixel |difference| above this counts
+    count_threshold: float = 0.0  # a pair is different when its count is above this
+    # How well count_threshold separated the calibration pairs (balanced accuracy in [0.5, 1]);
+    # None when the signal was built by hand rather than calibrated.
+    balanced_accuracy: float | None = None
+
+    def __post_init__(self) -> None:
+        owner = "TeachingSignal"
+        require(
+            isinstance(self.pixel_threshold, int) and not isinstance(self.pixel_threshold, bool),
+            f"{owner}.pixel_threshold must be an int, got {self.pixel_threshold!r}",
+        )
+        in_range(owner, "pixel_threshold", self.pixel_threshold, 0, 254)
+        non_negative(owner, "count_threshold", self.count_threshold)
+        if self.balanced_accuracy is not None:
+            in_range(owner, "balanced_accuracy", self.balanced_accuracy, 0.0, 1.0)
+
+    def count(self, a: np.ndarray, b: np.ndarray) -> int:
+        """`pixel_difference_count` of the pair at this signal's pixel threshold."""
+        return pixel_difference_count(a, b, self.pixel_threshold)
+
+    def is_different(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """y = 1 for the pair (a, b): their difference count is above `count_threshold`."""
+        return self.count(a, b) > self.count_threshold
+
+    def label_against(self, image: np.ndarray, optimum_images: Sequence[np.ndarray]) -> int:
+        """The per-trial y stored in a dataset: `image` against the optimum pre-samples.
+
+        LABEL_SAME (0) when the median difference count of `image` against the optimum
+        images is <= `count_threshold`, else LABEL_DIFFERENT (1). The median makes one odd
+        pre-sample unable to flip the label.
+        """
+        if len(optimum_images) == 0:
+            raise DatasetError("label_against needs at least one optimum image")
+        counts = [self.count(image, opt) for opt in optimum_images]
+        return LABEL_SAME if float(np.median(counts)) <= self.count_threshold else LABEL_DIFFERENT
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "TeachingSignal":
+        """Rebuild from `to_dict`'s output; unknown or ill-typed fields raise ConfigError."""
+        if not isinstance(data, dict):
+            raise ConfigError(f"TeachingSignal must be a JSON object, got {type(data).__name__}")
+        unknown = sorted(set(data) - {"pixel_threshold", "count_threshold", "balanced_accuracy"})
+        require(not unknown, f"TeachingSignal has unknown fields {unknown}")
+        try:
+            return cls(**data)
+        except TypeError as exc:
+            raise ConfigError(f"TeachingSignal: {exc}") from None
+
+
+def calibrate(
+    optimal_images: Sequence[np.ndarray],
+    suboptimal_images: Sequence[np.ndarray],
+    pixel_threshold: int = DEFAULT_PIXEL_THRESHOLD,
+) -> TeachingSignal:
+    """Choose the count threshold that best separates same pairs from different pairs.
+
+    Same pairs: every optimum pre-sample against every other (i < j). Different pairs:
+    every optimum pre-sample against every sub-optimum one. Each distinct count value c is a
+    candidate split ("different iff count > c"); the split with the best balanced accuracy
+    wins, ties going to the one with the widest gap to the next count value, then the lowest.
+    The threshold is set in the middle of that gap, so it sits between the same and the
+    different counts. Deterministic: no randomness.
+    """
+    if len(optimal_images) < 2 or len(suboptimal_images) < 1:
+        raise DatasetError(
+            "calibration needs at least 2 optimum and 1 sub-optimum pre-sample, got "
+            f"{len(optimal_images)} and {len(suboptimal_images)}"
+        )
+    same = _pair_counts_within(optimal_images, pixel_threshold)
+    different = _pair_counts_between(optimal_images, suboptimal_images, pixel_threshold)
+    threshold, accuracy = best_count_threshold(same, different)
+    return TeachingSignal(pixel_threshold, threshold, accuracy)
+
+
+def best_count_threshold(same: np.ndarray, different: np.ndarray) -> tuple[float, float]:
+    """`(count_threshold, balanced_accuracy)` splitting `same` counts from `different` ones."""
+    values = np.unique(np.concatenate([same, different]))  # sorted candidate split points
+    same_sorted, diff_sorted = np.sort(same), np.sort(different)
+    # Fraction of same pairs judged same (count <= c) and of different pairs judged different.
+    same_ok = np.searchsorted(same_sorted, values, side="right") / len(same_sorted)
+    diff_ok = 1.0 - np.searchsorted(diff_sorted, values, side="right") / len(diff_sorted)
+    accuracy = 0.5 * (same_ok + diff_ok)
+    gaps = np.append(np.diff(values), 0.0)  # gap from each value to the next one up
+    best = np.flatnonzero(np.isclose(accuracy, accuracy.max()))
+    chosen = best[np.argmax(gaps[best])]  # argmax returns the first (lowest) of equal gaps
+    threshold = float(values[chosen] + gaps[chosen] / 2.0)
+    return threshold, float(accuracy[chosen])
+
+
+def _pair_counts_within(images: Sequence[np.ndarray], pixel_threshold: int) -> np.ndarray:
+    n = len(images)
+    counts = [
+        pixel_difference_count(images[i], images[j], pixel_threshold)
+        for i in range(n)
+        for j in range(i + 1, n)
+    ]
+    return np.asarray(counts, dtype=np.float64)
+
+
+def _pair_counts_between(
+    first: Sequence[np.ndarray], second: Sequence[np.ndarray], pixel_threshold: int
+) -> np.ndarray:
+    counts = [pixel_difference_count(a, b, pixel_threshold) for a in first for b in second]
+    return np.asarray(counts, dtype=np.float64)
+
+
+def _check_image(image: np.ndarray, name: str) -> None:
+    if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
+        raise DatasetError(f"image {name} must be a uint8 numpy array")
+    if image.ndim != 3 or image.shape[-1] != 3:
+        raise DatasetError(f"image {name} must be (H, W, 3), got shape {image.shape}")
+

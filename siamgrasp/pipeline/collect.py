@@ -1,0 +1,223 @@
+"""The `collect` stage: scenes of Algorithm 1 (lines 4-19) on a robot, appended as a trials version.
+
+Crash safety: every completed trial is appended to an fsync'd journal before the next trial
+starts. A re-run of the same command (same provenance key) reads the journal back: completed
+scenes are taken as they are, and the scene that was interrupted is replayed from its seed —
+the world and the policy are deterministic, so the replay reproduces the journaled trials
+(checked pose by pose) and continues past them. Nothing completed is lost or duplicated.
+"""
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from siamgrasp.config_checks import positive, require
+from siamgrasp.datasets import RunStore, TrialJournal, VersionInfo, read_trial_table, write_trials
+from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, SimTruth, TrialRecord
+from siamgrasp.errors import DatasetError, PhysicsFault
+from siamgrasp.pipeline.random_policy import random_grasp
+from siamgrasp.pipeline.seeding import derive_seed, rng_for
+from siamgrasp.pipeline.stage import StageResult, config_dict, provenance_key, run_stage
+from siamgrasp.sim import GraspOutcome, GraspPose, PickingWorld, WorldConfig
+
+TRIALS = "trials"
+
+# A proposer maps camera 1's image to grasp candidates, best (highest predicted s) first.
+Proposer = Callable[[np.ndarray], list[GraspPose]]
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """Algorithm 1's scene loop. Names follow the paper's parameters."""
+
+    n_obj: int = 5  # N_obj (Algorithm 1): objects placed in each scene
+    n_trial: int = 5  # N_trial (Algorithm 1): predicted candidates tried before random poses
+    max_attempts: int = 40  # cap on grasp attempts per scene, so that every scene ends
+    world: WorldConfig = field(default_factory=WorldConfig)  # the simulated robot cell
+
+    def __post_init__(self) -> None:
+        positive("CollectConfig", "n_obj", self.n_obj)
+        positive("CollectConfig", "n_trial", self.n_trial)
+        positive("CollectConfig", "max_attempts", self.max_attempts)
+        require(
+            self.n_obj <= self.world.max_objects,
+            f"CollectConfig.n_obj must be <= {self.world.max_objects}, got {self.n_obj}",
+        )
+
+
+def task_text(world: WorldConfig) -> str:
+    return f"pick the {world.object} at its {world.optimum} grasp"
+
+
+def collect(
+    store: RunStore,
+    *,
+    episodes: int,
+    seed: int,
+    config: CollectConfig,
+    base: VersionInfo | None = None,
+    proposer: Proposer | None = None,
+    proposer_version: VersionInfo | None = None,
+    redo: bool = False,
+    log: Callable[[str], None] = print,
+) -> StageResult:
+    """Run `episodes` scenes and publish base's trials followed by the new ones as a new version."""
+    positive("collect", "episodes", episodes)
+    inputs = [v for v in (base, proposer_version) if v is not None]
+    cfg = {"episodes": episodes, **config_dict(config)}
+    first_scene = _episode_count(base)
+    journal = TrialJournal(store.root / "journal" / f"collect-{provenance_key('collect', inputs, cfg, seed)[:16]}")
+
+    def build(out_dir: Path) -> None:
+        world = PickingWorld(config.world)
+        scenes = []
+        journaled = _group_by_scene(journal.records())
+        for scene_index in range(first_scene, first_scene + episodes):
+            scenes.append(
+                _collect_scene(world, scene_index, seed, config, proposer, journal, journaled, log)
+            )
+        write_trials(
+            out_dir,
+            scenes,
+            base=base.path if base else None,
+            image_shape=(config.world.image_size, config.world.image_size, 3),
+            task=task_text(config.world),
+        )
+
+    result = run_stage(
+        store, stage="collect", kind="dataset", name=TRIALS, inputs=inputs, config=cfg,
+        seed=seed, build=build, redo=redo, log=log,
+    )
+    journal.remove()  # the published version now holds every journaled trial
+    return result
+
+
+def _collect_scene(
+    world: PickingWorld,
+    scene_index: int,
+    seed: int,
+    config: CollectConfig,
+    proposer: Proposer | None,
+    journal: TrialJournal,
+    journaled: dict[int, list[TrialRecord]],
+    log: Callable[[str], None],
+) -> list[TrialRecord]:
+    """One scene: replays what the journal already holds, journals every new trial."""
+    done = journaled.get(scene_index, [])
+    if done and scene_index < max(journaled):
+        return done  # a later scene was started, so this one was completed before the crash
+    trials: list[TrialRecord] = []
+    for record in scene_trials(world, scene_index, seed, config, proposer, log):
+        if record.trial_index < len(done):
+            _check_replay(done[record.trial_index], record)
+            trials.append(done[record.trial_index])
+        else:
+            journal.append(record)
+            trials.append(record)
+    return trials
+
+
+def scene_trials(
+    world: PickingWorld,
+    scene_index: int,
+    seed: int,
+    config: CollectConfig,
+    proposer: Proposer | None,
+    log: Callable[[str], None] = print,
+) -> Iterator[TrialRecord]:
+    """Algorithm 1, lines 4-19, for one scene: yields each trial as it completes."""
+    world.reset(seed=derive_seed(seed, "scene", scene_index), n_objects=config.n_obj)
+    rng = rng_for(seed, "policy", scene_index)
+    j = 0  # index of the next predicted candidate (reset after each success)
+    for attempt in range(config.max_attempts):
+        if world.n_objects_left == 0:
+            return
+        top = world.observe().top
+        n_objects = world.n_objects_left
+        pose, source = _choose_grasp(top, world, proposer, j, config.n_trial, rng)
+        if source == SOURCE_SSD:
+            j += 1
+        try:
+            outcome = world.grasp(pose.x, pose.y, pose.theta)
+        except PhysicsFault as fault:
+            log(f"scene {scene_index}: physics fault at attempt {attempt} ({fault}); scene ended")
+            return
+        if outcome.success:
+            j = 0
+        yield trial_record(scene_index, attempt, top, pose, outcome, n_objects, source, world)
+
+
+def _choose_grasp(
+    top: np.ndarray,
+    world: PickingWorld,
+    proposer: Proposer | None,
+    j: int,
+    n_trial: int,
+    rng: np.random.Generator,
+) -> tuple[GraspPose, int]:
+    """Algorithm 1, lines 7-12: the j-th best candidate while j < N_trial, else a random pose."""
+    if proposer is not None and j < n_trial:
+        candidates = proposer(top)
+        if j < len(candidates):
+            return candidates[j], SOURCE_SSD
+    return random_grasp(top, world.camera, world.workspace, rng), SOURCE_RANDOM
+
+
+def trial_record(
+    scene_index: int,
+    trial_index: int,
+    top: np.ndarray,
+    pose: GraspPose,
+    outcome: GraspOutcome,
+    n_objects: int,
+    source: int,
+    world: PickingWorld,
+) -> TrialRecord:
+    side = outcome.side if outcome.side is not None else np.zeros_like(top)
+    optimum = outcome.optimum
+    return TrialRecord(
+        scene_index=scene_index,
+        trial_index=trial_index,
+        image_top=top,
+        image_side=side,
+        box=tuple(float(v) for v in world.camera.grasp_box(pose)),
+        pose=(float(pose.x), float(pose.y), float(pose.theta)),
+        success=bool(outcome.success),
+        width=float(outcome.width),
+        n_objects=n_objects,
+        source=source,
+        sim=SimTruth(
+            position_error_cm=float(outcome.position_error_cm),
+            angle_error_deg=float(outcome.angle_error_deg),
+            strict=bool(outcome.strict),
+            object_index=int(outcome.object_index),
+            optimum_pose=(float(optimum.x), float(optimum.y), float(optimum.theta)),
+        ),
+    )
+
+
+def _check_replay(journaled: TrialRecord, replayed: TrialRecord) -> None:
+    if not np.allclose(journaled.pose, replayed.pose, atol=1e-9) or (
+        journaled.success != replayed.success
+    ):
+        raise DatasetError(
+            f"journal trial {journaled.scene_index}/{journaled.trial_index} does not match its "
+            "replay: the world or the policy is not deterministic"
+        )
+
+
+def _group_by_scene(records: list[TrialRecord]) -> dict[int, list[TrialRecord]]:
+    scenes: dict[int, list[TrialRecord]] = {}
+    for record in sorted(records, key=lambda r: (r.scene_index, r.trial_index)):
+        scenes.setdefault(record.scene_index, []).append(record)
+    return scenes
+
+
+def _episode_count(base: VersionInfo | None) -> int:
+    if base is None:
+        return 0
+    episodes = read_trial_table(base.path)["episode_index"]
+    return int(episodes.max()) + 1 if len(episodes) else 0
+

@@ -1,0 +1,112 @@
+"""The `presample` stage: Algorithm 1, line 1 — the ~30 pre-samples that design the optimum.
+
+In the paper a human makes them by hand at the designed optimum and at slightly sub-optimal
+positions. Here scripted grasps stand in for the human: they use the designed optimum (which
+the human knows by design) plus small placement noise, and known offsets along the object for
+the sub-optimal ones. Only their camera-2 images and labels are used downstream.
+"""
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from siamgrasp.config_checks import in_range, non_negative, positive, require
+from siamgrasp.datasets import RunStore, write_presamples
+from siamgrasp.datasets.records import PresampleRecord
+from siamgrasp.errors import SiamgraspError
+from siamgrasp.pipeline.seeding import derive_seed, rng_for
+from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
+from siamgrasp.sim import GraspPose, PickingWorld, WorldConfig
+
+PRESAMPLES = "presamples"
+
+
+@dataclass(frozen=True)
+class PresampleConfig:
+    n_presamples: int = 30  # |d'| (Algorithm 1 parameters): pre-samples made before learning
+    optimal_fraction: float = 0.5  # share at the optimum; the rest are slightly sub-optimal
+    optimal_jitter_cm: float = 0.3  # placement noise of a "human" grasp at the optimum (cm)
+    angle_jitter_deg: float = 2.0  # angular placement noise of every pre-sample (deg)
+    suboptimal_min_cm: float = 2.0  # |offset| along the object of a sub-optimal pre-sample ...
+    suboptimal_max_cm: float = 3.5  # ... drawn uniformly between these (cm), either side
+    max_retries: int = 5  # new scenes tried when a scripted grasp slips (bounded, deterministic)
+    world: WorldConfig = field(default_factory=WorldConfig)  # the robot cell
+
+    def __post_init__(self) -> None:
+        positive("PresampleConfig", "n_presamples", self.n_presamples)
+        in_range("PresampleConfig", "optimal_fraction", self.optimal_fraction, 0.05, 1.0)
+        non_negative("PresampleConfig", "optimal_jitter_cm", self.optimal_jitter_cm)
+        non_negative("PresampleConfig", "angle_jitter_deg", self.angle_jitter_deg)
+        positive("PresampleConfig", "suboptimal_min_cm", self.suboptimal_min_cm)
+        require(
+            self.suboptimal_max_cm >= self.suboptimal_min_cm,
+            "PresampleConfig.suboptimal_max_cm must be >= suboptimal_min_cm, "
+            f"got {self.suboptimal_max_cm} < {self.suboptimal_min_cm}",
+        )
+        positive("PresampleConfig", "max_retries", self.max_retries)
+
+
+def presample(
+    store: RunStore,
+    *,
+    seed: int,
+    config: PresampleConfig,
+    redo: bool = False,
+    log: Callable[[str], None] = print,
+) -> StageResult:
+    def build(out_dir: Path) -> None:
+        records = make_presamples(PickingWorld(config.world), config, seed)
+        size = config.world.image_size
+        write_presamples(
+            out_dir, records, image_shape=(size, size, 3),
+            task=f"pre-samples of the {config.world.object} at its {config.world.optimum} grasp",
+        )
+
+    return run_stage(
+        store, stage="presample", kind="dataset", name=PRESAMPLES, inputs=[],
+        config=config_dict(config), seed=seed, build=build, redo=redo, log=log,
+    )
+
+
+def make_presamples(world: PickingWorld, config: PresampleConfig, seed: int) -> list[PresampleRecord]:
+    n_optimal = max(1, round(config.n_presamples * config.optimal_fraction))
+    records = []
+    for index in range(config.n_presamples):
+        optimal = index < n_optimal
+        records.append(_one_presample(world, config, seed, index, optimal))
+    return records
+
+
+def _one_presample(
+    world: PickingWorld, config: PresampleConfig, seed: int, index: int, optimal: bool
+) -> PresampleRecord:
+    rng = rng_for(seed, "presample", index)
+    for retry in range(config.max_retries):
+        world.reset(seed=derive_seed(seed, "presample-scene", index, retry), n_objects=1)
+        offset_cm = _draw_offset_cm(config, optimal, rng)
+        pose = offset_along_object(world.optimum_grasps()[0], offset_cm)
+        theta = pose.theta + math.radians(rng.normal(0.0, config.angle_jitter_deg))
+        outcome = world.grasp(pose.x, pose.y, theta)
+        if outcome.success and outcome.side is not None:
+            return PresampleRecord(
+                index=index, image_side=outcome.side, pose=(pose.x, pose.y, theta),
+                optimal=optimal, offset_cm=offset_cm,
+            )
+    raise SiamgraspError(f"pre-sample {index}: {config.max_retries} scripted grasps all slipped")
+
+
+def _draw_offset_cm(config: PresampleConfig, optimal: bool, rng: np.random.Generator) -> float:
+    if optimal:
+        return float(rng.normal(0.0, config.optimal_jitter_cm))
+    magnitude = rng.uniform(config.suboptimal_min_cm, config.suboptimal_max_cm)
+    return float(magnitude * rng.choice([-1.0, 1.0]))
+
+
+def offset_along_object(grasp: GraspPose, offset_cm: float) -> GraspPose:
+    """Shift a grasp along the object, i.e. perpendicular to the gripper's closing axis."""
+    along = (-math.sin(grasp.theta), math.cos(grasp.theta))
+    metres = offset_cm / 100.0
+    return GraspPose(grasp.x + along[0] * metres, grasp.y + along[1] * metres, grasp.theta)

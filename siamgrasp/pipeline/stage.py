@@ -1,0 +1,84 @@
+"""The stage runner: one function from named inputs to one new, immutable version.
+
+A stage is identified by its provenance key: a hash of the stage name, its input versions
+(with their content hashes), its resolved config, its seed and the package version. Running a
+stage whose key already has a version reuses that version (unless `redo`), so re-running a
+pipeline is cheap and deterministic. Outputs are built in a staging directory and published
+atomically by the store; a failure leaves no version behind.
+"""
+
+import dataclasses
+import hashlib
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from siamgrasp import __version__
+from siamgrasp.datasets import RunStore, VersionInfo
+
+
+@dataclass(frozen=True)
+class StageResult:
+    version: VersionInfo
+    reused: bool  # True when an identical earlier run was found and nothing was recomputed
+
+
+def config_dict(config: Any) -> dict[str, Any]:
+    """A JSON-ready view of a (nested) config dataclass, for provenance records."""
+    if dataclasses.is_dataclass(config) and not isinstance(config, type):
+        return json.loads(json.dumps(dataclasses.asdict(config), default=str))
+    return json.loads(json.dumps(config, default=str))
+
+
+def provenance_key(
+    stage: str, inputs: Sequence[VersionInfo], config: dict[str, Any], seed: int | None
+) -> str:
+    record = {
+        "stage": stage,
+        "inputs": [input_ref(v) for v in inputs],
+        "config": config,
+        "seed": seed,
+        "package_version": __version__,
+    }
+    return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()
+
+
+def input_ref(version: VersionInfo) -> dict[str, Any]:
+    return {"name": version.name, "version": version.version, "content_hash": version.content_hash}
+
+
+def run_stage(
+    store: RunStore,
+    *,
+    stage: str,
+    kind: str,
+    name: str,
+    inputs: Sequence[VersionInfo],
+    config: dict[str, Any],
+    seed: int | None,
+    build: Callable[[Path], None],
+    redo: bool = False,
+    log: Callable[[str], None] = print,
+) -> StageResult:
+    """Build `name` from `inputs` into a new version unless an identical run already exists."""
+    key = provenance_key(stage, inputs, config, seed)
+    existing = store.find(name, key)
+    if existing is not None and not redo:
+        log(f"{stage}: identical inputs, config and seed already made {name}@v{existing.version}; "
+            "reusing it (pass --redo to rebuild)")
+        return StageResult(existing, reused=True)
+    provenance = {
+        "stage": stage,
+        "inputs": [input_ref(v) for v in inputs],
+        "config": config,
+        "seed": seed,
+        "package_version": __version__,
+        "provenance_key": key,
+    }
+    with store.stage_dir(kind, name) as tmp:
+        build(tmp)
+        version = store.publish(tmp, kind, name, provenance)
+    log(f"{stage}: wrote {name}@v{version.version} ({version.content_hash[:12]})")
+    return StageResult(version, reused=False)
