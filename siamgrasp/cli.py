@@ -24,8 +24,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"siamgrasp {args.command}: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"siamgrasp {args.command}: interrupted; re-run the same command to resume",
-              file=sys.stderr)
+        print(
+            f"siamgrasp {args.command}: interrupted; re-run the same command to resume",
+            file=sys.stderr,
+        )
         return 130
 
 
@@ -38,6 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_presample(commands)
     _add_collect(commands)
+    _add_score(commands)
+    _add_rescore(commands)
     _add_versions(commands)
     _add_run(commands)
     return parser
@@ -48,33 +52,74 @@ def _common(sub: argparse.ArgumentParser, *, seed: bool = True, world: bool = Tr
     if seed:
         sub.add_argument("--seed", type=int, default=0, help="the stage's seed (default 0)")
     if world:
-        sub.add_argument("--object", default="cylinder",
-                         help="cylinder, pen, scissors, ladle or rice_paddle (default cylinder)")
-        sub.add_argument("--optimum", default="center",
-                         help="designed optimum: center, left or right for the cylinder")
-    sub.add_argument("--redo", action="store_true",
-                     help="rebuild even if an identical run already made a version")
+        sub.add_argument(
+            "--object",
+            default="cylinder",
+            help="cylinder, pen, scissors, ladle or rice_paddle (default cylinder)",
+        )
+        sub.add_argument(
+            "--optimum",
+            default="center",
+            help="designed optimum: center, left or right for the cylinder",
+        )
+    sub.add_argument(
+        "--redo",
+        action="store_true",
+        help="rebuild even if an identical run already made a version",
+    )
 
 
 def _add_presample(commands: argparse._SubParsersAction) -> None:
-    sub = commands.add_parser("presample", help="make the pre-samples of the optimum (Alg. 1, l. 1)")
+    sub = commands.add_parser(
+        "presample", help="make the pre-samples of the optimum (Alg. 1, l. 1)"
+    )
     _common(sub)
     sub.add_argument("--n-presamples", type=int, default=30, help="|d'| (default 30)")
     sub.set_defaults(handler=_run_presample)
 
 
 def _add_collect(commands: argparse._SubParsersAction) -> None:
-    sub = commands.add_parser("collect", help="run scenes of Algorithm 1 and append a trials version")
+    sub = commands.add_parser(
+        "collect", help="run scenes of Algorithm 1 and append a trials version"
+    )
     _common(sub)
     sub.add_argument("--episodes", type=int, required=True, help="scenes to collect")
     sub.add_argument("--n-obj", type=int, default=5, help="N_obj: objects per scene (default 5)")
-    sub.add_argument("--n-trial", type=int, default=5,
-                     help="N_trial: candidates tried before random poses (default 5)")
+    sub.add_argument(
+        "--n-trial",
+        type=int,
+        default=5,
+        help="N_trial: candidates tried before random poses (default 5)",
+    )
     sub.add_argument("--max-attempts", type=int, default=40, help="grasp attempts per scene cap")
-    sub.add_argument("--input", default=None,
-                     help="trials version to append to, e.g. trials@3 (default: the latest)")
+    sub.add_argument(
+        "--input",
+        default=None,
+        help="trials version to append to, e.g. trials@3 (default: the latest)",
+    )
     sub.add_argument("--fresh", action="store_true", help="start a new history (no base version)")
     sub.set_defaults(handler=_run_collect)
+
+
+def _add_score(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser(
+        "score", help="train/update the SN and give S and y to the unscored trials"
+    )
+    _common(sub, world=False)
+    sub.add_argument("--input", default=None, help="trials version to score (default: latest)")
+    sub.add_argument("--input-size", type=int, default=64, help="SN input side in pixels")
+    sub.add_argument("--pretrain-steps", type=int, default=300, help="SN pre-training steps")
+    sub.add_argument("--train-steps", type=int, default=100, help="SN steps on trials")
+    sub.add_argument("--norm", default="exp", help="Eq. 6 norm: exp, minmax or clip")
+    sub.set_defaults(handler=_run_score)
+
+
+def _add_rescore(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("rescore", help="recompute S and y of every trial (Alg. 1, l. 20)")
+    _common(sub, seed=False, world=False)
+    sub.add_argument("--input", default=None, help="trials version to rescore (default: latest)")
+    sub.add_argument("--sn", default=None, help="SN checkpoint, e.g. sn@2 (default: latest)")
+    sub.set_defaults(handler=_run_rescore)
 
 
 def _add_versions(commands: argparse._SubParsersAction) -> None:
@@ -113,15 +158,44 @@ def _run_collect(args: argparse.Namespace) -> int:
 
     store = RunStore(args.root)
     config = CollectConfig(
-        n_obj=args.n_obj, n_trial=args.n_trial, max_attempts=args.max_attempts,
+        n_obj=args.n_obj,
+        n_trial=args.n_trial,
+        max_attempts=args.max_attempts,
         world=_world_config(args),
     )
     if args.fresh:
         base = None
     else:
         base = store.resolve(args.input) if args.input else store.latest(TRIALS)
-    collect(store, episodes=args.episodes, seed=args.seed, config=config, base=base,
-            redo=args.redo)
+    collect(store, episodes=args.episodes, seed=args.seed, config=config, base=base, redo=args.redo)
+    return 0
+
+
+def _run_score(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets import RunStore
+    from siamgrasp.models.siamese import SiameseConfig
+    from siamgrasp.pipeline.score import score
+
+    store = RunStore(args.root)
+    config = SiameseConfig(
+        input_size=args.input_size,
+        pretrain_steps=args.pretrain_steps,
+        train_steps=args.train_steps,
+        norm=args.norm,
+    )
+    trials = store.resolve(args.input) if args.input else None
+    score(store, seed=args.seed, config=config, trials=trials, redo=args.redo)
+    return 0
+
+
+def _run_rescore(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets import RunStore
+    from siamgrasp.pipeline.score import rescore
+
+    store = RunStore(args.root)
+    trials = store.resolve(args.input) if args.input else None
+    sn = store.resolve(args.sn, kind="checkpoint") if args.sn else None
+    rescore(store, trials=trials, sn=sn, redo=args.redo)
     return 0
 
 
@@ -133,16 +207,24 @@ def _run_versions(args: argparse.Namespace) -> int:
             print(json.dumps(version.to_json(), sort_keys=True))
         else:
             inputs = ", ".join(f"{i['name']}@v{i['version']}" for i in version.inputs) or "-"
-            print(f"{version.name}@v{version.version}  {version.stage:<10} "
-                  f"{version.content_hash[:12]}  inputs: {inputs}  {version.path}")
+            print(
+                f"{version.name}@v{version.version}  {version.stage:<10} "
+                f"{version.content_hash[:12]}  inputs: {inputs}  {version.path}"
+            )
     return 0
 
 
 def _run_main(args: argparse.Namespace) -> int:
     from siamgrasp.pipeline.main_job import main_job
 
-    main_job(args.root, seed=args.seed, world=_world_config(args), episodes=args.episodes,
-             n_obj=args.n_obj, redo=args.redo)
+    main_job(
+        args.root,
+        seed=args.seed,
+        world=_world_config(args),
+        episodes=args.episodes,
+        n_obj=args.n_obj,
+        redo=args.redo,
+    )
     return 0
 
 

@@ -130,4 +130,3 @@ def check_state_dict_shapes(
                 f"{where}: weight '{name}' is {tuple(got.shape)} {got.dtype}, "
                 f"the config needs {tuple(tensor.shape)} {tensor.dtype}"
             )
-

@@ -68,7 +68,9 @@ def collect(
     inputs = [v for v in (base, proposer_version) if v is not None]
     cfg = {"episodes": episodes, **config_dict(config)}
     first_scene = _episode_count(base)
-    journal = TrialJournal(store.root / "journal" / f"collect-{provenance_key('collect', inputs, cfg, seed)[:16]}")
+    journal = TrialJournal(
+        store.root / "journal" / f"collect-{provenance_key('collect', inputs, cfg, seed)[:16]}"
+    )
 
     def build(out_dir: Path) -> None:
         world = PickingWorld(config.world)
@@ -87,8 +89,16 @@ def collect(
         )
 
     result = run_stage(
-        store, stage="collect", kind="dataset", name=TRIALS, inputs=inputs, config=cfg,
-        seed=seed, build=build, redo=redo, log=log,
+        store,
+        stage="collect",
+        kind="dataset",
+        name=TRIALS,
+        inputs=inputs,
+        config=cfg,
+        seed=seed,
+        build=build,
+        redo=redo,
+        log=log,
     )
     journal.remove()  # the published version now holds every journaled trial
     return result
@@ -220,4 +230,3 @@ def _episode_count(base: VersionInfo | None) -> int:
         return 0
     episodes = read_trial_table(base.path)["episode_index"]
     return int(episodes.max()) + 1 if len(episodes) else 0
-

@@ -29,14 +29,23 @@ def main_job(
     store = RunStore(root)
     presample(store, seed=seed, config=PresampleConfig(world=world), redo=redo, log=log)
     config = CollectConfig(n_obj=n_obj, world=world)
-    result = collect(store, episodes=episodes, seed=seed, config=config,
-                     base=store.latest(TRIALS), redo=redo, log=log)
+    result = collect(
+        store,
+        episodes=episodes,
+        seed=seed,
+        config=config,
+        base=store.latest(TRIALS),
+        redo=redo,
+        log=log,
+    )
     written = export_trial_images(result.version.path, Path(root) / "images", n_images)
     table = read_trial_table(result.version.path)
     success = table["grasp.success"].astype(bool)
     strict = table["sim.strict"].astype(bool)
-    log(f"{len(success)} trials, {int(success.sum())} successful, {int(strict.sum())} at the "
-        f"optimum (condition 1); images in {Path(root) / 'images'}")
+    log(
+        f"{len(success)} trials, {int(success.sum())} successful, {int(strict.sum())} at the "
+        f"optimum (condition 1); images in {Path(root) / 'images'}"
+    )
     return written
 
 

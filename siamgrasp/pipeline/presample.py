@@ -61,17 +61,29 @@ def presample(
         records = make_presamples(PickingWorld(config.world), config, seed)
         size = config.world.image_size
         write_presamples(
-            out_dir, records, image_shape=(size, size, 3),
+            out_dir,
+            records,
+            image_shape=(size, size, 3),
             task=f"pre-samples of the {config.world.object} at its {config.world.optimum} grasp",
         )
 
     return run_stage(
-        store, stage="presample", kind="dataset", name=PRESAMPLES, inputs=[],
-        config=config_dict(config), seed=seed, build=build, redo=redo, log=log,
+        store,
+        stage="presample",
+        kind="dataset",
+        name=PRESAMPLES,
+        inputs=[],
+        config=config_dict(config),
+        seed=seed,
+        build=build,
+        redo=redo,
+        log=log,
     )
 
 
-def make_presamples(world: PickingWorld, config: PresampleConfig, seed: int) -> list[PresampleRecord]:
+def make_presamples(
+    world: PickingWorld, config: PresampleConfig, seed: int
+) -> list[PresampleRecord]:
     n_optimal = max(1, round(config.n_presamples * config.optimal_fraction))
     records = []
     for index in range(config.n_presamples):
@@ -92,8 +104,11 @@ def _one_presample(
         outcome = world.grasp(pose.x, pose.y, theta)
         if outcome.success and outcome.side is not None:
             return PresampleRecord(
-                index=index, image_side=outcome.side, pose=(pose.x, pose.y, theta),
-                optimal=optimal, offset_cm=offset_cm,
+                index=index,
+                image_side=outcome.side,
+                pose=(pose.x, pose.y, theta),
+                optimal=optimal,
+                offset_cm=offset_cm,
             )
     raise SiamgraspError(f"pre-sample {index}: {config.max_retries} scripted grasps all slipped")
 

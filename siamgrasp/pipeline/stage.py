@@ -8,7 +8,6 @@ atomically by the store; a failure leaves no version behind.
 """
 
 import dataclasses
-import hashlib
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -16,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from siamgrasp import __version__
-from siamgrasp.datasets import RunStore, VersionInfo
+from siamgrasp.datasets import RunStore, VersionInfo, input_ref, provenance_key
 
 
 @dataclass(frozen=True)
@@ -30,23 +29,6 @@ def config_dict(config: Any) -> dict[str, Any]:
     if dataclasses.is_dataclass(config) and not isinstance(config, type):
         return json.loads(json.dumps(dataclasses.asdict(config), default=str))
     return json.loads(json.dumps(config, default=str))
-
-
-def provenance_key(
-    stage: str, inputs: Sequence[VersionInfo], config: dict[str, Any], seed: int | None
-) -> str:
-    record = {
-        "stage": stage,
-        "inputs": [input_ref(v) for v in inputs],
-        "config": config,
-        "seed": seed,
-        "package_version": __version__,
-    }
-    return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()
-
-
-def input_ref(version: VersionInfo) -> dict[str, Any]:
-    return {"name": version.name, "version": version.version, "content_hash": version.content_hash}
 
 
 def run_stage(
@@ -66,8 +48,10 @@ def run_stage(
     key = provenance_key(stage, inputs, config, seed)
     existing = store.find(name, key)
     if existing is not None and not redo:
-        log(f"{stage}: identical inputs, config and seed already made {name}@v{existing.version}; "
-            "reusing it (pass --redo to rebuild)")
+        log(
+            f"{stage}: identical inputs, config and seed already made {name}@v{existing.version}; "
+            "reusing it (pass --redo to rebuild)"
+        )
         return StageResult(existing, reused=True)
     provenance = {
         "stage": stage,

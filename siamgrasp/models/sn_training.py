@@ -1,0 +1,210 @@
+"""Training the SN (Algorithm 1) and scoring camera-2 images with it (Eq. 6).
+
+- `pretrain`: pairs of pre-samples labelled by their optimum / sub-optimum flags
+  (same flag -> y = 0, different -> y = 1); Algorithm 1, line 1.
+- `train_on_trials`: pairs drawn among pre-samples and successful trials, y from the
+  pixel-difference teaching signal (Section III-D; pre-sample pairs keep their flags);
+  Algorithm 1, lines 2 and 14-16. The network is updated, never re-initialised (III-C).
+- `score_images`: S and D of Eq. 6 against the optimum pre-samples, batched.
+
+Both trainers use Adam (Section IV-C), a fresh optimiser per call (its moments are not part of
+a checkpoint), and draw every pair and augmentation from generators seeded by `seed`: on the
+CPU with the same torch thread count, the same inputs and seed give bit-identical weights.
+A NaN or infinite loss (or weights) raises `TrainingDiverged`; nothing is written to disk
+here, and a net that raised must be discarded by the caller.
+"""
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import torch
+
+from siamgrasp.errors import DatasetError, TrainingDiverged
+from siamgrasp.models.contrastive import contrastive_loss
+from siamgrasp.models.grasp_score import grasp_scores
+from siamgrasp.models.siamese import SiameseConfig, SiameseNet, augment, to_input
+from siamgrasp.models.teaching import TeachingSignal
+
+# (first indices (B,), second indices (B,), y (B,) float32) for one optimiser step.
+PairBatch = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def pretrain(
+    net: SiameseNet,
+    presample_images: np.ndarray,
+    presample_optimal_flags: np.ndarray,
+    cfg: SiameseConfig,
+    seed: int,
+) -> list[dict[str, float]]:
+    """Pre-train on pre-sample pairs: y = 1 iff the two pre-samples' flags differ.
+
+    presample_images: (P, H, W, 3) uint8 camera-2 images; presample_optimal_flags: (P,)
+    bools. Runs `cfg.pretrain_steps` steps of `cfg.batch_pairs` pairs; returns one dict per
+    step: {"step", "loss", "L_pos", "L_neg", "frac_different"}.
+    """
+    flags = _check_presamples(presample_images, presample_optimal_flags)
+    rng = np.random.default_rng(seed)
+    n = len(flags)
+
+    def draw(_step: int) -> PairBatch:
+        first, second = _distinct_pairs(rng, np.arange(n), n, cfg.batch_pairs)
+        return first, second, (flags[first] != flags[second]).astype(np.float32)
+
+    inputs = to_input(presample_images, cfg.input_size)
+    return _fit(net, inputs, draw, cfg.pretrain_steps, cfg, seed)
+
+
+def train_on_trials(
+    net: SiameseNet,
+    presample_images: np.ndarray,
+    presample_optimal_flags: np.ndarray,
+    trial_side_images: np.ndarray,
+    teaching: TeachingSignal,
+    cfg: SiameseConfig,
+    seed: int,
+) -> list[dict[str, float]]:
+    """Online update on pairs among pre-samples and successful trials (Algorithm 1).
+
+    trial_side_images: (T, H, W, 3) uint8 camera-2 images of successful trials (failures
+    are excluded by the caller, Section III-C), the same H, W as the pre-samples. A share
+    `cfg.optimum_anchor_fraction` of each batch pairs an optimum pre-sample with any image;
+    the rest are uniform over all images. y: pre-sample/pre-sample pairs keep their flags,
+    any pair with a trial takes `teaching.is_different` on the raw images. Runs
+    `cfg.train_steps` steps; returns per-step dicts as `pretrain`.
+    """
+    flags = _check_presamples(presample_images, presample_optimal_flags)
+    trials = _check_images(trial_side_images, "trial_side_images")
+    if trials.shape[1:] != presample_images.shape[1:]:
+        raise DatasetError(
+            f"trial images {trials.shape[1:]} and pre-samples {presample_images.shape[1:]} "
+            "differ in size; the pixel-difference signal needs equal sizes"
+        )
+    raw = np.concatenate([presample_images, trials])  # (P + T, H, W, 3)
+    label = _PairLabeller(raw, flags, teaching)
+    rng = np.random.default_rng(seed)
+    optimum = np.flatnonzero(flags)
+    n_anchor = round(cfg.batch_pairs * cfg.optimum_anchor_fraction)
+
+    def draw(_step: int) -> PairBatch:
+        a1, a2 = _distinct_pairs(rng, optimum, len(raw), n_anchor)
+        u1, u2 = _distinct_pairs(rng, np.arange(len(raw)), len(raw), cfg.batch_pairs - n_anchor)
+        first, second = np.concatenate([a1, u1]), np.concatenate([a2, u2])
+        return first, second, label(first, second)
+
+    inputs = to_input(raw, cfg.input_size)
+    return _fit(net, inputs, draw, cfg.train_steps, cfg, seed)
+
+
+@torch.no_grad()
+def embed_images(net: SiameseNet, images: np.ndarray, cfg: SiameseConfig) -> np.ndarray:
+    """SN embeddings of (N, H, W, 3) uint8 images -> (N, embedding_dim) float64, batched."""
+    images = _check_images(images, "images")
+    net.eval()
+    chunks = [np.zeros((0, cfg.embedding_dim))]
+    for start in range(0, len(images), cfg.score_batch_size):
+        batch = to_input(images[start : start + cfg.score_batch_size], cfg.input_size)
+        chunks.append(net.embed(batch).double().numpy())
+    return np.concatenate(chunks)
+
+
+def score_images(
+    net: SiameseNet, images: np.ndarray, optimum_images: np.ndarray, cfg: SiameseConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 6 for each image: `(S, D)`, both (N,) float64, against the optimum pre-samples.
+
+    images: (N, H, W, 3) uint8; optimum_images: (M, H, W, 3) uint8, M >= 1. S uses
+    `cfg.norm`; with "minmax" the scored set is `images`.
+    """
+    if len(optimum_images) == 0:
+        raise DatasetError("score_images needs at least one optimum pre-sample")
+    optimum = embed_images(net, optimum_images, cfg)
+    return grasp_scores(embed_images(net, images, cfg), optimum, cfg.norm, cfg.margin)
+
+
+def _fit(
+    net: SiameseNet,
+    inputs: torch.Tensor,
+    draw: Callable[[int], PairBatch],
+    steps: int,
+    cfg: SiameseConfig,
+    seed: int,
+) -> list[dict[str, float]]:
+    """The optimisation loop shared by both phases: Adam on Eq. 3-5."""
+    optimiser = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    generator = torch.Generator().manual_seed(seed)
+    net.train()
+    history: list[dict[str, float]] = []
+    for step in range(steps):
+        first, second, y = draw(step)
+        x1 = augment(inputs[first], cfg, generator)  # (B, 3, S, S)
+        x2 = augment(inputs[second], cfg, generator)
+        f1, f2 = net(x1, x2)  # (B, E) each
+        total, terms = contrastive_loss(f1, f2, torch.from_numpy(y), cfg.margin)
+        if not math.isfinite(terms["loss"]):
+            raise TrainingDiverged(f"SN loss became {terms['loss']} at step {step}")
+        optimiser.zero_grad(set_to_none=True)
+        total.backward()
+        optimiser.step()
+        history.append({"step": step, **terms, "frac_different": float(y.mean())})
+    _check_finite_weights(net, steps)
+    net.eval()
+    return history
+
+
+class _PairLabeller:
+    """y for index pairs into [pre-samples; trials], caching each pair's pixel count."""
+
+    def __init__(self, raw: np.ndarray, flags: np.ndarray, teaching: TeachingSignal) -> None:
+        self.raw, self.flags, self.teaching = raw, flags, teaching
+        self.n_pre = len(flags)
+        self.cache: dict[tuple[int, int], float] = {}
+
+    def __call__(self, first: np.ndarray, second: np.ndarray) -> np.ndarray:
+        return np.asarray([self.one(int(i), int(j)) for i, j in zip(first, second, strict=True)])
+
+    def one(self, i: int, j: int) -> np.float32:
+        if i < self.n_pre and j < self.n_pre:
+            return np.float32(self.flags[i] != self.flags[j])
+        key = (min(i, j), max(i, j))
+        if key not in self.cache:
+            self.cache[key] = float(self.teaching.is_different(self.raw[i], self.raw[j]))
+        return np.float32(self.cache[key])
+
+
+def _distinct_pairs(
+    rng: np.random.Generator, first_pool: np.ndarray, n_total: int, count: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """`count` pairs: first from `first_pool`, second uniform over range(n_total), never equal."""
+    first = rng.choice(first_pool, size=count)
+    # Draw from n_total - 1 values and skip over `first`: uniform over the others.
+    second = rng.integers(0, n_total - 1, size=count)
+    second = second + (second >= first)
+    return first.astype(np.int64), second.astype(np.int64)
+
+
+def _check_presamples(images: np.ndarray, flags: np.ndarray) -> np.ndarray:
+    images = _check_images(images, "presample_images")
+    flags = np.asarray(flags, dtype=bool)
+    if flags.shape != (len(images),):
+        raise DatasetError(f"need one optimal flag per pre-sample: {flags.shape} vs {len(images)}")
+    if flags.sum() < 2 or (~flags).sum() < 1:
+        raise DatasetError(
+            "SN training needs at least 2 optimum and 1 sub-optimum pre-sample, got "
+            f"{int(flags.sum())} and {int((~flags).sum())}"
+        )
+    return flags
+
+
+def _check_images(images: np.ndarray, name: str) -> np.ndarray:
+    if not isinstance(images, np.ndarray) or images.dtype != np.uint8 or images.ndim != 4:
+        raise DatasetError(f"{name} must be a (N, H, W, 3) uint8 array")
+    if images.shape[-1] != 3:
+        raise DatasetError(f"{name} must be (N, H, W, 3), got shape {images.shape}")
+    return images
+
+
+def _check_finite_weights(net: SiameseNet, steps: int) -> None:
+    for name, param in net.named_parameters():
+        if not bool(torch.isfinite(param).all()):
+            raise TrainingDiverged(f"SN weight '{name}' became non-finite within {steps} steps")

@@ -1,0 +1,190 @@
+"""Configuration of the SSD grasp detector (Section III-A, Table I) and its training.
+
+Two backbones are settings of one `SSDConfig`: `"vgg16"` is the paper's SSD300 (VGG16 at
+300x300, GPU territory: ~24M parameters), `"small"` a CPU-trainable network (~1.9M parameters
+at 128x128). `SSDConfig.ssd300()` returns the paper's configuration with SSD300's default
+boxes; `SSDConfig()` the small one.
+"""
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from siamgrasp.config_checks import in_range, non_negative, one_of, positive, require
+
+BACKBONES = ("small", "vgg16")
+RANK_KEYS = ("s", "conf")
+# Fields that fix the weights' shapes or their meaning; the rest may change between
+# training and inference (thresholds, ranking, loss and optimiser settings).
+ARCHITECTURE_FIELDS = (
+    "backbone",
+    "input_size",
+    "width",
+    "anchor_scales",
+    "aspect_ratios",
+    "variances",
+)
+
+
+@dataclass(frozen=True)
+class AugmentConfig:
+    """Seeded augmentation that keeps grasp boxes and angles consistent (Section IV-C)."""
+
+    enabled: bool = True  # augment training images at all
+    hflip_prob: float = 0.5  # probability of a horizontal flip (theta -> pi - theta)
+    vflip_prob: float = 0.5  # probability of a vertical flip (theta -> -theta)
+    rot90: bool = True  # rotate by a uniformly drawn multiple of 90 deg (square images only)
+    max_rotation_deg: float = 10.0  # extra rotation drawn uniformly in [-max, max] deg
+    brightness: float = 0.1  # additive brightness shift, uniform in +-brightness * 255
+    contrast: float = 0.1  # contrast gain, uniform in [1 - contrast, 1 + contrast]
+    channel_gain: float = 0.05  # independent per-channel gain, uniform in [1 - g, 1 + g]
+
+    def __post_init__(self) -> None:
+        owner = "AugmentConfig"
+        in_range(owner, "hflip_prob", self.hflip_prob, 0.0, 1.0)
+        in_range(owner, "vflip_prob", self.vflip_prob, 0.0, 1.0)
+        in_range(owner, "max_rotation_deg", self.max_rotation_deg, 0.0, 45.0)
+        in_range(owner, "brightness", self.brightness, 0.0, 1.0)
+        in_range(owner, "contrast", self.contrast, 0.0, 1.0)
+        in_range(owner, "channel_gain", self.channel_gain, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class SSDConfig:
+    """Everything that builds, trains and post-processes one SSD grasp detector.
+
+    Default boxes: feature map k has side `feature_map_sizes[k]` (fixed by the backbone and
+    `input_size`), boxes of scale `anchor_scales[k]` (fraction of the input side) with aspect
+    ratios 1, every r in `aspect_ratios[k]` and 1/r, plus one square box of scale
+    sqrt(s_k * s_{k+1}) (SSD, Liu et al. 2016, Sec. 2.2). Hence len(anchor_scales) is one more
+    than the number of feature maps.
+    """
+
+    backbone: str = "small"  # "small" (CPU, default) or "vgg16" (the paper's SSD300, Table I)
+    input_size: int = 128  # square network input side (px); SSD300 needs 300
+    width: int = 32  # small backbone: channels of its first stage (x2, x4, x5 later); vgg16 ignores
+    anchor_scales: tuple[float, ...] = (0.1, 0.2, 0.38, 0.6, 0.85)  # s_k per map (+1 for s'_k)
+    aspect_ratios: tuple[tuple[float, ...], ...] = ((2.0,), (2.0, 3.0), (2.0, 3.0), (2.0,))
+    variances: tuple[float, float] = (0.1, 0.2)  # SSD box-coder variances (centre, size)
+    match_iou: float = 0.5  # anchor is positive when IoU(envelope of the grasp box) >= this
+    neg_pos_ratio: int = 3  # SSD hard-negative mining: negatives kept per positive
+    potential_alpha: bool = True  # Eq. 2: alpha_k for the top K-1 negatives; False: alpha_k = 1
+    use_score_weight: bool = True  # Eq. 1: S weights the positive terms; False: S = 1 (baseline)
+    theta_loss_weight: float = 1.0  # weight of the angle term inside L_pos (not in the paper)
+    s_loss_weight: float = 1.0  # weight of the s-head regression term L_s (not in the paper)
+    conf_threshold: float = 0.5  # post-processing: keep boxes with p(grasp) >= this
+    pre_nms_top_n: int = 200  # post-processing: highest-p(grasp) boxes passed to NMS
+    nms_iou: float = 0.45  # post-processing: NMS IoU threshold on axis-aligned envelopes
+    rank_by: str = "s"  # order of candidates: "s" (Algorithm 1, proposed) or "conf"
+    max_candidates: int = 5  # candidates returned per image (N_trial = 5, Algorithm 1)
+    lr: float = 1e-3  # Adam learning rate (Section IV-C names Adam; the rate is not given)
+    weight_decay: float = 0.0  # Adam L2 weight decay
+    batch_size: int = 16  # images per training iteration
+    augment: AugmentConfig = field(default_factory=AugmentConfig)  # training augmentation
+
+    def __post_init__(self) -> None:
+        owner = "SSDConfig"
+        one_of(owner, "backbone", self.backbone, BACKBONES)
+        one_of(owner, "rank_by", self.rank_by, RANK_KEYS)
+        if self.backbone == "vgg16":
+            require(self.input_size == 300, f"{owner}.input_size must be 300 for vgg16 (SSD300)")
+        else:
+            require(
+                isinstance(self.input_size, int) and self.input_size >= 32,
+                f"{owner}.input_size must be an int >= 32, got {self.input_size!r}",
+            )
+        positive(owner, "width", self.width)
+        require(isinstance(self.width, int), f"{owner}.width must be an int")
+        n_maps = len(self.feature_map_sizes)
+        require(
+            len(self.aspect_ratios) == n_maps,
+            f"{owner}.aspect_ratios needs {n_maps} entries (one per feature map), "
+            f"got {len(self.aspect_ratios)}",
+        )
+        require(
+            len(self.anchor_scales) == n_maps + 1,
+            f"{owner}.anchor_scales needs {n_maps + 1} entries, got {len(self.anchor_scales)}",
+        )
+        for scale in self.anchor_scales:
+            in_range(owner, "anchor_scales[i]", scale, 1e-3, 2.0)
+        for ratios in self.aspect_ratios:
+            for ratio in ratios:
+                positive(owner, "aspect_ratios[i][j]", ratio)
+        for variance in self.variances:
+            positive(owner, "variances[i]", variance)
+        in_range(owner, "match_iou", self.match_iou, 0.0, 1.0)
+        require(
+            isinstance(self.neg_pos_ratio, int) and self.neg_pos_ratio >= 1,
+            f"{owner}.neg_pos_ratio must be an int >= 1, got {self.neg_pos_ratio!r}",
+        )
+        non_negative(owner, "theta_loss_weight", self.theta_loss_weight)
+        non_negative(owner, "s_loss_weight", self.s_loss_weight)
+        in_range(owner, "conf_threshold", self.conf_threshold, 0.0, 1.0)
+        positive(owner, "pre_nms_top_n", self.pre_nms_top_n)
+        in_range(owner, "nms_iou", self.nms_iou, 0.0, 1.0)
+        positive(owner, "max_candidates", self.max_candidates)
+        positive(owner, "lr", self.lr)
+        non_negative(owner, "weight_decay", self.weight_decay)
+        require(
+            isinstance(self.batch_size, int) and self.batch_size >= 1,
+            f"{owner}.batch_size must be an int >= 1, got {self.batch_size!r}",
+        )
+
+    @property
+    def feature_map_sizes(self) -> tuple[int, ...]:
+        """Side of each feature map the heads run on, as the backbone produces it."""
+        if self.backbone == "vgg16":
+            return (38, 19, 10, 5, 3, 1)  # SSD300: conv4_3, fc7, then four extra layers
+        # Small backbone: three stride-2 3x3 convs (pad 1: n -> ceil(n/2)) reach stride 8, then
+        # one more halving per extra map.
+        sizes = []
+        side = self.input_size
+        for _ in range(3):
+            side = -(-side // 2)
+        for _ in range(len(self.aspect_ratios)):
+            sizes.append(side)
+            side = -(-side // 2)
+        return tuple(sizes)
+
+    @property
+    def baseline(self) -> bool:
+        """True when Eq. 1-2 reduce to the plain SSD loss (alpha_k = 1 and S = 1)."""
+        return not self.potential_alpha and not self.use_score_weight
+
+    @classmethod
+    def ssd300(cls, **overrides: Any) -> "SSDConfig":
+        """The paper's detector: SSD300 (VGG16, 300x300) with SSD300's default boxes."""
+        settings: dict[str, Any] = {
+            "backbone": "vgg16",
+            "input_size": 300,
+            "anchor_scales": (0.07, 0.15, 0.33, 0.51, 0.69, 0.87, 1.05),
+            "aspect_ratios": ((2.0,), (2.0, 3.0), (2.0, 3.0), (2.0, 3.0), (2.0,), (2.0,)),
+        }
+        settings.update(overrides)
+        return cls(**settings)
+
+    def same_architecture(self, other: "SSDConfig") -> bool:
+        """Whether weights trained under `other` fit (and decode the same) under this config."""
+        return all(getattr(self, name) == getattr(other, name) for name in ARCHITECTURE_FIELDS)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (tuples become lists); `from_dict` inverts it."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "SSDConfig":
+        """Rebuild a config from `to_dict` output (as read back from JSON)."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        require(not unknown, f"SSDConfig has no field(s) {unknown}")
+        values = dict(data)
+        if "augment" in values:
+            values["augment"] = AugmentConfig(**values["augment"])
+        for name in ("anchor_scales", "variances"):
+            if name in values:
+                values[name] = tuple(float(v) for v in values[name])
+        if "aspect_ratios" in values:
+            values["aspect_ratios"] = tuple(
+                tuple(float(r) for r in ratios) for ratios in values["aspect_ratios"]
+            )
+        return cls(**values)

@@ -1,0 +1,154 @@
+"""Training the SSD on trial samples (Adam, Section IV-C), deterministic for a seed on CPU.
+
+A sample is one successful trial: camera-1 image, the tried grasp box, its grasp score S and
+the object count K. `SSDTrainer` keeps the optimiser and the random stream between calls, so
+online learning (Algorithm 1: train, collect a scene, train on the grown set, ...) continues
+the same run; `train_ssd` is the one-call form.
+"""
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+from siamgrasp.errors import ConfigError, DatasetError, TrainingDiverged
+from siamgrasp.models.ssd.augment import augment
+from siamgrasp.models.ssd.config import SSDConfig
+from siamgrasp.models.ssd.geometry import pixels_to_normalised, resize_matrix, transform_boxes
+from siamgrasp.models.ssd.loss import SSDTargets, ssd_loss
+from siamgrasp.models.ssd.network import GraspSSD, images_to_tensor, resize_image
+
+
+class GraspSample(NamedTuple):
+    """One training trial (a plain tuple `(image, box, S, K)` works the same)."""
+
+    image: np.ndarray  # camera-1 image, uint8 (H, W, 3)
+    box: np.ndarray  # (5,) grasp box (cx, cy, w, h, theta) in that image's pixels
+    score: float  # S of Eq. 1 in [0, 1] (1.0 for every success in the baseline)
+    n_objects: int  # K: objects in the image (scene.n_objects)
+
+
+class _Prepared(NamedTuple):
+    image: np.ndarray  # uint8 (S, S, 3), resized to the network input
+    box: np.ndarray  # (5,) in network-input pixels
+    score: float
+    n_objects: int
+
+
+class SSDTrainer:
+    """Adam on `ssd_loss`, with batches and augmentation drawn from one seeded generator.
+
+    The model is trained in place (it may be freshly built or loaded from a checkpoint); the
+    trainer lives on the model's device.
+    """
+
+    def __init__(self, model: GraspSSD, cfg: SSDConfig, seed: int) -> None:
+        if not cfg.same_architecture(model.cfg):
+            raise ConfigError("SSDTrainer: cfg describes another architecture than the model's")
+        self.model = model
+        self.cfg = cfg
+        self.rng = np.random.default_rng(seed)
+        self.optimizer = torch.optim.Adam(
+            model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay
+        )
+        self.iteration = 0  # iterations run so far, over all calls
+
+    def train(self, samples: Sequence[GraspSample], iterations: int) -> list[dict[str, float]]:
+        """Run `iterations` steps on `samples`; returns one loss dict per step (+ "iteration").
+
+        Raises TrainingDiverged when the loss is not finite (the weights of that step are not
+        applied), DatasetError for an empty or malformed sample list.
+        """
+        prepared = prepare_samples(samples, self.cfg.input_size)
+        history = []
+        for _ in range(iterations):
+            figures = self.step(self.draw_batch(prepared))
+            history.append(figures)
+        return history
+
+    def step(self, batch: tuple[torch.Tensor, SSDTargets]) -> dict[str, float]:
+        """One Adam step on a prepared batch (images (N, 3, S, S) in [0, 1], targets)."""
+        images, targets = batch
+        device = self.model.anchors.device
+        targets = SSDTargets(*(t.to(device) for t in targets))
+        self.model.train()
+        output = self.model(images.to(device))
+        total, figures = ssd_loss(output, targets, self.model.anchors, self.cfg)
+        if not torch.isfinite(total):
+            raise TrainingDiverged(
+                f"SSD loss is {figures['loss']} at iteration {self.iteration + 1}; "
+                "the weights were not updated"
+            )
+        self.optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        self.optimizer.step()
+        self.iteration += 1
+        figures["iteration"] = float(self.iteration)
+        return figures
+
+    def draw_batch(self, prepared: list["_Prepared"]) -> tuple[torch.Tensor, SSDTargets]:
+        """A batch of cfg.batch_size samples (a shuffled pass, repeated if there are fewer)."""
+        n = len(prepared)
+        repeats = -(-self.cfg.batch_size // n)
+        order = np.concatenate([self.rng.permutation(n) for _ in range(repeats)])
+        chosen = [prepared[i] for i in order[: self.cfg.batch_size]]
+        images, boxes = [], []
+        for sample in chosen:
+            image, box = augment(sample.image, sample.box, self.rng, self.cfg.augment)
+            images.append(image)
+            boxes.append(box)
+        side = self.cfg.input_size
+        targets = SSDTargets(
+            boxes=torch.from_numpy(pixels_to_normalised(np.stack(boxes), side)).float(),
+            score=torch.tensor([s.score for s in chosen], dtype=torch.float32),
+            n_objects=torch.tensor([s.n_objects for s in chosen], dtype=torch.int64),
+        )
+        return images_to_tensor(images, side), targets
+
+
+def train_ssd(
+    model: GraspSSD,
+    samples: Sequence[GraspSample],
+    cfg: SSDConfig,
+    iterations: int,
+    seed: int,
+) -> list[dict[str, float]]:
+    """Train `model` in place for `iterations` steps with a fresh Adam; returns the loss log.
+
+    The same (weights, samples, cfg, iterations, seed) give the same weights on CPU.
+    """
+    return SSDTrainer(model, cfg, seed).train(samples, iterations)
+
+
+def prepare_samples(samples: Sequence[GraspSample], input_size: int) -> list[_Prepared]:
+    """Validate samples and resize them once to the network input (boxes follow)."""
+    if len(samples) == 0:
+        raise DatasetError("SSD training needs at least one sample (a successful trial)")
+    prepared = []
+    for index, raw in enumerate(samples):
+        image, box, score, n_objects = raw
+        image = np.asarray(image)
+        box = np.asarray(box, dtype=np.float64)
+        _check_sample(index, image, box, float(score), int(n_objects))
+        to_input = resize_matrix(image.shape[:2], (input_size, input_size))
+        prepared.append(
+            _Prepared(
+                image=resize_image(image, input_size),
+                box=transform_boxes(box, to_input),
+                score=float(score),
+                n_objects=int(n_objects),
+            )
+        )
+    return prepared
+
+
+def _check_sample(index: int, image: np.ndarray, box: np.ndarray, score: float, k: int) -> None:
+    if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+        raise DatasetError(f"sample {index}: image must be uint8 (H, W, 3), got {image.shape}")
+    if box.shape != (5,) or not np.all(np.isfinite(box)) or box[2] <= 0 or box[3] <= 0:
+        raise DatasetError(f"sample {index}: box must be finite (cx, cy, w>0, h>0, theta)")
+    if not 0.0 <= score <= 1.0:
+        raise DatasetError(f"sample {index}: grasp score S must be in [0, 1], got {score}")
+    if k < 1:
+        raise DatasetError(f"sample {index}: n_objects K must be >= 1, got {k}")

@@ -1,0 +1,237 @@
+"""The `score` and `rescore` stages: the SN side of the method (Sections III-B to III-D).
+
+`score` trains (or updates) the SN on the pre-samples and the successful trials, publishes the
+SN checkpoint as a versioned artifact, and writes a trials version whose new trials carry S
+(Eq. 6) and y. `rescore` recomputes S and y of every trial with the current SN (Algorithm 1,
+line 20), as a new version, without re-encoding images.
+"""
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from siamgrasp.datasets import (
+    RunStore,
+    VersionInfo,
+    read_presamples,
+    read_side_images,
+    read_trial_table,
+    with_scores,
+)
+from siamgrasp.datasets.records import LABEL_UNSCORED
+from siamgrasp.errors import DatasetError
+from siamgrasp.models.siamese import SiameseConfig, SiameseNet, load_siamese, save_siamese
+from siamgrasp.models.sn_training import pretrain, score_images, train_on_trials
+from siamgrasp.models.teaching import TeachingSignal, calibrate
+from siamgrasp.pipeline.collect import TRIALS
+from siamgrasp.pipeline.presample import PRESAMPLES
+from siamgrasp.pipeline.seeding import derive_seed
+from siamgrasp.pipeline.stage import StageResult, run_stage
+
+SN = "sn"  # the checkpoint name of the Siamese network
+
+
+@dataclass(frozen=True)
+class PresampleSet:
+    images: np.ndarray  # (P, H, W, 3) uint8 camera-2 images
+    optimal: np.ndarray  # (P,) bool
+
+    @property
+    def optimum_images(self) -> np.ndarray:
+        return self.images[self.optimal]
+
+
+def load_presample_set(version: VersionInfo) -> PresampleSet:
+    records = read_presamples(version.path)
+    return PresampleSet(
+        images=np.stack([r.image_side for r in records]),
+        optimal=np.array([r.optimal for r in records], dtype=bool),
+    )
+
+
+def require_latest(store: RunStore, name: str, hint: str, kind: str = "dataset") -> VersionInfo:
+    version = store.latest(name, kind=kind)
+    if version is None:
+        raise DatasetError(f"no {name} {kind} in {store.root}; run `siamgrasp {hint}` first")
+    return version
+
+
+def score(
+    store: RunStore,
+    *,
+    seed: int,
+    config: SiameseConfig,
+    trials: VersionInfo | None = None,
+    presamples: VersionInfo | None = None,
+    redo: bool = False,
+    log: Callable[[str], None] = print,
+) -> tuple[StageResult, StageResult]:
+    """Train/update the SN, then give S and y to the trials that have none yet."""
+    trials = trials or require_latest(store, TRIALS, "collect")
+    presamples = presamples or require_latest(store, PRESAMPLES, "presample")
+    previous = store.latest(SN, kind="checkpoint")
+    if previous is not None and load_siamese(previous.path)[1] != config:
+        previous = None  # a different SN design starts afresh from the pre-samples
+    sn = train_sn(
+        store,
+        seed=seed,
+        config=config,
+        trials=trials,
+        presamples=presamples,
+        previous=previous,
+        redo=redo,
+        log=log,
+    )
+    scored = write_scores(
+        store,
+        trials=trials,
+        presamples=presamples,
+        sn=sn.version,
+        only_unscored=True,
+        stage="score",
+        redo=redo,
+        log=log,
+    )
+    return sn, scored
+
+
+def rescore(
+    store: RunStore,
+    *,
+    trials: VersionInfo | None = None,
+    sn: VersionInfo | None = None,
+    presamples: VersionInfo | None = None,
+    redo: bool = False,
+    log: Callable[[str], None] = print,
+) -> StageResult:
+    """Algorithm 1, line 20: S and y of every trial again, with the current SN."""
+    trials = trials or require_latest(store, TRIALS, "collect")
+    presamples = presamples or require_latest(store, PRESAMPLES, "presample")
+    sn = sn or require_latest(store, SN, "score", kind="checkpoint")
+    return write_scores(
+        store,
+        trials=trials,
+        presamples=presamples,
+        sn=sn,
+        only_unscored=False,
+        stage="rescore",
+        redo=redo,
+        log=log,
+    )
+
+
+def train_sn(
+    store: RunStore,
+    *,
+    seed: int,
+    config: SiameseConfig,
+    trials: VersionInfo,
+    presamples: VersionInfo,
+    previous: VersionInfo | None,
+    redo: bool,
+    log: Callable[[str], None],
+) -> StageResult:
+    """Pre-train (first time) or update the SN and publish it as an `sn` checkpoint version."""
+    inputs = [v for v in (presamples, trials, previous) if v is not None]
+
+    def build(out_dir: Path) -> None:
+        pre = load_presample_set(presamples)
+        if previous is None:
+            net, teaching = _pretrained(pre, config, seed, log)
+        else:
+            net, _, teaching = load_siamese(previous.path)
+        sides = successful_side_images(trials.path)
+        if len(sides):
+            net.train()
+            history = train_on_trials(
+                net, pre.images, pre.optimal, sides, teaching, config, derive_seed(seed, "sn-train")
+            )
+            log(
+                f"score: SN trained {len(history)} steps on {len(sides)} successful trials, "
+                f"last loss {history[-1]['loss']:.4f}"
+                if history
+                else "score: no SN steps"
+            )
+        save_siamese(out_dir, net, config, teaching)
+
+    return run_stage(
+        store,
+        stage="score-sn",
+        kind="checkpoint",
+        name=SN,
+        inputs=inputs,
+        config=config.to_dict(),
+        seed=seed,
+        build=build,
+        redo=redo,
+        log=log,
+    )
+
+
+def _pretrained(
+    pre: PresampleSet, config: SiameseConfig, seed: int, log: Callable[[str], None]
+) -> tuple[SiameseNet, TeachingSignal]:
+    """Algorithm 1, line 1: calibrate the teaching signal and pre-train on the pre-samples."""
+    teaching = calibrate(pre.images[pre.optimal], pre.images[~pre.optimal], config.pixel_threshold)
+    log(
+        f"score: teaching signal count threshold {teaching.count_threshold:.0f} px "
+        f"(balanced accuracy {teaching.balanced_accuracy:.2f} on the pre-samples)"
+    )
+    net = SiameseNet(config, seed=derive_seed(seed, "sn-init"))
+    net.train()
+    pretrain(net, pre.images, pre.optimal, config, derive_seed(seed, "sn-pretrain"))
+    return net, teaching
+
+
+def successful_side_images(trials: Path) -> np.ndarray:
+    table = read_trial_table(trials)
+    rows = np.flatnonzero(table["grasp.success"].astype(bool))
+    return read_side_images(trials, rows) if len(rows) else np.zeros((0, 1, 1, 3), np.uint8)
+
+
+def write_scores(
+    store: RunStore,
+    *,
+    trials: VersionInfo,
+    presamples: VersionInfo,
+    sn: VersionInfo,
+    only_unscored: bool,
+    stage: str,
+    redo: bool,
+    log: Callable[[str], None],
+) -> StageResult:
+    """A trials version with S (Eq. 6) and y of the successful trials; failures keep S=0, y=-1."""
+
+    def build(out_dir: Path) -> None:
+        net, config, teaching = load_siamese(sn.path)
+        pre = load_presample_set(presamples)
+        table = read_trial_table(trials.path)
+        S = table["grasp.score"].astype(np.float64).copy()
+        y = table["grasp.label"].astype(np.int64).copy()
+        todo = table["grasp.success"].astype(bool)
+        if only_unscored:
+            todo &= y == LABEL_UNSCORED
+        rows = np.flatnonzero(todo)
+        if len(rows):
+            sides = read_side_images(trials.path, rows)
+            with torch.no_grad():
+                S[rows], _ = score_images(net, sides, pre.optimum_images, config)
+            y[rows] = [teaching.label_against(image, pre.optimum_images) for image in sides]
+        log(f"{stage}: S and y of {len(rows)} trials (norm '{config.norm}')")
+        with_scores(trials.path, out_dir, S, y)
+
+    return run_stage(
+        store,
+        stage=stage,
+        kind="dataset",
+        name=TRIALS,
+        inputs=[trials, presamples, sn],
+        config={"only_unscored": only_unscored},
+        seed=None,
+        build=build,
+        redo=redo,
+        log=log,
+    )

@@ -1,0 +1,45 @@
+"""The simulated picking cell (MuJoCo): objects, gripper, camera 1 (top) and camera 2 (side).
+
+`PickingWorld(WorldConfig(object=..., optimum=...))` implements `GraspingRobot`, the interface
+a real arm with two cameras would implement too. Never imports torch.
+"""
+
+import os
+
+# Offscreen rendering on the CPU; must be chosen before mujoco is imported.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from siamgrasp.sim.camera import TopCamera, wrap_half_turn
+from siamgrasp.sim.config import (
+    OBJECT_KINDS,
+    GripperConfig,
+    PhysicsConfig,
+    SceneConfig,
+    WorldConfig,
+)
+from siamgrasp.sim.demo import save_demo_images
+from siamgrasp.sim.interface import (
+    GraspingRobot,
+    GraspOutcome,
+    GraspPose,
+    Observation,
+)
+from siamgrasp.sim.world import STRICT_ANGLE_DEG, STRICT_POSITION_CM, PickingWorld
+
+__all__ = [
+    "OBJECT_KINDS",
+    "STRICT_ANGLE_DEG",
+    "STRICT_POSITION_CM",
+    "GraspOutcome",
+    "GraspPose",
+    "GraspingRobot",
+    "GripperConfig",
+    "Observation",
+    "PhysicsConfig",
+    "PickingWorld",
+    "SceneConfig",
+    "TopCamera",
+    "WorldConfig",
+    "save_demo_images",
+    "wrap_half_turn",
+]

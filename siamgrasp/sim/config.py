@@ -1,0 +1,184 @@
+"""Configuration of the simulated picking cell: gripper, scene geometry, physics, world.
+
+Every physical or camera constant of the world lives in exactly one of these frozen
+dataclasses and is handed around from there; nothing in `siamgrasp.sim` retypes them.
+Lengths are metres, forces newtons, angles radians, durations physics steps.
+"""
+
+from dataclasses import dataclass, field
+
+from siamgrasp.config_checks import in_range, one_of, positive, require
+
+OBJECT_KINDS = ("cylinder", "pen", "scissors", "ladle", "rice_paddle")
+# "center" is also accepted for every kind: it names that kind's default design.
+DEFAULT_DESIGN = "center"
+
+
+@dataclass(frozen=True)
+class GripperConfig:
+    """A parallel-jaw gripper: two flat finger pads on a top-down hand."""
+
+    opening: float = 0.08  # fixed opening width before closing: gap between the pads (m)
+    finger_width: float = 0.02  # pad size across the closing axis (m); h of the grasp box
+    finger_thickness: float = 0.01  # pad thickness along the closing axis (m)
+    finger_length: float = 0.05  # pad height from fingertip to palm (m)
+    approach_height: float = 0.002  # fingertip height above the table where the approach stops
+    descent_start: float = 0.06  # fingertip height above the table where the descent starts (m)
+    max_force: float = 15.0  # closing force limit, per finger (N)
+    max_push: float = 20.0  # force limit of the vertical axis (N): a finger landing on an
+    # object presses this hard at most
+    lift_height: float = 0.3  # fingertip height above the table after the lift (m)
+    success_width: float = 0.003  # success iff the pad gap after the lift exceeds this (m)
+    pad_friction: float = 1.0  # sliding friction coefficient of the pads
+    # Torsional stiffness of each compliant pad about the closing axis (N m/rad): a held
+    # object droops until its weight's torque is balanced, so an off-centre grasp tilts.
+    pad_stiffness: float = 0.019
+    pad_damping: float = 0.003  # damping of the pad hinge (N m s/rad)
+    hand_mass: float = 0.5  # mass of the palm (kg); gravity-compensated like a real arm
+
+    def __post_init__(self) -> None:
+        owner = "GripperConfig"
+        for name in (
+            "opening",
+            "finger_width",
+            "finger_thickness",
+            "finger_length",
+            "max_force",
+            "max_push",
+            "lift_height",
+            "success_width",
+            "pad_friction",
+            "pad_stiffness",
+            "pad_damping",
+            "hand_mass",
+        ):
+            positive(owner, name, getattr(self, name))
+        in_range(owner, "approach_height", self.approach_height, 0.0, 0.05)
+        require(
+            self.descent_start > self.approach_height,
+            f"{owner}.descent_start must exceed approach_height, got {self.descent_start!r}",
+        )
+        require(
+            self.success_width < self.opening,
+            f"{owner}.success_width must be < opening, got {self.success_width!r}",
+        )
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Table, workspace and camera geometry."""
+
+    table_half: float = 0.3  # half side of the square table top (m); its top is z = 0
+    workspace_half: float = 0.17  # object centres are drawn in [-this, this]^2 (m)
+    view_extent: float = 0.5  # side of the square table area camera 1 sees (m)
+    view_margin: float = 0.01  # objects and finger clearances stay this far inside the view (m)
+    spacing: float = 0.012  # minimum gap between objects (and others' finger clearances) (m)
+    top_camera_height: float = 1.0  # height of the orthographic top camera (m)
+    side_distance: float = 0.8  # camera 2: distance from the held object along the closing axis
+    side_fovy_deg: float = 20.0  # camera 2: vertical field of view (deg)
+
+    def __post_init__(self) -> None:
+        owner = "SceneConfig"
+        for name in (
+            "table_half",
+            "workspace_half",
+            "view_extent",
+            "spacing",
+            "top_camera_height",
+            "side_distance",
+        ):
+            positive(owner, name, getattr(self, name))
+        in_range(owner, "side_fovy_deg", self.side_fovy_deg, 5.0, 120.0)
+        require(
+            self.view_extent / 2 <= self.table_half,
+            f"{owner}.view_extent must fit on the table, got {self.view_extent!r}",
+        )
+        require(
+            self.workspace_half < self.view_extent / 2 - self.view_margin,
+            f"{owner}.workspace_half must lie inside the view, got {self.workspace_half!r}",
+        )
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """Integrator settings and the step counts of every phase (timeouts are steps)."""
+
+    timestep: float = 0.002  # physics step (s)
+    noslip_iterations: int = 3  # during lift and hold: stops a held object creeping (droop)
+    impratio: float = 10.0  # elliptic-cone impedance ratio; stiffens friction on thin objects
+    settle_steps: int = 150  # steps for a new scene to come to rest
+    settle_speed: float = 0.02  # a scene is settled when no object moves faster (m/s, rad/s)
+    settle_retries: int = 5  # fresh placements drawn from the same rng before PhysicsFault
+    descend_steps: int = 80  # steps of the top-down approach from descent_start
+    close_steps: int = 100  # steps of force-limited closing
+    lift_steps: int = 250  # steps to raise the hand to lift_height
+    hold_steps: int = 200  # steps held at lift_height before camera 2 takes its picture
+    release_steps: int = 150  # steps for the scene to settle after a failed grasp
+
+    def __post_init__(self) -> None:
+        owner = "PhysicsConfig"
+        in_range(owner, "timestep", self.timestep, 1e-4, 0.01)
+        positive(owner, "settle_speed", self.settle_speed)
+        for name in (
+            "settle_steps",
+            "descend_steps",
+            "close_steps",
+            "lift_steps",
+            "hold_steps",
+            "release_steps",
+        ):
+            value = getattr(self, name)
+            require(
+                isinstance(value, int) and value >= 1,
+                f"{owner}.{name} must be an int >= 1, got {value!r}",
+            )
+        for name in ("noslip_iterations", "settle_retries"):
+            value = getattr(self, name)
+            require(
+                isinstance(value, int) and value >= 0,
+                f"{owner}.{name} must be an int >= 0, got {value!r}",
+            )
+        positive(owner, "impratio", self.impratio)
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """The simulated picking cell.
+
+    `optimum` names the designed optimum grasp: the cylinder offers "center", "left" (5 cm
+    toward the unmarked end) and "right" (5 cm toward the red-capped end); the other kinds have
+    one design, "default". "center" is accepted for every kind and means its default design.
+    """
+
+    object: str = "cylinder"  # object kind: one of OBJECT_KINDS
+    optimum: str = DEFAULT_DESIGN  # designed optimum grasp of that kind (see above)
+    image_size: int = 300  # side of camera 1 and camera 2 images (px), as in the paper
+    gripper: GripperConfig = field(default_factory=GripperConfig)  # the parallel-jaw gripper
+    scene: SceneConfig = field(default_factory=SceneConfig)  # table, workspace, cameras
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)  # integrator and step counts
+    max_objects: int = 5  # N_obj of Algorithm 1: most objects in one scene
+
+    def __post_init__(self) -> None:
+        from siamgrasp.sim.objects import design_names  # objects.py imports this module
+
+        owner = "WorldConfig"
+        one_of(owner, "object", self.object, OBJECT_KINDS)
+        one_of(owner, "optimum", self.optimum, (DEFAULT_DESIGN, *design_names(self.object)))
+        require(
+            isinstance(self.image_size, int) and 32 <= self.image_size <= 1024,
+            f"{owner}.image_size must be an int in [32, 1024], got {self.image_size!r}",
+        )
+        require(
+            isinstance(self.max_objects, int) and 1 <= self.max_objects <= 8,
+            f"{owner}.max_objects must be an int in [1, 8], got {self.max_objects!r}",
+        )
+        for name, cls in (  # nested configs must be the dataclasses, not dicts
+            ("gripper", GripperConfig),
+            ("scene", SceneConfig),
+            ("physics", PhysicsConfig),
+        ):
+            value = getattr(self, name)
+            require(
+                isinstance(value, cls),
+                f"{owner}.{name} must be a {cls.__name__}, got {type(value).__name__}",
+            )

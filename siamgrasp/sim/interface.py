@@ -1,0 +1,78 @@
+"""What a picking robot offers the method: the simulated world and a real arm alike.
+
+Conventions (table frame, seen from above): x, y in metres, z up; theta is the yaw of the
+gripper's closing axis (the line from finger to finger), counter-clockwise from +x, in
+radians. A parallel-jaw grasp is symmetric modulo pi, so theta and theta + pi are the same
+grasp; poses returned here have theta in [-pi/2, pi/2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple, Protocol, runtime_checkable
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from siamgrasp.sim.camera import TopCamera
+
+
+class GraspPose(NamedTuple):
+    """A top-down grasp: position on the table (m) and closing-axis yaw (rad)."""
+
+    x: float
+    y: float
+    theta: float
+
+
+@dataclass(frozen=True)
+class Observation:
+    """Camera 1 now: `top` is (H, W, 3) uint8 RGB; `n_objects` objects are on the table."""
+
+    top: np.ndarray
+    n_objects: int
+
+
+@dataclass(frozen=True)
+class GraspOutcome:
+    """The result of one grasp trial.
+
+    `success` and `width` are what a robot measures (condition (2) = success). `side` is
+    camera 2's (H, W, 3) uint8 RGB picture of the held object, None when the grasp failed.
+    The rest is ground truth, known only to a simulator (a real robot reports NaN, False and
+    -1): `strict` is condition (1), success within 5 deg and 1.0 cm of that object's optimum;
+    `object_index` the object picked (or the nearest one when missed; -1 if none), by its
+    index in the scene as reset placed it; `optimum` that object's optimum grasp; `tilt_deg`
+    how far the held object droops, the cue camera 2 shows.
+    """
+
+    success: bool
+    width: float  # pad gap after the lift (m)
+    side: np.ndarray | None
+    strict: bool
+    position_error_cm: float  # grasp point to the optimum point (cm)
+    angle_error_deg: float  # closing-axis error modulo 180 deg, in [0, 90]
+    object_index: int
+    optimum: GraspPose
+    # The picked object's tilt from level when camera 2 took its picture (deg; NaN if none).
+    tilt_deg: float = float("nan")
+
+
+@runtime_checkable
+class GraspingRobot(Protocol):
+    """A robot cell: a table of objects, camera 1 above it, camera 2 beside the lift pose.
+
+    `reset` lays out a new scene of `n_objects` objects (a real robot asks a person, or
+    tips a bin, and may ignore `seed`); `observe` takes camera 1; `grasp` approaches top-down
+    at (x, y, theta), closes, lifts, shows a held object to camera 2 and drops it aside;
+    `camera` maps camera-1 pixels to table coordinates.
+    """
+
+    def reset(self, seed: int, n_objects: int) -> Observation: ...
+
+    def observe(self) -> Observation: ...
+
+    def grasp(self, x: float, y: float, theta: float) -> GraspOutcome: ...
+
+    @property
+    def camera(self) -> TopCamera: ...

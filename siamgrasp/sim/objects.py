@@ -1,0 +1,164 @@
+"""The five object kinds, built from MuJoCo primitives, and their designed optimum grasps.
+
+Object frame: origin on the table plane (the object rests with its bottom at local z = 0),
+x along the object's length, z up. A design is a point on the object (object frame, m) and
+the yaw of the grasp's closing axis in the object frame (rad; symmetric modulo pi).
+"""
+
+import math
+from dataclasses import dataclass
+
+# Colours (RGBA). The table colour lives here too so the scissors' loop holes can match it.
+TABLE_RGBA = (0.62, 0.58, 0.52, 1.0)
+_BLUE = (0.15, 0.35, 0.85, 1.0)
+_RED = (0.9, 0.12, 0.08, 1.0)
+_DARK = (0.08, 0.08, 0.1, 1.0)
+_STEEL = (0.75, 0.78, 0.82, 1.0)
+_ORANGE = (0.95, 0.5, 0.05, 1.0)
+_GREEN = (0.1, 0.55, 0.25, 1.0)
+_CREAM = (0.96, 0.94, 0.86, 1.0)
+_BROWN = (0.45, 0.25, 0.1, 1.0)
+
+
+@dataclass(frozen=True)
+class Part:
+    """One primitive geom of an object.
+
+    `kind` is "box" (size = half extents), "cylinder_x" (a cylinder along x: size = (radius,
+    x_from, x_to)) or "disc" (a vertical-axis cylinder: size = (radius, half height)).
+    `density` in kg/m^3; a part with `collides=False` is visual only (a marking), one with
+    `visible=False` collision only (a hull).
+    """
+
+    kind: str
+    size: tuple[float, ...]
+    pos: tuple[float, float, float]
+    rgba: tuple[float, float, float, float]
+    density: float = 1000.0
+    collides: bool = True
+    visible: bool = True  # False: a collision-only hull, drawn by visual-only parts instead
+
+
+@dataclass(frozen=True)
+class Rect:
+    """An axis-aligned rectangle in the object frame: centre and half extents (m)."""
+
+    cx: float
+    cy: float
+    hx: float
+    hy: float
+
+
+@dataclass(frozen=True)
+class GraspDesign:
+    """A designed optimum grasp: the point on the object and the closing-axis yaw."""
+
+    x: float  # object frame (m)
+    y: float  # object frame (m)
+    axis_yaw: float  # closing-axis yaw in the object frame (rad)
+
+
+@dataclass(frozen=True)
+class ObjectKind:
+    name: str
+    parts: tuple[Part, ...]
+    footprint: tuple[Rect, ...]  # union of rectangles covering the object seen from above
+    designs: dict[str, GraspDesign]
+    default_design: str
+
+    def design(self, name: str) -> GraspDesign:
+        """The named design; "center" means the kind's default design."""
+        key = self.default_design if name == "center" and name not in self.designs else name
+        return self.designs[key]
+
+
+_ACROSS = math.pi / 2  # closing axis across an object that lies along x
+
+
+def _cylinder() -> ObjectKind:
+    # A 3 cm x 17 cm wooden dowel (600 kg/m^3: 72 g) with a red cap on its +x ("right") end.
+    r, half = 0.015, 0.085
+    cap = 0.015
+    parts = (
+        Part("cylinder_x", (r, -half, half - cap), (0, 0, r), _BLUE, 600.0),
+        Part("cylinder_x", (r, half - cap, half), (0, 0, r), _RED, 600.0),
+    )
+    designs = {
+        "center": GraspDesign(0.0, 0.0, _ACROSS),
+        "left": GraspDesign(-0.05, 0.0, _ACROSS),  # toward the unmarked end
+        "right": GraspDesign(0.05, 0.0, _ACROSS),  # toward the red cap
+    }
+    return ObjectKind("cylinder", parts, (Rect(0, 0, half, r),), designs, "center")
+
+
+def _pen() -> ObjectKind:
+    # A 1 cm x 14 cm pen (12 g) with a black cap on its +x end; grasped at its balance point.
+    r, half = 0.005, 0.07
+    parts = (
+        Part("cylinder_x", (r, -half, half - 0.03), (0, 0, r), _GREEN, 1100.0),
+        Part("cylinder_x", (r, half - 0.03, half), (0, 0, r), _DARK, 1100.0),
+    )
+    designs = {"default": GraspDesign(0.0, 0.0, _ACROSS)}
+    return ObjectKind("pen", parts, (Rect(0, 0, half, r),), designs, "default")
+
+
+def _scissors() -> ObjectKind:
+    # Closed steel blades (10 cm) on +x, pivot at the origin, two orange plastic loops on -x;
+    # 6 mm thick, 75 g. Grasped across the blades just past the pivot, 4 mm from the centre
+    # of mass.
+    t = 0.003  # half thickness
+    loop_r, loop_x, loop_y = 0.018, -0.045, 0.02
+    # Collision: one box for blades and neck, one for both loops (a hull fills the gap
+    # between the loops, as the YCB scissors' hulls do); the round loops are drawn on top.
+    loops_hx, loops_hy = loop_r, loop_y + loop_r
+    parts = (
+        Part("box", (0.0625, 0.008, t), (0.0375, 0, t), _STEEL, 5000.0),
+        Part("box", (loops_hx, loops_hy, t), (loop_x, 0, t), _ORANGE, 1000.0, visible=False),
+        Part("disc", (loop_r, t), (loop_x, loop_y, t), _ORANGE, collides=False),
+        Part("disc", (loop_r, t), (loop_x, -loop_y, t), _ORANGE, collides=False),
+        Part("disc", (0.01, 0.0002), (loop_x, loop_y, 2 * t), TABLE_RGBA, collides=False),
+        Part("disc", (0.01, 0.0002), (loop_x, -loop_y, 2 * t), TABLE_RGBA, collides=False),
+        Part("disc", (0.006, 0.0004), (0, 0, 2 * t), _DARK, collides=False),
+    )
+    footprint = (Rect(0.0375, 0, 0.0625, 0.008), Rect(loop_x, 0, loops_hx, loops_hy))
+    designs = {"default": GraspDesign(0.025, 0.0, _ACROSS)}
+    return ObjectKind("scissors", parts, footprint, designs, "default")
+
+
+def _ladle() -> ObjectKind:
+    # A 24 cm ladle, ~140 g: a steel bowl (8 cm across) on +x and a black 16 cm handle, flat
+    # bottomed so it lies still. Grasped across the handle next to the bowl, 6 mm from the
+    # centre of mass (x = 11 mm), so the hold stays nearly level.
+    bowl_r, bowl_x = 0.04, 0.07
+    parts = (
+        Part("disc", (bowl_r, 0.012), (bowl_x, 0, 0.012), _STEEL, 600.0),
+        Part("box", (0.08, 0.008, 0.005), (-0.05, 0, 0.005), _DARK, 2700.0),
+        Part("disc", (0.032, 0.0004), (bowl_x, 0, 0.024), (0.5, 0.52, 0.56, 1), collides=False),
+    )
+    footprint = (Rect(bowl_x, 0, bowl_r, bowl_r), Rect(-0.05, 0, 0.08, 0.008))
+    designs = {"default": GraspDesign(0.005, 0.0, _ACROSS)}
+    return ObjectKind("ladle", parts, footprint, designs, "default")
+
+
+def _rice_paddle() -> ObjectKind:
+    # A 23 cm cream plastic rice paddle, ~85 g: an 8 cm blade on +x and a 15 cm handle.
+    # Grasped across the handle where it meets the blade, 8 mm from the centre of mass.
+    blade_r, blade_x = 0.04, 0.06
+    parts = (
+        Part("disc", (blade_r, 0.004), (blade_x, 0, 0.004), _CREAM, 1000.0),
+        Part("box", (0.075, 0.011, 0.006), (-0.045, 0, 0.006), _CREAM, 1000.0),
+        Part("box", (0.01, 0.0111, 0.0061), (-0.11, 0, 0.006), _BROWN, collides=False),
+    )
+    footprint = (Rect(blade_x, 0, blade_r, blade_r), Rect(-0.045, 0, 0.075, 0.011))
+    designs = {"default": GraspDesign(0.0, 0.0, _ACROSS)}
+    return ObjectKind("rice_paddle", parts, footprint, designs, "default")
+
+
+KINDS: dict[str, ObjectKind] = {
+    k.name: k for k in (_cylinder(), _pen(), _scissors(), _ladle(), _rice_paddle())
+}
+
+
+def design_names(kind: str) -> tuple[str, ...]:
+    """The design names of a kind (empty for an unknown kind)."""
+    return tuple(KINDS[kind].designs) if kind in KINDS else ()

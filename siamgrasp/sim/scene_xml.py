@@ -1,0 +1,173 @@
+"""The MJCF of the picking cell: table, `max_objects` object slots, gripper, two cameras.
+
+Names used by the world: bodies `obj{i}` (free joints `obj{i}_free`), the hand joints
+`hand_x`, `hand_y`, `hand_z` (fingertip height), `hand_yaw`, finger joints `finger_l` and
+`finger_r` (each the distance of its pad from the hand axis), the tendon `grip` (their sum:
+the pad gap), actuators `act_x`, `act_y`, `act_z`, `act_yaw`, `act_grip`, cameras `top`
+and `side` (camera 2 rides on the hand, looking along the closing axis at the pads, which
+is how a fixed camera sees an object the arm always presents in the same pose).
+"""
+
+from siamgrasp.sim.config import WorldConfig
+from siamgrasp.sim.objects import TABLE_RGBA, ObjectKind, Part
+
+# Contact bits: the table and objects collide with everything; the gripper's parts collide
+# with the table and objects but not with each other.
+_SCENE_BITS = 'contype="1" conaffinity="1"'
+# Damping on each object's free joint (N s/m and N m s/rad alike): negligible for linear
+# motion (a 72 g object's time constant is 36 s) but it stops a pushed cylinder rolling in a
+# few centimetres, as a real table's rolling resistance does.
+_ROLLING_DAMPING = 0.002
+_GRIPPER_BITS = 'contype="2" conaffinity="1"'
+_OBJECT_FRICTION = "0.8 0.00001 0.00001"
+
+
+def _fmt(values: tuple[float, ...] | list[float]) -> str:
+    return " ".join(f"{v:.6g}" for v in values)
+
+
+def _part_xml(part: Part) -> str:
+    rgba = f'rgba="{_fmt(part.rgba)}"' if part.visible else 'rgba="0 0 0 0" group="3"'
+    if part.collides:
+        physics = f'density="{part.density:.6g}" friction="{_OBJECT_FRICTION}" {_SCENE_BITS}'
+    else:
+        physics = 'contype="0" conaffinity="0" mass="0" density="0"'
+    if part.kind == "box":
+        shape = f'type="box" size="{_fmt(part.size)}" pos="{_fmt(part.pos)}"'
+    elif part.kind == "cylinder_x":
+        r, x0, x1 = part.size
+        _, y, z = part.pos
+        shape = f'type="cylinder" size="{r:.6g}" fromto="{_fmt((x0, y, z, x1, y, z))}"'
+    elif part.kind == "disc":
+        shape = f'type="cylinder" size="{_fmt(part.size)}" pos="{_fmt(part.pos)}"'
+    else:
+        raise ValueError(f"unknown part kind {part.kind!r}")
+    return f"<geom {shape} {rgba} {physics}/>"
+
+
+def _object_xml(kind: ObjectKind, index: int) -> str:
+    geoms = "\n      ".join(_part_xml(p) for p in kind.parts)
+    # Parked far below the table until reset places it.
+    return f"""
+    <body name="obj{index}" pos="{3 + index} 0 -50">
+      <joint name="obj{index}_free" type="free" damping="{_ROLLING_DAMPING}"/>
+      {geoms}
+    </body>"""
+
+
+def _gripper_xml(config: WorldConfig) -> str:
+    g = config.gripper
+    s = config.scene
+    half_open = g.opening / 2
+    t = g.finger_thickness / 2
+    w = g.finger_width / 2
+    h = g.finger_length / 2
+    pad = f'friction="{g.pad_friction:.6g} 0.005 0.0001" solref="0.004 1"'
+    # The lower 60 % of each finger is a compliant pad on a hinge about the closing axis:
+    # a held object's weight turns it by torque / stiffness, so an off-centre hold droops to
+    # a stable, offset-dependent angle (the camera-2 cue) instead of creeping by slippage.
+    pad_h = 0.6 * h
+    recess = 0.003  # the rigid upper finger sits back from the pad face: only pads touch
+    pivot_z = pad_h
+    pad_dz = 0.0
+    pad_joint = (
+        f'type="hinge" axis="1 0 0" stiffness="{g.pad_stiffness:.6g}" '
+        f'damping="{g.pad_damping:.6g}" range="-1.4 1.4" limited="true"'
+    )
+    palm_half = (half_open + g.finger_thickness + 0.005, 0.015, 0.01)
+    # Camera 2 looks along +x of the hand at the pads' lower part, where objects are held.
+    cam_z = min(0.015, g.finger_length / 2)
+    return f"""
+    <body name="hand" pos="0 0 0" gravcomp="1">
+      <joint name="hand_x" type="slide" axis="1 0 0" damping="400"/>
+      <joint name="hand_y" type="slide" axis="0 1 0" damping="400"/>
+      <joint name="hand_z" type="slide" axis="0 0 1" damping="2"/>
+      <joint name="hand_yaw" type="hinge" axis="0 0 1" damping="20"/>
+      <geom name="palm" type="box" size="{_fmt(palm_half)}"
+            pos="0 0 {g.finger_length + palm_half[2]:.6g}" mass="{g.hand_mass:.6g}"
+            rgba="0.25 0.25 0.28 1" {_GRIPPER_BITS}/>
+      <camera name="side" pos="{-s.side_distance:.6g} 0 {cam_z:.6g}" xyaxes="0 -1 0 0 0 1"
+              fovy="{s.side_fovy_deg:.6g}"/>
+      <body name="finger_l" gravcomp="1">
+        <joint name="finger_l" type="slide" axis="-1 0 0" range="0 {half_open:.6g}"
+               limited="true" damping="60"/>
+        <geom type="box" size="{_fmt((t, w, 0.4 * h))}" pos="{-t - recess:.6g} 0 {1.6 * h:.6g}"
+              mass="0.05" rgba="0.3 0.3 0.32 1" {_GRIPPER_BITS}/>
+        <body name="pad_l" pos="0 0 {pivot_z:.6g}" gravcomp="1">
+          <joint name="pad_l" {pad_joint}/>
+          <geom name="pad_l" type="box" size="{_fmt((t, w, pad_h))}" pos="{-t:.6g} 0 {pad_dz:.6g}"
+                mass="0.02" rgba="0.15 0.15 0.16 1" {pad} {_GRIPPER_BITS}/>
+        </body>
+      </body>
+      <body name="finger_r" gravcomp="1">
+        <joint name="finger_r" type="slide" axis="1 0 0" range="0 {half_open:.6g}"
+               limited="true" damping="60"/>
+        <geom type="box" size="{_fmt((t, w, 0.4 * h))}" pos="{t + recess:.6g} 0 {1.6 * h:.6g}"
+              mass="0.05" rgba="0.3 0.3 0.32 1" {_GRIPPER_BITS}/>
+        <body name="pad_r" pos="0 0 {pivot_z:.6g}" gravcomp="1">
+          <joint name="pad_r" {pad_joint}/>
+          <geom name="pad_r" type="box" size="{_fmt((t, w, pad_h))}" pos="{t:.6g} 0 {pad_dz:.6g}"
+                mass="0.02" rgba="0.15 0.15 0.16 1" {pad} {_GRIPPER_BITS}/>
+        </body>
+      </body>
+    </body>"""
+
+
+def _actuators_xml(config: WorldConfig) -> str:
+    g = config.gripper
+    # Stiff position servos for the arm; the z servo is force-limited so a finger landing
+    # on an object stops instead of crushing it. The grip servo acts on the pad gap with a
+    # per-finger force limit: its target is 0 (closed), so it squeezes with max_force.
+    return f"""
+    <position name="act_x" joint="hand_x" kp="40000"/>
+    <position name="act_y" joint="hand_y" kp="40000"/>
+    <position name="act_z" joint="hand_z" kp="8000" kv="140" forcelimited="true"
+              forcerange="{-g.max_push:.6g} {g.max_push:.6g}"/>
+    <position name="act_yaw" joint="hand_yaw" kp="400"/>
+    <position name="act_grip" tendon="grip" kp="3000" ctrlrange="0 {g.opening:.6g}"
+              ctrllimited="true" forcelimited="true"
+              forcerange="{-g.max_force:.6g} {g.max_force:.6g}"/>"""
+
+
+def build_scene_xml(config: WorldConfig, kind: ObjectKind) -> str:
+    """The complete MJCF document of the cell for `config`, with object slots of `kind`."""
+    s = config.scene
+    p = config.physics
+    n = config.image_size
+    objects = "".join(_object_xml(kind, i) for i in range(config.max_objects))
+    top_z = s.top_camera_height
+    return f"""<mujoco model="siamgrasp_cell">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{p.timestep:.6g}" cone="elliptic" impratio="{p.impratio:.6g}"
+          noslip_iterations="0" integrator="implicitfast"/>
+  <visual>
+    <global offwidth="{max(n, 640)}" offheight="{max(n, 480)}"/>
+    <quality shadowsize="0" offsamples="0"/>
+    <headlight ambient="0.3 0.3 0.3" diffuse="0.3 0.3 0.3" specular="0 0 0"/>
+    <map znear="0.01" zfar="{max(20.0, 4 * top_z):.6g}"/>
+  </visual>
+  <asset>
+    <texture name="sky" type="skybox" builtin="flat" rgb1="0.86 0.88 0.9" rgb2="0.86 0.88 0.9"
+             width="8" height="8"/>
+  </asset>
+  <worldbody>
+    <light name="sun" directional="true" pos="0 0 2" dir="0 0 -1" castshadow="false"
+           diffuse="0.4 0.4 0.4" specular="0 0 0"/>
+    <geom name="table" type="plane" size="{s.table_half:.6g} {s.table_half:.6g} 0.01"
+          rgba="{_fmt(TABLE_RGBA)}" friction="0.6 0.00001 0.00001" {_SCENE_BITS}/>
+    <camera name="top" pos="0 0 {top_z:.6g}" projection="orthographic" fovy="{s.view_extent:.6g}"/>
+    {_gripper_xml(config)}
+    {objects}
+  </worldbody>
+  <tendon>
+    <fixed name="grip">
+      <joint joint="finger_l" coef="1"/>
+      <joint joint="finger_r" coef="1"/>
+    </fixed>
+  </tendon>
+  <equality>
+    <joint joint1="finger_l" joint2="finger_r" polycoef="0 1 0 0 0"/>
+  </equality>
+  <actuator>{_actuators_xml(config)}
+  </actuator>
+</mujoco>"""

@@ -1,0 +1,319 @@
+"""PickingWorld: the simulated robot cell (MuJoCo), implementing `GraspingRobot`.
+
+A trial: the hand appears above (x, y) at the descent start with the pads `opening` apart,
+descends top-down to the fixed approach height, closes with a force limit, lifts, holds
+for a fixed number of steps and judges success from the pad gap, as the paper does. A
+held object is shown to camera 2, then taken out of the scene.
+
+theta is the yaw of the closing axis (finger to finger) in the table frame, radians,
+counter-clockwise from +x; grasps are symmetric modulo pi.
+"""
+
+import dataclasses
+import math
+
+import mujoco
+import numpy as np
+
+from siamgrasp.errors import ConfigError, PhysicsFault
+from siamgrasp.sim.camera import TopCamera, wrap_half_turn
+from siamgrasp.sim.config import DEFAULT_DESIGN, WorldConfig
+from siamgrasp.sim.interface import GraspOutcome, GraspPose, Observation
+from siamgrasp.sim.objects import KINDS, GraspDesign
+from siamgrasp.sim.sampling import Placement, sample_placements
+from siamgrasp.sim.scene_xml import build_scene_xml
+
+# Condition (1) of the paper: success within these of the designed optimum.
+STRICT_POSITION_CM = 1.0
+STRICT_ANGLE_DEG = 5.0
+
+_HAND_PARK = (0.6, 0.0, 0.3)  # hand position out of camera 1's view between trials (m)
+_REST_DROP = 0.0005  # objects start this far above the table (m)
+_SETTLE_DRIFT = 0.02  # a placement that moves farther while settling is redrawn (m)
+_LIFTED_FRACTION = 0.5  # an object higher than this fraction of the lift counts as held
+
+
+def _yaw_quat(yaw: float) -> np.ndarray:
+    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+
+
+def _smoothstep(k: int, n: int) -> float:
+    s = (k + 1) / n
+    return s * s * (3 - 2 * s)
+
+
+class PickingWorld:
+    """The simulated cell; see the module docstring. Not thread-safe (one MjData)."""
+
+    def __init__(self, config: WorldConfig) -> None:
+        self.config = config
+        self._kind = KINDS[config.object]
+        name = self._kind.default_design if config.optimum == DEFAULT_DESIGN else config.optimum
+        self._design_name = name if name in self._kind.designs else self._kind.default_design
+        self._design: GraspDesign = self._kind.design(self._design_name)
+        self.model = mujoco.MjModel.from_xml_string(build_scene_xml(config, self._kind))
+        self.data = mujoco.MjData(self.model)
+        self._renderer = mujoco.Renderer(self.model, config.image_size, config.image_size)
+        flags = self._renderer.scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        self._camera = TopCamera(
+            image_size=config.image_size,
+            extent=config.scene.view_extent,
+            opening=config.gripper.opening,
+            finger_width=config.gripper.finger_width,
+        )
+        self._index_model()
+        self._active: list[int] = []  # object slots on the table, in reset order
+        self._steps = 0  # physics steps taken since the last reset (for the benchmark)
+
+    # ----------------------------------------------------------------- model indices
+    def _index_model(self) -> None:
+        m = self.model
+
+        def qadr(joint: str) -> int:
+            return int(m.jnt_qposadr[m.joint(joint).id])
+
+        def dadr(joint: str) -> int:
+            return int(m.jnt_dofadr[m.joint(joint).id])
+
+        hand = ("hand_x", "hand_y", "hand_z", "hand_yaw", "finger_l", "finger_r", "pad_l", "pad_r")
+        self._hand_q = np.array([qadr(j) for j in hand])
+        self._hand_d = np.array([dadr(j) for j in hand])
+        self._act = {a: m.actuator(a).id for a in ("act_x", "act_y", "act_z", "act_yaw")}
+        self._act_grip = m.actuator("act_grip").id
+        n = self.config.max_objects
+        self._obj_body = [m.body(f"obj{i}").id for i in range(n)]
+        self._obj_q = [qadr(f"obj{i}_free") for i in range(n)]
+        self._obj_d = [dadr(f"obj{i}_free") for i in range(n)]
+
+    # ----------------------------------------------------------------- public API
+    @property
+    def camera(self) -> TopCamera:
+        return self._camera
+
+    @property
+    def workspace(self) -> tuple[float, float, float, float]:
+        """(x_min, x_max, y_min, y_max) of random object centres (m)."""
+        h = self.config.scene.workspace_half
+        return (-h, h, -h, h)
+
+    @property
+    def n_objects_left(self) -> int:
+        return len(self._active)
+
+    @property
+    def object_indices_left(self) -> list[int]:
+        """Scene indices of the objects on the table, in the order of optimum_grasps()."""
+        return list(self._active)
+
+    @property
+    def steps_taken(self) -> int:
+        """Physics steps since the last reset began (reset's own settling included)."""
+        return self._steps
+
+    def reset(self, seed: int, n_objects: int) -> Observation:
+        """A new scene of `n_objects` objects at random poses from default_rng(seed), settled."""
+        if not isinstance(n_objects, int) or not 1 <= n_objects <= self.config.max_objects:
+            raise ConfigError(
+                f"n_objects must be an int in [1, {self.config.max_objects}], got {n_objects!r}"
+            )
+        rng = np.random.default_rng(seed)
+        self._steps = 0
+        for _attempt in range(self.config.physics.settle_retries + 1):
+            placements = sample_placements(
+                rng, self._kind, self._design_name, n_objects, self.config
+            )
+            self._load(placements)
+            if self._settle(placements):
+                return self.observe()
+        raise PhysicsFault(
+            f"scene (seed {seed}, {n_objects} objects) did not settle after "
+            f"{self.config.physics.settle_retries + 1} placements"
+        )
+
+    def observe(self) -> Observation:
+        """Camera 1 now."""
+        return Observation(top=self._render("top"), n_objects=len(self._active))
+
+    def observe_side(self) -> np.ndarray:
+        """Camera 2 now, (H, W, 3) uint8 (grasp() takes it while the object is held)."""
+        return self._render("side")
+
+    def optimum_grasps(self) -> list[GraspPose]:
+        """The designed optimum grasp of every object on the table (object_indices_left order)."""
+        return [self._optimum_of(i) for i in self._active]
+
+    def grasp(self, x: float, y: float, theta: float) -> GraspOutcome:
+        """One trial at (x, y, theta): descend, close, lift, judge, show camera 2, remove."""
+        g = self.config.gripper
+        p = self.config.physics
+        theta = wrap_half_turn(float(theta))
+        optima = {i: self._optimum_of(i) for i in self._active}
+        self._place_hand(float(x), float(y), g.descent_start, theta, g.opening)
+        self._ramp_z(g.descent_start, g.approach_height, p.descend_steps, "descent")
+        self.data.ctrl[self._act_grip] = 0.0
+        self._run(p.close_steps, "closing")
+        # noslip only while something may hang in the pads: it stops slow creep there and
+        # is most of a step's cost, so the table-bound phases run without it.
+        self.model.opt.noslip_iterations = p.noslip_iterations
+        self._ramp_z(g.approach_height, g.lift_height, p.lift_steps, "lift")
+        self._run(p.hold_steps, "hold")
+        self.model.opt.noslip_iterations = 0
+        width = float(self.data.qpos[self._hand_q[4]] + self.data.qpos[self._hand_q[5]])
+        success = width > g.success_width
+        held = [i for i in self._active if self._object_z(i) > _LIFTED_FRACTION * g.lift_height]
+        side = self._render("side") if success else None
+        picked = self._nearest(held, optima, x, y) if success and held else -1
+        tilt = self._tilt_deg(picked) if picked >= 0 else float("nan")
+        target = picked if picked >= 0 else self._nearest(self._active, optima, x, y)
+        if success:
+            for i in held:
+                self._park_object(i)
+        else:
+            self.data.ctrl[self._act_grip] = g.opening
+            self._run(p.release_steps, "release")
+        self._park_hand()
+        outcome = self._outcome(success, width, side, target, optima, GraspPose(x, y, theta))
+        return dataclasses.replace(outcome, tilt_deg=tilt)
+
+    # ----------------------------------------------------------------- scene set-up
+    def _load(self, placements: list[Placement]) -> None:
+        """Full state reset, then the objects at their placements and the hand parked."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.model.opt.noslip_iterations = 0
+        self._active = list(range(len(placements)))
+        for i in range(self.config.max_objects):
+            if i < len(placements):
+                pl = placements[i]
+                self._set_object(i, (pl.x, pl.y, _REST_DROP), _yaw_quat(pl.yaw), gravity=True)
+            else:
+                self._park_object(i)
+        self._park_hand()
+
+    def _settle(self, placements: list[Placement]) -> bool:
+        """Run the settle steps; True if every object stayed near its placement and is at rest."""
+        p = self.config.physics
+        try:
+            self._run(p.settle_steps, "settling")
+        except PhysicsFault:
+            return False
+        for i, pl in zip(self._active, placements, strict=True):
+            pos = self.data.xpos[self._obj_body[i]]
+            if math.hypot(pos[0] - pl.x, pos[1] - pl.y) > _SETTLE_DRIFT:
+                return False
+            d = self._obj_d[i]
+            if np.abs(self.data.qvel[d : d + 6]).max() > p.settle_speed:
+                return False
+        return True
+
+    def _set_object(
+        self, i: int, pos: tuple[float, float, float], quat: np.ndarray, gravity: bool
+    ) -> None:
+        q, d = self._obj_q[i], self._obj_d[i]
+        self.data.qpos[q : q + 3] = pos
+        self.data.qpos[q + 3 : q + 7] = quat
+        self.data.qvel[d : d + 6] = 0.0
+        # A parked object floats (gravity compensated) far below the table, out of all views.
+        self.model.body_gravcomp[self._obj_body[i]] = 0.0 if gravity else 1.0
+
+    def _park_object(self, i: int) -> None:
+        self._set_object(i, (3.0 + i, 0.0, -50.0), _yaw_quat(0.0), gravity=False)
+        if i in self._active:
+            self._active.remove(i)
+        mujoco.mj_forward(self.model, self.data)
+
+    def _place_hand(self, x: float, y: float, z: float, yaw: float, gap: float) -> None:
+        """Put the hand (and its servo targets) at a pose, at rest, pads `gap` apart."""
+        values = (x, y, z, yaw, gap / 2, gap / 2, 0.0, 0.0)
+        self.data.qpos[self._hand_q] = values
+        self.data.qvel[self._hand_d] = 0.0
+        for name, v in zip(self._act, values[:4], strict=True):
+            self.data.ctrl[self._act[name]] = v
+        self.data.ctrl[self._act_grip] = gap
+        mujoco.mj_forward(self.model, self.data)
+
+    def _park_hand(self) -> None:
+        self._place_hand(*_HAND_PARK, 0.0, self.config.gripper.opening)
+
+    # ----------------------------------------------------------------- stepping
+    def _ramp_z(self, z0: float, z1: float, steps: int, phase: str) -> None:
+        act = self._act["act_z"]
+        for k in range(steps):
+            self.data.ctrl[act] = z0 + (z1 - z0) * _smoothstep(k, steps)
+            mujoco.mj_step(self.model, self.data)
+        self._steps += steps
+        self._check(phase)
+
+    def _run(self, steps: int, phase: str) -> None:
+        for _ in range(steps):
+            mujoco.mj_step(self.model, self.data)
+        self._steps += steps
+        self._check(phase)
+
+    def _check(self, phase: str) -> None:
+        """Raise PhysicsFault on a diverged state or an object that left the table."""
+        d = self.data
+        unstable = (
+            d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+            + d.warning[mujoco.mjtWarning.mjWARN_BADQPOS].number
+            + d.warning[mujoco.mjtWarning.mjWARN_BADQVEL].number
+        )
+        if unstable or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            raise PhysicsFault(f"simulation diverged during {phase} (NaN or unstable state)")
+        half = self.config.scene.table_half
+        lifted = _LIFTED_FRACTION * self.config.gripper.lift_height
+        for i in self._active:
+            x, y, z = d.xpos[self._obj_body[i]]
+            if abs(x) > half or abs(y) > half or z < -0.01 or z > lifted + 0.2:
+                raise PhysicsFault(
+                    f"object {i} left the table during {phase} at ({x:.3f}, {y:.3f})"
+                )
+
+    # ----------------------------------------------------------------- ground truth
+    def _object_z(self, i: int) -> float:
+        return float(self.data.xpos[self._obj_body[i]][2])
+
+    def _tilt_deg(self, i: int) -> float:
+        """How far object i's long (x) axis points away from level (deg)."""
+        x_axis_z = self.data.xmat[self._obj_body[i]][6]
+        return math.degrees(math.asin(min(1.0, abs(float(x_axis_z)))))
+
+    def _optimum_of(self, i: int) -> GraspPose:
+        """Object i's designed optimum grasp in the table frame, from its current pose."""
+        b = self._obj_body[i]
+        pos, rot = self.data.xpos[b], self.data.xmat[b].reshape(3, 3)
+        d = self._design
+        x = pos[0] + rot[0, 0] * d.x + rot[0, 1] * d.y
+        y = pos[1] + rot[1, 0] * d.x + rot[1, 1] * d.y
+        yaw = math.atan2(rot[1, 0], rot[0, 0])
+        return GraspPose(float(x), float(y), wrap_half_turn(yaw + d.axis_yaw))
+
+    @staticmethod
+    def _nearest(candidates: list[int], optima: dict[int, GraspPose], x: float, y: float) -> int:
+        if not candidates:
+            return -1
+        return min(candidates, key=lambda i: math.hypot(optima[i].x - x, optima[i].y - y))
+
+    def _outcome(
+        self,
+        success: bool,
+        width: float,
+        side: np.ndarray | None,
+        target: int,
+        optima: dict[int, GraspPose],
+        tried: GraspPose,
+    ) -> GraspOutcome:
+        if target < 0:
+            nan = float("nan")
+            return GraspOutcome(success, width, side, False, nan, nan, -1, GraspPose(nan, nan, nan))
+        opt = optima[target]
+        pos_cm = 100.0 * math.hypot(tried.x - opt.x, tried.y - opt.y)
+        ang_deg = math.degrees(abs(wrap_half_turn(tried.theta - opt.theta)))
+        strict = success and pos_cm <= STRICT_POSITION_CM and ang_deg <= STRICT_ANGLE_DEG
+        return GraspOutcome(success, width, side, strict, pos_cm, ang_deg, target, opt)
+
+    # ----------------------------------------------------------------- rendering
+    def _render(self, camera: str) -> np.ndarray:
+        self._renderer.update_scene(self.data, camera=camera)
+        return self._renderer.render().copy()

@@ -1,0 +1,123 @@
+"""The SN of Table I: config validation, shapes, output range, preprocessing, augmentation."""
+
+import numpy as np
+import pytest
+import torch
+
+from siamgrasp.errors import ConfigError, DatasetError
+from siamgrasp.models.siamese import (
+    SiameseConfig,
+    SiameseNet,
+    augment,
+    feature_side,
+    to_input,
+)
+
+torch.set_num_threads(1)
+
+
+def test_table_i_layers_and_parameter_count() -> None:
+    cfg = SiameseConfig()
+    net = SiameseNet(cfg)
+    convs = [m for m in net.modules() if isinstance(m, torch.nn.Conv2d)]
+    fcs = [m for m in net.modules() if isinstance(m, torch.nn.Linear)]
+    assert [c.out_channels for c in convs] == [20, 50]
+    assert all(
+        c.kernel_size == (5, 5) and c.stride == (1, 1) and c.padding == (1, 1) for c in convs
+    )
+    assert [f.out_features for f in fcs] == [500, 10, 2]
+    # 64 -> conv 62 -> pool 31 -> conv 29 -> pool 14
+    assert feature_side(cfg) == 14
+    assert fcs[0].in_features == 50 * 14 * 14
+    # the paper's 300 x 300: 298 -> 149 -> 147 -> 73, fc 500 alone ~133M weights
+    assert 50 * feature_side(SiameseConfig(input_size=300)) ** 2 * 500 == 133_225_000
+
+
+def test_embeddings_have_shape_and_range_in_every_mode() -> None:
+    cfg = SiameseConfig(input_size=32)
+    net = SiameseNet(cfg, seed=3)
+    x = torch.rand(5, 3, 32, 32, generator=torch.Generator().manual_seed(0))
+    torch.set_grad_enabled(False)
+    for mode in (net.train, net.eval):
+        mode()
+        f1, f2 = net(x, x.flip(0))
+        assert f1.shape == f2.shape == (5, 2)
+        assert float(f1.abs().max()) <= 1.0
+        assert torch.allclose(f1, net.embed(x)) and torch.allclose(f2, net.embed(x.flip(0)))
+    # huge inputs saturate the tanh but stay in [-1, 1]
+    assert float(net.embed(x * 1e4).abs().max()) <= 1.0
+    torch.set_grad_enabled(True)
+
+
+def test_init_is_seeded_not_global() -> None:
+    cfg = SiameseConfig(input_size=32)
+    a, b, c = SiameseNet(cfg, seed=1), SiameseNet(cfg, seed=1), SiameseNet(cfg, seed=2)
+    torch.manual_seed(123)  # the global RNG must not matter
+    d = SiameseNet(cfg, seed=1)
+    for name, tensor in a.state_dict().items():
+        assert torch.equal(tensor, b.state_dict()[name])
+        assert torch.equal(tensor, d.state_dict()[name])
+    assert not torch.equal(a.head[0].weight, c.head[0].weight)
+
+
+def test_embed_rejects_wrong_input_size() -> None:
+    net = SiameseNet(SiameseConfig(input_size=32))
+    with pytest.raises(DatasetError, match="32, 32"):
+        net.embed(torch.zeros(1, 3, 64, 64))
+
+
+def test_to_input_resizes_by_area_and_scales() -> None:
+    image = np.zeros((1, 4, 4, 3), dtype=np.uint8)
+    image[0, :2, :2, 0] = [[0, 100], [200, 40]]  # INTER_AREA averages to 85
+    image[0, 2:, 2:] = 255
+    x = to_input(image, 2)
+    assert x.shape == (1, 3, 2, 2) and x.dtype == torch.float32
+    assert float(x[0, 0, 0, 0]) == pytest.approx(85 / 255)
+    assert torch.allclose(x[0, :, 1, 1], torch.ones(3))
+    assert float(x[0, 1, 0, 0]) == 0.0
+    batch = to_input(np.full((3, 96, 96, 3), 128, dtype=np.uint8), 64)
+    assert batch.shape == (3, 3, 64, 64)
+    with pytest.raises(DatasetError, match="uint8"):
+        to_input(np.zeros((1, 4, 4, 3), dtype=np.float32), 2)
+    with pytest.raises(DatasetError, match="N, H, W, 3"):
+        to_input(np.zeros((4, 4, 3), dtype=np.uint8), 2)
+
+
+def test_augment_is_mild_seeded_and_optional() -> None:
+    cfg = SiameseConfig(input_size=32)
+    x = torch.rand(4, 3, 32, 32, generator=torch.Generator().manual_seed(0))
+    a = augment(x, cfg, torch.Generator().manual_seed(7))
+    b = augment(x, cfg, torch.Generator().manual_seed(7))
+    c = augment(x, cfg, torch.Generator().manual_seed(8))
+    assert torch.equal(a, b) and not torch.equal(a, c)
+    assert float(a.min()) >= 0.0 and float(a.max()) <= 1.0
+    off = SiameseConfig(input_size=32, augment=False)
+    assert torch.equal(augment(x, off, torch.Generator().manual_seed(7)), x)
+    # a flat image stays flat up to brightness and noise: mild
+    flat = torch.full((1, 3, 32, 32), 0.5)
+    assert float((augment(flat, cfg, torch.Generator().manual_seed(1)) - 0.5).abs().mean()) < 0.1
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("input_size", 8, "input_size"),
+        ("input_size", 64.0, "input_size"),
+        ("margin", 0.0, "margin"),
+        ("norm", "softmax", "norm"),
+        ("conv_channels", (20,), "conv_channels"),
+        ("optimum_anchor_fraction", 1.5, "optimum_anchor_fraction"),
+        ("pixel_threshold", 255, "pixel_threshold"),
+        ("lr", float("nan"), "lr"),
+    ],
+)
+def test_config_rejects_bad_values(field: str, value: object, match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        SiameseConfig(**{field: value})
+
+
+def test_config_round_trips_through_json_dict() -> None:
+    cfg = SiameseConfig(input_size=96, norm="minmax", fc_dims=(400, 10))
+    assert SiameseConfig.from_dict(cfg.to_dict()) == cfg
+    with pytest.raises(ConfigError, match="unknown"):
+        SiameseConfig.from_dict({**cfg.to_dict(), "dropout": 0.5})

@@ -1,0 +1,90 @@
+"""SN training: determinism, divergence, and a learning check on synthetic camera-2 images."""
+
+import numpy as np
+import pytest
+import torch
+
+from siamgrasp.errors import DatasetError, TrainingDiverged
+from siamgrasp.models.grasp_score import ranking_figures
+from siamgrasp.models.siamese import SiameseConfig, SiameseNet
+from siamgrasp.models.sn_training import pretrain, score_images, train_on_trials
+from siamgrasp.models.synthetic import SyntheticSideCamera, side_images
+from siamgrasp.models.teaching import calibrate
+
+torch.set_num_threads(1)
+CAMERA = SyntheticSideCamera(size=96)
+
+
+def _presamples(seed: int, n: int = 15) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """n optimum pre-samples (|offset| < 0.3 cm) and n slightly sub-optimal (1.5-3 cm)."""
+    rng = np.random.default_rng(seed)
+    offsets = np.r_[rng.uniform(-0.3, 0.3, n), rng.choice([-1, 1], n) * rng.uniform(1.5, 3, n)]
+    flags = np.r_[np.ones(n, bool), np.zeros(n, bool)]
+    return side_images(offsets, CAMERA, seed + 1), flags, offsets
+
+
+def _state_bytes(net: SiameseNet) -> bytes:
+    return b"".join(t.numpy().tobytes() for t in net.state_dict().values())
+
+
+def _small_run(seed: int) -> SiameseNet:
+    cfg = SiameseConfig(input_size=32, batch_pairs=8, pretrain_steps=4, train_steps=4)
+    images, flags, _ = _presamples(0, n=4)
+    trials = side_images(np.array([-4.0, -1.0, 0.5, 2.0, 4.5]), CAMERA, 9)
+    teaching = calibrate(images[flags], images[~flags])
+    net = SiameseNet(cfg, seed=0)
+    pretrain(net, images, flags, cfg, seed)
+    train_on_trials(net, images, flags, trials, teaching, cfg, seed)
+    return net
+
+
+def test_training_is_deterministic_for_a_seed() -> None:
+    first, again, other = _small_run(1), _small_run(1), _small_run(2)
+    assert _state_bytes(first) == _state_bytes(again)
+    assert _state_bytes(first) != _state_bytes(other)
+    assert _state_bytes(first) != _state_bytes(SiameseNet(first.cfg, seed=0))  # it trained
+
+
+def test_huge_learning_rate_raises_training_diverged() -> None:
+    cfg = SiameseConfig(input_size=32, batch_pairs=8, pretrain_steps=20, lr=1e30)
+    images, flags, _ = _presamples(0, n=4)
+    with pytest.raises(TrainingDiverged, match=r"SN (loss became nan at step \d+|weight)"):
+        pretrain(SiameseNet(cfg), images, flags, cfg, seed=0)
+
+
+def test_training_needs_both_pre_sample_groups() -> None:
+    cfg = SiameseConfig(input_size=32, pretrain_steps=1)
+    images, flags, _ = _presamples(0, n=3)
+    with pytest.raises(DatasetError, match="at least 2 optimum and 1 sub-optimum"):
+        pretrain(SiameseNet(cfg), images, np.ones(len(flags), bool), cfg, seed=0)
+
+
+def test_score_images_shapes_and_norm() -> None:
+    cfg = SiameseConfig(input_size=32, norm="minmax")
+    images, flags, _ = _presamples(0, n=3)
+    S, D = score_images(SiameseNet(cfg), images, images[flags], cfg)
+    assert S.shape == D.shape == (6,)
+    assert S.max() == 1.0 and S.min() == 0.0 and (D >= 0).all()
+    S_empty, _ = score_images(SiameseNet(cfg), images[:0], images[flags], cfg)
+    assert S_empty.shape == (0,)
+
+
+def test_scores_rank_synthetic_grasps_by_their_offset() -> None:
+    """Pre-train on pre-samples, train on trials labelled by pixel differences, then S of
+    unseen images must fall with |offset| (Spearman <= -0.6) and find offsets < 1 cm."""
+    cfg = SiameseConfig(input_size=32, batch_pairs=16, pretrain_steps=100, train_steps=200)
+    images, flags, _ = _presamples(0)
+    teaching = calibrate(images[flags], images[~flags])
+    assert teaching.balanced_accuracy == 1.0
+    rng = np.random.default_rng(5)
+    trials = side_images(rng.uniform(-5, 5, 60), CAMERA, 6)
+    test_offsets = rng.uniform(-5, 5, 80)
+    test_images = side_images(test_offsets, CAMERA, 7)
+    net = SiameseNet(cfg, seed=0)
+    pretrain(net, images, flags, cfg, seed=0)
+    history = train_on_trials(net, images, flags, trials, teaching, cfg, seed=0)
+    assert len(history) == 200 and 0.0 < np.mean([h["frac_different"] for h in history]) < 1.0
+    S, _ = score_images(net, test_images, images[flags], cfg)
+    figures = ranking_figures(S, np.abs(test_offsets), np.abs(test_offsets) < 1.0)
+    assert figures["spearman"] <= -0.6, figures
+    assert figures["roc_auc"] >= 0.85, figures

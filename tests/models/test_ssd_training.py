@@ -1,0 +1,134 @@
+"""Training: determinism, divergence, continued (online) training, and learning on bars."""
+
+import dataclasses
+import math
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from siamgrasp.errors import DatasetError, TrainingDiverged
+from siamgrasp.models.ssd import (
+    GraspSample,
+    SSDConfig,
+    SSDTrainer,
+    build_ssd,
+    load_ssd,
+    predict,
+    save_ssd,
+    train_ssd,
+)
+from siamgrasp.models.ssd.geometry import angle_difference
+
+torch.set_num_threads(1)
+
+TINY = SSDConfig(width=4, input_size=64, batch_size=4)
+
+
+def bar_sample(rng: np.random.Generator, size: int = 128) -> GraspSample:
+    """A dark bar (44 x 9 px) at a random place and angle; the grasp box sits across it."""
+    image = np.full((size, size, 3), (200, 190, 170), np.uint8)
+    cx, cy = rng.uniform(30, size - 30, 2)
+    phi = rng.uniform(-math.pi / 2, math.pi / 2)  # the bar's long axis
+    corners = cv2.boxPoints(((cx, cy), (44, 9), math.degrees(phi)))
+    cv2.fillPoly(image, [np.round(corners * 16).astype(np.int32)], (40, 60, 160), cv2.LINE_AA, 4)
+    # The gripper closes across the bar: its w axis is perpendicular to the bar.
+    theta = (phi + math.pi) % math.pi - math.pi / 2
+    return GraspSample(image, np.array([cx, cy, 22.0, 10.0, theta]), 1.0, 1)
+
+
+def bar_set(seed: int, n: int, size: int = 128) -> list[GraspSample]:
+    rng = np.random.default_rng(seed)
+    return [bar_sample(rng, size) for _ in range(n)]
+
+
+def test_same_seed_gives_identical_weights_and_losses() -> None:
+    samples = bar_set(0, 6, size=80)
+    runs = []
+    for _ in range(2):
+        model = build_ssd(TINY, seed=1)
+        history = train_ssd(model, samples, TINY, iterations=3, seed=9)
+        runs.append((model.state_dict(), history))
+    (a, ha), (b, hb) = runs
+    assert ha == hb and [h["iteration"] for h in ha] == [1.0, 2.0, 3.0]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    other = build_ssd(TINY, seed=1)
+    train_ssd(other, samples, TINY, iterations=3, seed=10)
+    assert not all(torch.equal(a[k], other.state_dict()[k]) for k in a)
+
+
+def test_training_continues_a_run_and_a_loaded_checkpoint(tmp_path) -> None:
+    samples = bar_set(1, 5, size=80)
+    one_go = SSDTrainer(build_ssd(TINY, 2), TINY, seed=3)
+    one_go.train(samples, 4)
+    in_parts = SSDTrainer(build_ssd(TINY, 2), TINY, seed=3)
+    in_parts.train(samples, 2)
+    in_parts.train(samples, 2)  # Algorithm 1: train, collect, train again on the same run
+    assert in_parts.iteration == 4
+    a, b = one_go.model.state_dict(), in_parts.model.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    save_ssd(tmp_path / "c", in_parts.model, TINY)
+    loaded, cfg = load_ssd(tmp_path / "c")
+    before = {k: v.clone() for k, v in loaded.state_dict().items()}
+    history = train_ssd(loaded, samples + bar_set(2, 2, size=80), cfg, iterations=2, seed=4)
+    assert len(history) == 2 and all(math.isfinite(h["loss"]) for h in history)
+    assert not torch.equal(
+        before["loc_head.convs.0.weight"], loaded.state_dict()["loc_head.convs.0.weight"]
+    )
+
+
+def test_nan_loss_raises_training_diverged_without_applying_the_step() -> None:
+    model = build_ssd(TINY, 0)
+    with torch.no_grad():
+        model.conf_head.convs[0].bias[0] = float("nan")
+    before = model.loc_head.convs[0].weight.clone()
+    with pytest.raises(TrainingDiverged, match="iteration 1"):
+        train_ssd(model, bar_set(0, 2, size=64), TINY, iterations=1, seed=0)
+    assert torch.equal(before, model.loc_head.convs[0].weight)
+
+
+def test_malformed_samples_are_refused() -> None:
+    good = bar_set(0, 1, size=64)[0]
+    model = build_ssd(TINY, 0)
+    with pytest.raises(DatasetError, match="at least one"):
+        train_ssd(model, [], TINY, 1, 0)
+    with pytest.raises(DatasetError, match="S must be"):
+        train_ssd(model, [good._replace(score=1.5)], TINY, 1, 0)
+    with pytest.raises(DatasetError, match="K must be"):
+        train_ssd(model, [good._replace(n_objects=0)], TINY, 1, 0)
+    with pytest.raises(DatasetError, match="uint8"):
+        train_ssd(model, [good._replace(image=good.image.astype(np.float32))], TINY, 1, 0)
+
+
+def test_loss_halves_within_a_short_run() -> None:
+    cfg = SSDConfig(width=8, batch_size=8)
+    model = build_ssd(cfg, seed=0)
+    history = train_ssd(model, bar_set(3, 20), cfg, iterations=80, seed=0)
+    first = np.mean([h["loss"] for h in history[:3]])
+    last = np.mean([h["loss"] for h in history[-10:]])
+    assert last < 0.5 * first, (first, last)
+
+
+def test_small_ssd_learns_to_grasp_bars_on_held_out_images() -> None:
+    cfg = SSDConfig(width=16)
+    model = build_ssd(cfg, seed=0)
+    train_ssd(model, bar_set(0, 20), cfg, iterations=180, seed=0)
+    held_out = bar_set(100, 20)  # other seeds than the training images
+    hits = 0
+    for sample in held_out:
+        candidates = predict(model, sample.image, cfg)
+        if not candidates:
+            continue
+        top = np.array(candidates[0].box)
+        offset = float(np.hypot(*(top[:2] - sample.box[:2])))
+        angle = math.degrees(float(angle_difference(top[4], sample.box[4])))
+        hits += offset < 3.0 and angle < 10.0
+    assert hits >= 17, hits  # measured: 20 of 20 for model seeds 0 and 1 (25-40 s)
+
+
+def test_config_validates_training_settings() -> None:
+    with pytest.raises(Exception, match="batch_size"):
+        dataclasses.replace(TINY, batch_size=0)
+    with pytest.raises(Exception, match="neg_pos_ratio"):
+        dataclasses.replace(TINY, neg_pos_ratio=0)

@@ -1,0 +1,93 @@
+"""The pixel-difference teaching signal on tiny hand-made images."""
+
+import numpy as np
+import pytest
+
+from siamgrasp.datasets.records import LABEL_DIFFERENT, LABEL_SAME
+from siamgrasp.errors import ConfigError, DatasetError
+from siamgrasp.models.teaching import (
+    TeachingSignal,
+    best_count_threshold,
+    calibrate,
+    pixel_difference_count,
+)
+
+
+def test_count_uses_max_over_channels_and_a_strict_threshold() -> None:
+    a = np.zeros((2, 3, 3), dtype=np.uint8)
+    b = a.copy()
+    b[0, 0] = (31, 0, 0)  # 31 > 30: counts
+    b[0, 1] = (0, 30, 0)  # 30 is not above 30
+    b[1, 1] = (10, 200, 0)  # the max channel decides
+    b[1, 2] = (0, 0, 255)
+    a[1, 0] = (100, 100, 100)
+    b[1, 0] = (50, 100, 100)  # a > b: |difference| 50, no uint8 wrap-around
+    assert pixel_difference_count(a, b, 30) == 4
+    assert pixel_difference_count(b, a, 30) == 4
+    assert pixel_difference_count(a, b, 0) == 5
+    assert pixel_difference_count(a, a, 0) == 0
+
+
+def test_count_rejects_mismatched_images() -> None:
+    with pytest.raises(DatasetError, match="shapes"):
+        pixel_difference_count(np.zeros((2, 2, 3), np.uint8), np.zeros((2, 3, 3), np.uint8), 30)
+    with pytest.raises(DatasetError, match="uint8"):
+        pixel_difference_count(np.zeros((2, 2, 3)), np.zeros((2, 2, 3)), 30)
+
+
+def _images() -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Optimum images: one distinct lit pixel each (pair count 2). Sub-optimum: a 20-pixel
+    block far from them (count 21 against an optimum image)."""
+    optimal = []
+    for k in range(4):
+        image = np.zeros((10, 10, 3), dtype=np.uint8)
+        image[0, k] = 200
+        optimal.append(image)
+    suboptimal = []
+    for row in (6, 8):
+        image = np.zeros((10, 10, 3), dtype=np.uint8)
+        image[row : row + 2] = 200  # 2 rows x 10 = 20 pixels
+        suboptimal.append(image)
+    return optimal, suboptimal
+
+
+def test_calibration_puts_the_threshold_between_same_and_different_counts() -> None:
+    optimal, suboptimal = _images()
+    signal = calibrate(optimal, suboptimal, pixel_threshold=30)
+    assert signal.count_threshold == pytest.approx((2 + 21) / 2)
+    assert signal.balanced_accuracy == 1.0
+    assert not signal.is_different(optimal[0], optimal[3])
+    assert signal.is_different(optimal[0], suboptimal[1])
+    assert signal.label_against(optimal[2], optimal) == LABEL_SAME
+    assert signal.label_against(suboptimal[0], optimal) == LABEL_DIFFERENT
+
+
+def test_best_threshold_by_hand() -> None:
+    threshold, accuracy = best_count_threshold(np.array([1.0, 2, 3]), np.array([10.0, 11]))
+    assert (threshold, accuracy) == (6.5, 1.0)
+    # overlap: splits after 1 and after 5 both reach 0.75; 5 has the wider gap (to 8)
+    threshold, accuracy = best_count_threshold(np.array([1.0, 5]), np.array([3.0, 8]))
+    assert (threshold, accuracy) == (6.5, 0.75)
+
+
+def test_label_against_uses_the_median_count() -> None:
+    optimal, _ = _images()
+    odd = np.zeros((10, 10, 3), dtype=np.uint8)
+    odd[4:7] = 255  # 30 pixels: far from every optimum image
+    signal = TeachingSignal(pixel_threshold=30, count_threshold=11.5)
+    # one odd optimum image among five cannot flip the label of a typical one
+    assert signal.label_against(optimal[0], [*optimal, odd]) == LABEL_SAME
+    with pytest.raises(DatasetError):
+        signal.label_against(optimal[0], [])
+
+
+def test_calibration_needs_both_groups_and_signal_validates() -> None:
+    optimal, suboptimal = _images()
+    with pytest.raises(DatasetError, match="at least 2 optimum"):
+        calibrate(optimal[:1], suboptimal)
+    with pytest.raises(ConfigError, match="pixel_threshold"):
+        TeachingSignal(pixel_threshold=300)
+    with pytest.raises(ConfigError, match="unknown"):
+        TeachingSignal.from_dict({"pixel_threshold": 30, "bogus": 1})
+    signal = TeachingSignal(30, 11.5, 0.9)
+    assert TeachingSignal.from_dict(signal.to_dict()) == signal
