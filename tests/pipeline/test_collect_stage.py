@@ -66,9 +66,14 @@ def test_rerun_reuses_identical_version_and_redo_rebuilds_it(
     collected: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     before = versions_json(collected, capsys)
-    assert cli(*COLLECT, "--root", str(collected), "--seed", "3", "--input", "trials@1") == 0
+    # --fresh: the same inputs as the first run (no base), so the same provenance key.
+    assert cli(*COLLECT, "--root", str(collected), "--seed", "3", "--fresh") == 0
     assert "reusing" in capsys.readouterr().out
     assert versions_json(collected, capsys) == before
+    assert cli(*COLLECT, "--root", str(collected), "--seed", "3", "--fresh", "--redo") == 0
+    after = versions_json(collected, capsys)
+    assert len(after) == len(before) + 1
+    assert after[-1]["content_hash"] == before[0]["content_hash"]
 
 
 def test_collect_appends_to_the_latest_version(collected: Path, tmp_path: Path, capsys) -> None:
