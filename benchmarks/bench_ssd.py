@@ -1,7 +1,7 @@
 """Benchmark of the SSD grasp detector -> JSON (default benchmarks/results/bench_ssd.json).
 
-Figures per backbone ("small" at 128 px, "vgg16" = SSD300 at 300 px), on the CPU with
-`--threads` torch threads and, when torch.cuda.is_available(), on the GPU too:
+Figures per backbone ("small" at 128 px, "vgg16" = SSD300 at 300 px), on the CPU for each
+of `--threads` torch thread counts and, when torch.cuda.is_available(), on the GPU too:
 - parameters;
 - training iteration (batch `--batch`): forward + Eq. 1-2 loss + backward + Adam step on a
   prepared batch, median over `--iterations` (`--vgg-iterations` for vgg16) after a warm-up;
@@ -31,7 +31,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "2")
+os.environ.setdefault("OMP_NUM_THREADS", "2")  # the most threads timed; torch lowers it per run
 
 import numpy as np
 import torch
@@ -46,7 +46,6 @@ SUPERVISED_HOOK = "siamgrasp.pipeline.supervised_check"
 
 def main(argv: list[str] | None = None) -> int:
     args = _parse(argv)
-    torch.set_num_threads(args.threads)
     samples = _synthetic_samples(args.batch, seed=args.seed)
     image = samples[0].image
     result: dict = {
@@ -55,16 +54,21 @@ def main(argv: list[str] | None = None) -> int:
         "settings": vars(args) | {"out": str(args.out)},
         "backbones": {},
     }
-    devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
+    runs = [(f"cpu-{n}t", "cpu", n) for n in args.threads]
+    if torch.cuda.is_available():
+        runs.append(("cuda", "cuda", max(args.threads)))
     for name, cfg, iters in _backbones(args):
         entry: dict = {"input_size": cfg.input_size, "parameters": None, "devices": {}}
-        for device in devices:
+        for key, device, threads in runs:
+            torch.set_num_threads(threads)
             model = build_ssd(cfg, seed=args.seed).to(device)
             entry["parameters"] = count_parameters(model)
             entry["anchors"] = int(model.anchors.shape[0])
-            entry["devices"][device] = _time_backbone(model, cfg, samples, image, iters, args)
-            print(f"{name} {device}: {json.dumps(entry['devices'][device])}", flush=True)
+            entry["devices"][key] = _time_backbone(model, cfg, samples, image, iters, args)
+            print(f"{name} {key}: {json.dumps(entry['devices'][key])}", flush=True)
         result["backbones"][name] = entry
+    torch.set_num_threads(max(args.threads))
+    devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
     result["baseline_torchvision_ssd300_vgg16"] = _torchvision_baseline(image, devices, args)
     status = 0
     if args.supervised_check:
@@ -79,7 +83,13 @@ def main(argv: list[str] | None = None) -> int:
 def _parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON output path")
-    p.add_argument("--threads", type=int, default=2, help="torch CPU threads (2 = these cores)")
+    p.add_argument(
+        "--threads",
+        type=lambda text: [int(v) for v in text.split(",")],
+        default=[1, 2],
+        help="comma-separated torch CPU thread counts to time (2 = all cores here; 1 is the "
+        "fair figure when other work shares the cores)",
+    )
     p.add_argument("--batch", type=int, default=16, help="training batch size")
     p.add_argument("--iterations", type=int, default=10, help="timed iterations, small backbone")
     p.add_argument("--vgg-iterations", type=int, default=2, help="timed iterations, vgg16")
@@ -186,12 +196,12 @@ def _synthetic_samples(n: int, seed: int) -> list[GraspSample]:
     return samples
 
 
-def _machine(threads: int) -> dict:
+def _machine(threads: list[int]) -> dict:
     info = {
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
         "cpu_count": os.cpu_count(),
-        "torch_threads": threads,
+        "torch_threads_timed": threads,
         "torch": torch.__version__,
         "python": platform.python_version(),
         "cuda": torch.cuda.get_device_name(0) if torch.cuda.is_available() else None,

@@ -209,7 +209,7 @@ def _run_versions(args: argparse.Namespace) -> int:
             inputs = ", ".join(f"{i['name']}@v{i['version']}" for i in version.inputs) or "-"
             print(
                 f"{version.name}@v{version.version}  {version.stage:<10} "
-                f"{version.content_hash[:12]}  inputs: {inputs}  {version.path}"
+                f"{version.content_hash.removeprefix("sha256:")[:12]}  inputs: {inputs}  {version.path}"
             )
     return 0
 

@@ -17,7 +17,7 @@ from siamgrasp.config_checks import positive, require
 from siamgrasp.datasets import RunStore, TrialJournal, VersionInfo, read_trial_table, write_trials
 from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, SimTruth, TrialRecord
 from siamgrasp.errors import DatasetError, PhysicsFault
-from siamgrasp.pipeline.random_policy import random_grasp
+from siamgrasp.pipeline.random_policy import RandomPolicyConfig, random_grasp
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, provenance_key, run_stage
 from siamgrasp.sim import GraspOutcome, GraspPose, PickingWorld, WorldConfig
@@ -36,6 +36,7 @@ class CollectConfig:
     n_trial: int = 5  # N_trial (Algorithm 1): predicted candidates tried before random poses
     max_attempts: int = 40  # cap on grasp attempts per scene, so that every scene ends
     world: WorldConfig = field(default_factory=WorldConfig)  # the simulated robot cell
+    policy: RandomPolicyConfig = field(default_factory=RandomPolicyConfig)  # d_rand of Alg. 1
 
     def __post_init__(self) -> None:
         positive("CollectConfig", "n_obj", self.n_obj)
@@ -146,7 +147,7 @@ def scene_trials(
             return
         top = world.observe().top
         n_objects = world.n_objects_left
-        pose, source = _choose_grasp(top, world, proposer, j, config.n_trial, rng)
+        pose, source = _choose_grasp(top, world, proposer, j, config, rng)
         if source == SOURCE_SSD:
             j += 1
         try:
@@ -164,15 +165,15 @@ def _choose_grasp(
     world: PickingWorld,
     proposer: Proposer | None,
     j: int,
-    n_trial: int,
+    config: CollectConfig,
     rng: np.random.Generator,
 ) -> tuple[GraspPose, int]:
     """Algorithm 1, lines 7-12: the j-th best candidate while j < N_trial, else a random pose."""
-    if proposer is not None and j < n_trial:
+    if proposer is not None and j < config.n_trial:
         candidates = proposer(top)
         if j < len(candidates):
             return candidates[j], SOURCE_SSD
-    return random_grasp(top, world.camera, world.workspace, rng), SOURCE_RANDOM
+    return random_grasp(top, world.camera, world.workspace, rng, config.policy), SOURCE_RANDOM
 
 
 def trial_record(

@@ -1,27 +1,52 @@
 """Random grasps on the object pixels of camera 1 — plain image processing, as a real robot could.
 
 No simulator ground truth is used: objects are the pixels whose colour differs from the
-table's (the image's dominant colour), and a grasp is a uniformly drawn object pixel with a
-uniformly drawn gripper angle.
+table's (the image's dominant colour). A grasp is a uniformly drawn object pixel; its angle is
+drawn around the closing axis across the principal axis of that pixel's blob (what a robot gets
+from image moments), spread uniformly by `angle_spread_deg` (90 = any angle).
 """
 
 import math
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
+from siamgrasp.config_checks import in_range, positive
 from siamgrasp.sim import GraspPose, TopCamera
 
-# An object pixel differs from the table colour by more than this (max over RGB channels).
-OBJECT_COLOUR_THRESHOLD = 40
+
+@dataclass(frozen=True)
+class RandomPolicyConfig:
+    # An object pixel differs from the table colour by more than this (max over RGB, 0-255).
+    colour_threshold: int = 40
+    # Half-width of the uniform angle draw around the blob's cross axis (deg); 90 = uniform.
+    angle_spread_deg: float = 45.0
+    min_blob_pixels: int = 12  # smaller blobs are noise, not objects
+
+    def __post_init__(self) -> None:
+        in_range("RandomPolicyConfig", "colour_threshold", self.colour_threshold, 1, 254)
+        in_range("RandomPolicyConfig", "angle_spread_deg", self.angle_spread_deg, 0.0, 90.0)
+        positive("RandomPolicyConfig", "min_blob_pixels", self.min_blob_pixels)
 
 
-def object_mask(top: np.ndarray, threshold: int = OBJECT_COLOUR_THRESHOLD) -> np.ndarray:
-    """(H, W) bool mask of pixels that are not table, with specks removed by a 3x3 opening."""
-    table_colour = np.median(top.reshape(-1, 3), axis=0)
-    difference = np.abs(top.astype(np.int16) - table_colour.astype(np.int16)).max(axis=2)
-    mask = (difference > threshold).astype(np.uint8)
-    return cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)).astype(bool)
+def object_blobs(top: np.ndarray, config: RandomPolicyConfig) -> tuple[int, np.ndarray]:
+    """(number of labels, (H, W) int32 label image): 0 = table, 1.. = object blobs."""
+    table_colour = np.median(top.reshape(-1, 3), axis=0).astype(np.int16)
+    difference = np.abs(top.astype(np.int16) - table_colour).max(axis=2)
+    mask = (difference > config.colour_threshold).astype(np.uint8)
+    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    small = np.flatnonzero(stats[:, cv2.CC_STAT_AREA] < config.min_blob_pixels)
+    labels[np.isin(labels, small[small > 0])] = 0
+    return count, labels
+
+
+def blob_cross_angle(labels: np.ndarray, label: int) -> float:
+    """Image angle (rad) of the axis across the blob's principal axis, from second moments."""
+    moments = cv2.moments((labels == label).astype(np.uint8), binaryImage=True)
+    major = 0.5 * math.atan2(2 * moments["mu11"], moments["mu20"] - moments["mu02"])
+    return major + math.pi / 2
 
 
 def random_grasp(
@@ -29,14 +54,18 @@ def random_grasp(
     camera: TopCamera,
     workspace: tuple[float, float, float, float],
     rng: np.random.Generator,
+    config: RandomPolicyConfig = RandomPolicyConfig(),
 ) -> GraspPose:
     """A grasp at a random object pixel (or anywhere in the workspace when none is seen)."""
-    theta = float(rng.uniform(0.0, math.pi))
-    rows, cols = np.nonzero(object_mask(top))
+    spread = math.radians(config.angle_spread_deg)
+    _, labels = object_blobs(top, config)
+    rows, cols = np.nonzero(labels)
     if len(rows) == 0:
         x_min, x_max, y_min, y_max = workspace
+        theta = float(rng.uniform(-math.pi / 2, math.pi / 2))
         return GraspPose(float(rng.uniform(x_min, x_max)), float(rng.uniform(y_min, y_max)), theta)
     pick = int(rng.integers(len(rows)))
-    # Pixel centres sit at +0.5 of their integer index.
-    x, y = camera.pixel_to_table(cols[pick] + 0.5, rows[pick] + 0.5)
-    return GraspPose(float(x), float(y), theta)
+    theta_img = blob_cross_angle(labels, int(labels[rows[pick], cols[pick]]))
+    theta_img += float(rng.uniform(-spread, spread))
+    x, y = camera.pixel_to_table(float(cols[pick]), float(rows[pick]))  # integer = pixel centre
+    return GraspPose(float(x), float(y), camera.theta_image_to_table(theta_img))

@@ -64,5 +64,6 @@ def run_stage(
     with store.stage_dir(kind, name) as tmp:
         build(tmp)
         version = store.publish(tmp, kind, name, provenance)
-    log(f"{stage}: wrote {name}@v{version.version} ({version.content_hash[:12]})")
+    short_hash = version.content_hash.removeprefix("sha256:")[:12]
+    log(f"{stage}: wrote {name}@v{version.version} ({short_hash})")
     return StageResult(version, reused=False)

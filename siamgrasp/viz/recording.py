@@ -1,0 +1,256 @@
+"""`siamgrasp viz`: a Rerun recording (.rrd) of a run's trial history, made from its versions.
+
+Timelines: `trial` (global frame index of the latest trials version), `scene` (its episode),
+and `ssd_iteration` / `sn_iteration` for training and evaluation events of metrics.jsonl.
+
+Entities (per trial unless said otherwise):
+- `camera1/image`, `camera2/image`: image1 and image2 as lossless PNG;
+- `camera1/grasp`: outline of the tried grasp, green on success, red on failure, labelled
+  with S; `camera1/candidates`: the SSD's candidates, numbered by conf, with their s (only
+  when the trial's version names an SSD checkpoint, see candidates.py);
+- `scores/S`, `scores/y` (y = -1: unscored), `trial/version`: the version that first held it;
+- `feature_space/trials`: the latest SN's 2-D embedding of each successful trial, coloured by
+  S (the blueprint keeps every point up to the time cursor, so the cloud grows);
+  `feature_space/presamples` and `feature_space/optimum_centre` (static);
+- `metrics/cond1/<method>`, `metrics/cond2/<method>`, `train/loss/<model>`,
+  `train/parts/<model>/<term>` from metrics.jsonl.
+"""
+
+import subprocess
+import sys
+import uuid
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from siamgrasp.datasets import RunStore, read_side_images, read_top_images
+from siamgrasp.viz.candidates import CandidatePredictor, Candidates
+from siamgrasp.viz.colors import CANDIDATE, FAILURE, OPTIMUM, SUBOPTIMUM, SUCCESS, score_colors
+from siamgrasp.viz.geometry import box_outline
+from siamgrasp.viz.run_data import (
+    TrialHistory,
+    batches,
+    describe,
+    embed,
+    embed_trials,
+    load_history,
+    load_metrics,
+    load_presamples,
+    load_sn,
+)
+
+APPLICATION_ID = "siamgrasp"
+POINT_RADIUS = 0.015  # feature-space point radius, in feature units (the space is [-1, 1]^2)
+
+
+def write_recording(root: Path, out: Path, *, spawn: bool = False, serve: bool = False) -> Path:
+    """Write the Rerun recording of run directory `root` to `out` (.rrd); returns `out`.
+
+    `spawn` then opens it in the native viewer, `serve` in the web viewer (this call then
+    blocks until the viewer process ends). Raises DatasetError when `root` has no trials.
+    """
+    store = RunStore(Path(root))
+    history = load_history(store)
+    sn = load_sn(store)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    rec = _open_stream(history, out)
+    with rec:  # leaving the block finalizes the file (footer and manifest)
+        _log_presamples(rec, sn, load_presamples(store)[1])
+        _log_trials(rec, store, history, sn)
+        _log_metrics(rec, load_metrics(store.root), history)
+    if spawn or serve:
+        _open_viewer(out, serve)
+    return out
+
+
+def _open_stream(history: TrialHistory, out: Path) -> rr.RecordingStream:
+    """A stream saved to `out`, its id derived from the trials' content hash (reproducible)."""
+    digest = history.info.content_hash.split(":")[-1]
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.UUID(hex=digest[:32]))
+    rec.set_log_time_enabled(False)  # no wall-clock timeline: the data's own timelines only
+    rec.save(out, default_blueprint=blueprint())
+    return rec
+
+
+def blueprint() -> rrb.Blueprint:
+    """Cameras left, the SN feature space in the middle, the scalar plots right."""
+    grow = rrb.VisibleTimeRange(
+        "trial",
+        start=rrb.TimeRangeBoundary.infinite(),
+        end=rrb.TimeRangeBoundary.cursor_relative(),
+    )
+    cameras = rrb.Vertical(
+        rrb.Spatial2DView(name="Camera 1: SSD candidates, tried grasp", origin="camera1"),
+        rrb.Spatial2DView(name="Camera 2: the lifted object", origin="camera2"),
+    )
+    features = rrb.Vertical(
+        rrb.Spatial2DView(
+            name="SN feature space (Fig. 6)",
+            origin="feature_space",
+            time_ranges=grow,
+            visual_bounds=rrb.VisualBounds2D(x_range=[-1.05, 1.05], y_range=[-1.05, 1.05]),
+        ),
+        rrb.TextDocumentView(name="Dataset version of the trial", origin="trial/version"),
+        row_shares=[4, 1],
+    )
+    plots = rrb.Vertical(
+        rrb.TimeSeriesView(name="S and y per trial", origin="scores"),
+        rrb.TimeSeriesView(name="Success rate, conditions 1 and 2", origin="metrics"),
+        rrb.TimeSeriesView(name="Training losses", origin="train"),
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(cameras, features, plots, column_shares=[2, 2, 2]),
+        rrb.TimePanel(timeline="trial"),
+    )
+
+
+def _png(image: np.ndarray) -> rr.EncodedImage:
+    """An RGB uint8 image as a lossless PNG for Rerun (raw frames would bloat the file)."""
+    ok, data = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise ValueError("PNG encoding failed")
+    return rr.EncodedImage(contents=data.tobytes(), media_type="image/png")
+
+
+def _log_presamples(rec: rr.RecordingStream, sn: Any, presamples: list) -> None:
+    """Pre-samples (optimum / sub-optimum) and the optimum's centre, static in feature space."""
+    if not presamples:
+        return
+    points = embed(sn, np.stack([p.image_side for p in presamples]))
+    if points is None:
+        return
+    optimal = np.array([p.optimal for p in presamples])
+    rec.log(
+        "feature_space/presamples",
+        rr.Points2D(
+            points,
+            colors=[OPTIMUM if o else SUBOPTIMUM for o in optimal],
+            radii=2 * POINT_RADIUS,
+            labels=[f"pre-sample {p.index} ({p.offset_cm:+.1f} cm)" for p in presamples],
+        ),
+        static=True,
+    )
+    if optimal.any():
+        centre = points[optimal].mean(axis=0, keepdims=True)
+        rec.log(
+            "feature_space/optimum_centre",
+            rr.Points2D(centre, colors=[0, 0, 0], radii=3 * POINT_RADIUS, labels=["optimum"]),
+            static=True,
+        )
+
+
+def _log_trials(rec: rr.RecordingStream, store: RunStore, history: TrialHistory, sn: Any) -> None:
+    """Per trial: both cameras, the tried grasp (and SSD candidates), S, y, version, point."""
+    table, path = history.table, history.info.path
+    success = table["grasp.success"].astype(bool)
+    points = embed_trials(sn, path, np.flatnonzero(success))
+    point_of = dict(zip(np.flatnonzero(success).tolist(), [] if points is None else points))
+    predictor, shown = CandidatePredictor(store), False
+    for rows in batches(np.arange(history.n)):
+        for row, top, side in zip(rows, read_top_images(path, rows), read_side_images(path, rows)):
+            version = history.versions[int(history.first_version[row])]
+            _set_trial_time(rec, table, int(row))
+            rec.log("camera1/image", _png(top))
+            rec.log("camera2/image", _png(side))
+            rec.log("camera1/grasp", _grasp_strip(table, int(row)))
+            shown = _log_candidates(rec, predictor(version, top), shown)
+            _log_scores(rec, table, int(row), point_of.get(int(row)))
+            rec.log("trial/version", rr.TextDocument(describe(version)))
+
+
+def _set_trial_time(rec: rr.RecordingStream, table: dict, row: int) -> None:
+    rec.reset_time()  # drop the iteration timelines a metrics event may have set
+    rec.set_time("trial", sequence=int(table["index"][row]))
+    rec.set_time("scene", sequence=int(table["episode_index"][row]))
+
+
+def _grasp_strip(table: dict, row: int) -> rr.LineStrips2D:
+    success = bool(table["grasp.success"][row])
+    label = f"{'success' if success else 'failure'}, S={float(table['grasp.score'][row]):.2f}"
+    return rr.LineStrips2D(
+        [box_outline(table["grasp.box"][row])],
+        colors=[SUCCESS if success else FAILURE],
+        radii=rr.Radius.ui_points(2.0),
+        labels=[label],
+    )
+
+
+def _log_candidates(rec: rr.RecordingStream, found: Candidates | None, shown: bool) -> bool:
+    """Log a trial's candidates (or clear the previous trial's); whether any are shown now."""
+    if found is None:
+        if shown:
+            rec.log("camera1/candidates", rr.Clear(recursive=False))
+        return False
+    rec.log(
+        "camera1/candidates",
+        rr.LineStrips2D(
+            [box_outline(box) for box in found.boxes],
+            colors=[CANDIDATE] * len(found.boxes),
+            labels=[f"{k + 1}: s={s:.2f}" for k, s in enumerate(found.s)],
+        ),
+    )
+    return True
+
+
+def _log_scores(rec: rr.RecordingStream, table: dict, row: int, point: Any) -> None:
+    score = float(table["grasp.score"][row])
+    rec.log("scores/S", rr.Scalars(score))
+    rec.log("scores/y", rr.Scalars(float(table["grasp.label"][row])))
+    if point is not None:
+        rec.log(
+            "feature_space/trials",
+            rr.Points2D(
+                [point],
+                colors=score_colors(np.array([score])),
+                radii=POINT_RADIUS,
+                labels=[f"trial {int(table['index'][row])}: S={score:.2f}"],
+            ),
+        )
+
+
+def _log_metrics(rec: rr.RecordingStream, events: list[dict], history: TrialHistory) -> None:
+    """Evaluation rates and training losses; events of other kinds are skipped."""
+    for event in events:
+        if event.get("event") == "eval":
+            _log_eval(rec, event, history)
+        elif event.get("event") == "train" and isinstance(event.get("loss"), int | float):
+            _log_train(rec, event)
+
+
+def _log_eval(rec: rr.RecordingStream, event: dict, history: TrialHistory) -> None:
+    rec.reset_time()
+    if isinstance(event.get("ssd_iterations"), int):
+        rec.set_time("ssd_iteration", sequence=event["ssd_iterations"])
+    if isinstance(event.get("scene"), int):
+        rec.set_time("scene", sequence=event["scene"])
+        last = history.table["index"][history.table["episode_index"] <= event["scene"]]
+        if len(last):  # the trial timeline: after the last trial of that scene
+            rec.set_time("trial", sequence=int(last.max()))
+    method = str(event.get("method", "proposed"))
+    for condition in ("cond1", "cond2"):
+        if isinstance(event.get(condition), int | float):
+            rec.log(f"metrics/{condition}/{method}", rr.Scalars(float(event[condition])))
+
+
+def _log_train(rec: rr.RecordingStream, event: dict) -> None:
+    model = str(event.get("model", "model"))
+    rec.reset_time()
+    if isinstance(event.get("iteration"), int):
+        rec.set_time(f"{model}_iteration", sequence=event["iteration"])
+    rec.log(f"train/loss/{model}", rr.Scalars(float(event["loss"])))
+    for name, value in (event.get("parts") or {}).items():
+        if isinstance(value, int | float):
+            rec.log(f"train/parts/{model}/{name}", rr.Scalars(float(value)))
+
+
+def _open_viewer(out: Path, serve: bool) -> None:
+    """Open `out` in the native viewer (detached) or serve it to a browser (blocks)."""
+    command = [sys.executable, "-m", "rerun", *(["--serve-web"] if serve else []), str(out)]
+    process = subprocess.Popen(command)  # noqa: S603 (our own interpreter and file)
+    if serve:
+        process.wait()

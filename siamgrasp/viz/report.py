@@ -1,0 +1,267 @@
+"""`siamgrasp report`: the paper's figures and Table II for one run, gathered in report.md.
+
+Writes into `out_dir` (default R/report): fig4_success_rate.png, fig5_ssd_predictions.png,
+fig6_feature_space.png and report.md, which names the versions and seeds behind each figure.
+Reads the run read-only; a part without data (no metrics, no SN) gets a figure saying so
+and "n/a" in Table II.
+"""
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from siamgrasp import __version__
+from siamgrasp.datasets import RunStore, VersionInfo, read_side_images, read_top_images
+from siamgrasp.viz import plot
+from siamgrasp.viz.candidates import CandidatePredictor
+from siamgrasp.viz.figures import (
+    GROUPS,
+    Fig5Panel,
+    Fig6Data,
+    figure4,
+    figure5,
+    figure6,
+    offset_groups,
+    representatives,
+)
+from siamgrasp.viz.geometry import signed_offset_cm
+from siamgrasp.viz.run_data import (
+    METRICS_FILE,
+    TrialHistory,
+    describe,
+    embed,
+    embed_trials,
+    load_history,
+    load_metrics,
+    load_presamples,
+    load_sn,
+    short_hash,
+)
+
+FIG4, FIG5, FIG6 = "fig4_success_rate.png", "fig5_ssd_predictions.png", "fig6_feature_space.png"
+FIG5_TRIALS = 4  # camera-1 panels in Fig. 5
+METHODS = ("baseline", "proposed")  # Table II's column order (the paper's: baseline -> proposed)
+
+
+def write_report(root: Path, out_dir: Path | None = None) -> Path:
+    """Write the figures and report.md of run `root` into `out_dir`; returns report.md's path."""
+    store = RunStore(Path(root))
+    out_dir = Path(out_dir) if out_dir is not None else store.root / "report"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    history = load_history(store)
+    events = load_metrics(store.root)
+    plot.save_png(figure4(events), out_dir / FIG4)
+    panels = fig5_panels(store, history)
+    plot.save_png(figure5(panels), out_dir / FIG5)
+    sn = load_sn(store)
+    presample_info, presamples = load_presamples(store)
+    fig6 = fig6_data(history, sn, presamples)
+    plot.save_png(figure6(fig6), out_dir / FIG6)
+    sections = [
+        _header(store, history),
+        _fig4_section(events),
+        _fig5_section(history, panels),
+        _fig6_section(history, sn, presample_info, fig6),
+        _table2_section(events, run_object(history)),
+        _versions_section(store),
+    ]
+    path = out_dir / "report.md"
+    path.write_text("\n\n".join(sections) + "\n")
+    return path
+
+
+# ---- data of the figures -----------------------------------------------------------------
+
+
+def fig5_rows(table: dict, n: int = FIG5_TRIALS) -> np.ndarray:
+    """`n` trials spread evenly over the history, successful ones (with a ground truth) first."""
+    success = np.flatnonzero(table["grasp.success"].astype(bool))
+    pool = success if len(success) else np.arange(len(table["index"]))
+    picks = np.unique(np.round(np.linspace(0, len(pool) - 1, min(n, len(pool)))).astype(int))
+    return pool[picks]
+
+
+def fig5_panels(store: RunStore, history: TrialHistory) -> list[Fig5Panel]:
+    table, predictor = history.table, CandidatePredictor(store)
+    rows = fig5_rows(table)
+    panels = []
+    for row, image in zip(rows, read_top_images(history.info.path, rows), strict=True):
+        version = history.versions[int(history.first_version[row])]
+        found = predictor(version, image)
+        source = f"candidates of {found.checkpoint}" if found else "no SSD candidates"
+        caption = (
+            f"trial {int(table['index'][row])} (scene {int(table['episode_index'][row])}), "
+            f"S={float(table['grasp.score'][row]):.2f}",
+            f"from {version.ref}; {source}",
+        )
+        success = bool(table["grasp.success"][row])
+        panels.append(Fig5Panel(image, table["grasp.box"][row], success, found, caption))
+    return panels
+
+
+def trial_offsets(table: dict, rows: np.ndarray) -> np.ndarray:
+    """Signed offsets (cm) along the object of frames `rows`; NaN without simulator truth."""
+    offsets = signed_offset_cm(table["grasp.pose"][rows], table["sim.optimum_pose"][rows])
+    return np.where(table["sim.known"][rows].astype(bool), offsets, np.nan)
+
+
+def fig6_data(history: TrialHistory, sn, presamples: list) -> Fig6Data:
+    """Successful trials' SN points grouped by offset, the pre-samples, one thumbnail a group."""
+    table, path = history.table, history.info.path
+    rows = np.flatnonzero(table["grasp.success"].astype(bool))
+    points = embed_trials(sn, path, rows)
+    pre_images = np.stack([p.image_side for p in presamples]) if presamples else np.zeros(0)
+    pre_points = embed(sn, pre_images)
+    if points is None or len(points) == 0:
+        return Fig6Data(np.zeros((0, 2)), np.zeros(0), {}, np.zeros(0, int), np.zeros((0, 2)),
+                        np.zeros(0, bool), sn[0].ref if sn else "no SN")
+    offsets = trial_offsets(table, rows)
+    chosen = representatives(points, offsets)
+    images = read_side_images(path, rows[list(chosen.values())]) if chosen else []
+    return Fig6Data(
+        points=points,
+        offset_cm=offsets,
+        thumbnails=dict(zip(chosen, images, strict=True)),
+        trial_index=table["index"][rows],
+        presample_points=np.zeros((0, 2)) if pre_points is None else pre_points,
+        presample_optimal=np.array([p.optimal for p in presamples], dtype=bool),
+        sn_ref=sn[0].ref,
+    )
+
+
+def run_object(history: TrialHistory) -> str:
+    """The object of the run, from a trials version's config (collect's `world.object`)."""
+    for info in reversed(list(history.versions.values())):
+        world = info.config.get("world")
+        if isinstance(world, dict) and isinstance(world.get("object"), str):
+            return world["object"]
+    return "unknown object"
+
+
+# ---- Table II ----------------------------------------------------------------------------
+
+
+def final_rates(events: list[dict], condition: str, default_object: str) -> dict:
+    """{(object label, method): [rate % per seed]} from each seed's last evaluation."""
+    last: dict[tuple[str, str, object], tuple[float, float]] = {}
+    for order, event in enumerate(events):
+        if event.get("event") != "eval" or not isinstance(event.get(condition), int | float):
+            continue
+        label = str(event.get("object", default_object))
+        if event.get("optimum") not in (None, "center"):
+            label += f" ({event['optimum']} optimum)"
+        key = (label, str(event.get("method", "proposed")), event.get("seed"))
+        progress = float(event.get("ssd_iterations", event.get("scene", order)))
+        if key not in last or progress >= last[key][0]:
+            last[key] = (progress, 100.0 * float(event[condition]))
+    rates: dict[tuple[str, str], list[float]] = defaultdict(list)
+    for (label, method, _), (_, rate) in sorted(last.items(), key=lambda kv: str(kv[0])):
+        rates[(label, method)].append(rate)
+    return rates
+
+
+def _cell(values: list[float] | None) -> str:
+    if not values:
+        return "n/a"
+    mean = f"{float(np.mean(values)):.1f}"
+    return mean if len(values) == 1 else f"{mean} (mean of {len(values)} seeds)"
+
+
+def table2_markdown(events: list[dict], default_object: str) -> str:
+    """Table II: condition-(1) success (%) per object, baseline and proposed (plus cond. 2)."""
+    cond1 = final_rates(events, "cond1", default_object)
+    cond2 = final_rates(events, "cond2", default_object)
+    labels = sorted({label for label, _ in cond1} | {label for label, _ in cond2})
+    lines = [
+        "| Object | Baseline, cond. 1 (%) | Proposed, cond. 1 (%) "
+        "| Baseline, cond. 2 (%) | Proposed, cond. 2 (%) |",
+        "|---|---|---|---|---|",
+    ]
+    for label in labels or [default_object]:
+        cells = [_cell(rates.get((label, m))) for rates in (cond1, cond2) for m in METHODS]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+# ---- report.md sections ------------------------------------------------------------------
+
+
+def _header(store: RunStore, history: TrialHistory) -> str:
+    success = history.table["grasp.success"].astype(bool)
+    return (
+        f"# siamgrasp run report\n\n"
+        f"Run directory: `{store.root}`; made by siamgrasp {__version__} from the versions "
+        f"listed below (read only). Trial history: {describe(history.info)}, "
+        f"{history.n} trials in {len(np.unique(history.table['episode_index']))} scenes, "
+        f"{int(success.sum())} successful."
+    )
+
+
+def _metrics_sources(events: list[dict]) -> str:
+    evals = [e for e in events if e.get("event") == "eval"]
+    if not evals:
+        return f"`{METRICS_FILE}` has no evaluation events."
+    methods = sorted({str(e.get("method", "proposed")) for e in evals})
+    seeds = sorted({str(e["seed"]) for e in evals if "seed" in e}) or ["not recorded"]
+    return (
+        f"Made from `{METRICS_FILE}`: {len(evals)} evaluation events, methods "
+        f"{', '.join(methods)}, seeds {', '.join(seeds)}."
+    )
+
+
+def _fig4_section(events: list[dict]) -> str:
+    return (
+        f"## Fig. 4: success rate against SSD training iterations\n\n![Fig. 4]({FIG4})\n\n"
+        "Solid: condition (1), a successful grasp within 5 deg and 1.0 cm of the designed "
+        "optimum; dashed: condition (2), any successful grasp. Each point is the mean over "
+        f"the evaluations at that iteration. {_metrics_sources(events)}"
+    )
+
+
+def _fig5_section(history: TrialHistory, panels: list[Fig5Panel]) -> str:
+    shown = "; ".join(f"{p.caption[0]}, {p.caption[1]}" for p in panels) or "none"
+    return (
+        f"## Fig. 5: SSD predictions during training\n\n![Fig. 5]({FIG5})\n\n"
+        f"Camera-1 images of {describe(history.info)}. Candidates are re-predicted by the "
+        "SSD checkpoint that the trial's collect version names as its input; without one only "
+        f"the tried grasp is drawn. Trials shown: {shown}."
+    )
+
+
+def _fig6_section(history: TrialHistory, sn, presample_info, data: Fig6Data) -> str:
+    counts = np.bincount(offset_groups(data.offset_cm), minlength=len(GROUPS))
+    groups = ", ".join(f"{name}: {int(n)}" for (name, _, _), n in zip(GROUPS, counts, strict=True))
+    return (
+        f"## Fig. 6: the SN feature space\n\n![Fig. 6]({FIG6})\n\n"
+        f"Successful trials of {describe(history.info)} embedded by "
+        f"{describe(sn[0] if sn else None)}; pre-samples from {describe(presample_info)}. "
+        "Groups by the simulator's ground truth: d is the grasp's signed offset from the "
+        "optimum along the object's long axis (the axis at the optimum's theta + 90 deg, "
+        f"theta taken modulo 180 deg, so the sides are fixed on the table, not to a marked end "
+        f"of the object). Trials per group: {groups}."
+    )
+
+
+def _table2_section(events: list[dict], default_object: str) -> str:
+    return (
+        "## Table II: success rate under condition (1)\n\n"
+        f"{table2_markdown(events, default_object)}\n\n"
+        "Each cell: the last evaluation of each seed, averaged over seeds. "
+        f"{_metrics_sources(events)}"
+    )
+
+
+def _versions_section(store: RunStore) -> str:
+    lines = ["## Versions of the run", "", "| Version | Stage | Seed | Inputs | Content hash |"]
+    lines.append("|---|---|---|---|---|")
+    for info in store.versions():
+        lines.append(
+            f"| {info.ref} ({info.kind}) | {info.stage} | {info.seed} | {_inputs(info)} "
+            f"| {short_hash(info)} |"
+        )
+    return "\n".join(lines)
+
+
+def _inputs(info: VersionInfo) -> str:
+    return ", ".join(f"{i['name']}@v{i['version']}" for i in info.inputs) or "none"
