@@ -42,6 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_collect(commands)
     _add_score(commands)
     _add_rescore(commands)
+    _add_train_ssd(commands)
+    _add_evaluate(commands)
     _add_versions(commands)
     _add_run(commands)
     return parser
@@ -98,6 +100,11 @@ def _add_collect(commands: argparse._SubParsersAction) -> None:
         help="trials version to append to, e.g. trials@3 (default: the latest)",
     )
     sub.add_argument("--fresh", action="store_true", help="start a new history (no base version)")
+    sub.add_argument(
+        "--ssd",
+        default=None,
+        help="SSD checkpoint proposing candidates, e.g. ssd@2 (default: random poses)",
+    )
     sub.set_defaults(handler=_run_collect)
 
 
@@ -120,6 +127,29 @@ def _add_rescore(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--input", default=None, help="trials version to rescore (default: latest)")
     sub.add_argument("--sn", default=None, help="SN checkpoint, e.g. sn@2 (default: latest)")
     sub.set_defaults(handler=_run_rescore)
+
+
+def _add_train_ssd(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("train-ssd", help="train the SSD on a trials version (Eq. 1-2)")
+    _common(sub, world=False)
+    sub.add_argument("--iterations", type=int, default=200, help="SSD training iterations")
+    sub.add_argument("--baseline", action="store_true", help="alpha_k = 1 and S = 1 (Sec. V-A)")
+    sub.add_argument("--input", default=None, help="trials version (default: the latest)")
+    sub.add_argument(
+        "--continue-from",
+        default=None,
+        help="SSD checkpoint to continue training, e.g. ssd@1 (default: fresh)",
+    )
+    sub.add_argument("--backbone", default="small", help="small (CPU) or vgg16 (SSD300, GPU)")
+    sub.set_defaults(handler=_run_train_ssd)
+
+
+def _add_evaluate(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("evaluate", help="the paper's test protocol for an SSD checkpoint")
+    _common(sub)
+    sub.add_argument("--ssd", default=None, help="SSD checkpoint (default: the latest)")
+    sub.add_argument("--trials-per-setup", type=int, default=20, help="trials per object count")
+    sub.set_defaults(handler=_run_evaluate)
 
 
 def _add_versions(commands: argparse._SubParsersAction) -> None:
@@ -167,7 +197,16 @@ def _run_collect(args: argparse.Namespace) -> int:
         base = None
     else:
         base = store.resolve(args.input) if args.input else store.latest(TRIALS)
-    collect(store, episodes=args.episodes, seed=args.seed, config=config, base=base, redo=args.redo)
+    ssd = store.resolve(args.ssd, kind="checkpoint") if args.ssd else None
+    collect(
+        store,
+        episodes=args.episodes,
+        seed=args.seed,
+        config=config,
+        base=base,
+        ssd=ssd,
+        redo=args.redo,
+    )
     return 0
 
 
@@ -199,6 +238,44 @@ def _run_rescore(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_train_ssd(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets import RunStore
+    from siamgrasp.models.ssd import SSDConfig
+    from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
+
+    store = RunStore(args.root)
+    size = 300 if args.backbone == "vgg16" else 128
+    config = TrainSSDConfig(
+        iterations=args.iterations,
+        baseline=args.baseline,
+        ssd=SSDConfig(backbone=args.backbone, input_size=size),
+    )
+    trials = store.resolve(args.input) if args.input else None
+    previous = store.resolve(args.continue_from, kind="checkpoint") if args.continue_from else None
+    train_ssd(
+        store, seed=args.seed, config=config, trials=trials, previous=previous, redo=args.redo
+    )
+    return 0
+
+
+def _run_evaluate(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets import RunStore
+    from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
+    from siamgrasp.pipeline.score import require_latest
+    from siamgrasp.pipeline.train_ssd import SSD
+
+    store = RunStore(args.root)
+    ssd = (
+        store.resolve(args.ssd, kind="checkpoint")
+        if args.ssd
+        else require_latest(store, SSD, "train-ssd", kind="checkpoint")
+    )
+    config = EvaluateConfig(trials_per_setup=args.trials_per_setup, world=_world_config(args))
+    _, figures = evaluate(store, ssd=ssd, seed=args.seed, config=config, redo=args.redo)
+    print(json.dumps(figures, sort_keys=True))
+    return 0
+
+
 def _run_versions(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
 
@@ -207,9 +284,10 @@ def _run_versions(args: argparse.Namespace) -> int:
             print(json.dumps(version.to_json(), sort_keys=True))
         else:
             inputs = ", ".join(f"{i['name']}@v{i['version']}" for i in version.inputs) or "-"
+            short_hash = version.content_hash.removeprefix("sha256:")[:12]
             print(
-                f"{version.name}@v{version.version}  {version.stage:<10} "
-                f"{version.content_hash.removeprefix("sha256:")[:12]}  inputs: {inputs}  {version.path}"
+                f"{version.name}@v{version.version}  {version.stage:<10} {short_hash}  "
+                f"inputs: {inputs}  {version.path}"
             )
     return 0
 

@@ -17,15 +17,13 @@ from siamgrasp.config_checks import positive, require
 from siamgrasp.datasets import RunStore, TrialJournal, VersionInfo, read_trial_table, write_trials
 from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, SimTruth, TrialRecord
 from siamgrasp.errors import DatasetError, PhysicsFault
+from siamgrasp.pipeline.proposer import Proposer, ssd_proposer
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig, random_grasp
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, provenance_key, run_stage
 from siamgrasp.sim import GraspOutcome, GraspPose, PickingWorld, WorldConfig
 
 TRIALS = "trials"
-
-# A proposer maps camera 1's image to grasp candidates, best (highest predicted s) first.
-Proposer = Callable[[np.ndarray], list[GraspPose]]
 
 
 @dataclass(frozen=True)
@@ -59,14 +57,13 @@ def collect(
     seed: int,
     config: CollectConfig,
     base: VersionInfo | None = None,
-    proposer: Proposer | None = None,
-    proposer_version: VersionInfo | None = None,
+    ssd: VersionInfo | None = None,
     redo: bool = False,
     log: Callable[[str], None] = print,
 ) -> StageResult:
     """Run `episodes` scenes and publish base's trials followed by the new ones as a new version."""
     positive("collect", "episodes", episodes)
-    inputs = [v for v in (base, proposer_version) if v is not None]
+    inputs = [v for v in (base, ssd) if v is not None]
     cfg = {"episodes": episodes, **config_dict(config)}
     first_scene = _episode_count(base)
     journal = TrialJournal(
@@ -75,6 +72,7 @@ def collect(
 
     def build(out_dir: Path) -> None:
         world = PickingWorld(config.world)
+        proposer = ssd_proposer(ssd, world.camera) if ssd is not None else None
         scenes = []
         journaled = _group_by_scene(journal.records())
         for scene_index in range(first_scene, first_scene + episodes):

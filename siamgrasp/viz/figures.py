@@ -49,7 +49,9 @@ def success_curves(events: list[dict]) -> tuple[dict[tuple[str, str], np.ndarray
     """
     evals = [e for e in events if e.get("event") == "eval"]
     key = "ssd_iterations" if all("ssd_iterations" in e for e in evals) else "scene"
-    grouped: dict[tuple[str, str], dict[float, list[float]]] = defaultdict(lambda: defaultdict(list))
+    grouped: dict[tuple[str, str], dict[float, list[float]]] = defaultdict(
+        lambda: defaultdict(list)
+    )
     for event in evals:
         for condition in ("cond1", "cond2"):
             if isinstance(event.get(condition), int | float) and key in event:
@@ -110,7 +112,9 @@ def _panel(panel: Fig5Panel) -> np.ndarray:
     for k, box in enumerate([] if found is None else found.boxes):
         _draw_box(image, box, scale, CANDIDATE, 1)
         u, v = box[0] * scale, box[1] * scale
-        plot.text(image, str(k + 1), (round(u) + 4, round(v) - 4), 0.5, CANDIDATE, thickness=2)
+        origin = (round(u) + 4, round(v) - 4)
+        plot.text(image, str(k + 1), origin, 0.55, BLACK, thickness=4)  # dark halo
+        plot.text(image, str(k + 1), origin, 0.55, CANDIDATE, thickness=2)
     _draw_box(image, panel.box, scale, SUCCESS if panel.success else FAILURE, 2)
     return image
 
@@ -120,9 +124,9 @@ def figure5(panels: list[Fig5Panel]) -> np.ndarray:
     title = "Fig. 5: SSD predictions during training"
     if not panels:
         return no_data(title, "no trials")
-    gap, top = 20, 60
+    gap, top = 40, 60
     width = len(panels) * (PANEL + gap) + gap
-    image = plot.canvas(top + PANEL + 110, max(width, 760))
+    image = plot.canvas(top + PANEL + 130, max(width, 760))
     plot.text(image, title, (image.shape[1] // 2, 36), plot.TITLE_SCALE, anchor="center")
     for k, panel in enumerate(panels):
         u = gap + k * (PANEL + gap)
@@ -130,10 +134,11 @@ def figure5(panels: list[Fig5Panel]) -> np.ndarray:
         for line, caption in enumerate(panel.caption):
             plot.text(image, caption, (u, top + PANEL + 24 + 20 * line))
     legend = (
-        "yellow: SSD candidates, numbered by conf (1 = highest); "
-        "green: the trial's grasp (ground truth), red: a failed grasp"
+        "yellow: SSD candidates, numbered by conf (1 = highest)",
+        "green: the trial's grasp (its ground truth); red: a failed grasp",
     )
-    plot.text(image, legend, (gap, image.shape[0] - 18), 0.45)
+    for line, words in enumerate(legend):
+        plot.text(image, words, (gap, image.shape[0] - 36 + 20 * line), 0.5)
     return image
 
 
@@ -151,6 +156,12 @@ class Fig6Data:
     presample_points: np.ndarray  # (M, 2)
     presample_optimal: np.ndarray  # (M,) bool
     sn_ref: str  # e.g. "sn@v3"
+
+    @staticmethod
+    def empty(sn_ref: str) -> "Fig6Data":
+        """No point to draw (no successful trial, or no SN)."""
+        none2, none = np.zeros((0, 2)), np.zeros(0)
+        return Fig6Data(none2, none, {}, none.astype(int), none2, none.astype(bool), sn_ref)
 
 
 GROUPS = (  # name, colour, marker; "left" / "right" are the sides of d (see geometry.py)
@@ -173,23 +184,20 @@ def figure6(data: Fig6Data) -> np.ndarray:
     title = f"Fig. 6: SN feature space ({data.sn_ref})"
     if len(data.points) == 0:
         return no_data(title, "no successful trial, or no SN checkpoint")
-    image = plot.canvas(900, 960)
+    image = plot.canvas(900, 1160)
     everything = np.concatenate([data.points, data.presample_points.reshape(-1, 2)])
     xlim, ylim = (plot.padded_limits(everything[:, k], 0.08) for k in (0, 1))
-    axes = plot.Axes(image, (110, 60, 690, 560), xlim, ylim)
+    axes = plot.Axes(image, (130, 60, 770, 560), xlim, ylim)
     axes.frame(title, "SN feature f1 (dimensionless)", "SN feature f2 (dimensionless)")
-    _scatter_groups(axes, data)
+    _scatter_presamples(axes, data)
+    _scatter_trials(axes, data)
     _legend_outside(image, axes)
-    _thumbnails(image, data, top=640)
+    _thumbnails(image, data, top=665)
     return image
 
 
-def _scatter_groups(axes: plot.Axes, data: Fig6Data) -> None:
-    groups = offset_groups(data.offset_cm)
-    for k, (name, color, mark) in enumerate(GROUPS):
-        chosen = groups == k
-        if chosen.any():
-            axes.scatter(data.points[chosen, 0], data.points[chosen, 1], plot.Series(name, color, mark))
+def _scatter_presamples(axes: plot.Axes, data: Fig6Data) -> None:
+    """Pre-samples (drawn first, under the trials) and the optimum centre of Eq. 6."""
     optimal = data.presample_optimal.astype(bool)
     for flag, name, color, mark in (
         (True, "optimum pre-sample", OPTIMUM, "star"),
@@ -205,10 +213,19 @@ def _scatter_groups(axes: plot.Axes, data: Fig6Data) -> None:
         axes.scatter([centre[0]], [centre[1]], series, size=16)
 
 
+def _scatter_trials(axes: plot.Axes, data: Fig6Data) -> None:
+    groups = offset_groups(data.offset_cm)
+    for k, (name, color, mark) in enumerate(GROUPS):
+        chosen = groups == k
+        if chosen.any():
+            series = plot.Series(f"trials {name}", color, mark)
+            axes.scatter(data.points[chosen, 0], data.points[chosen, 1], series, size=11)
+
+
 def _legend_outside(image: np.ndarray, axes: plot.Axes) -> None:
     """Move the legend to the right of the axes (the scatter fills its own corners)."""
     entries = list(dict.fromkeys(axes.legend_entries))
-    side = plot.Axes(image, (700, 60, 955, 90 + 22 * len(entries)), (0, 1), (0, 1), entries)
+    side = plot.Axes(image, (780, 60, 1150, 90 + 22 * len(entries)), (0, 1), (0, 1), entries)
     side.legend("upper left")
 
 
@@ -226,7 +243,7 @@ def representatives(points: np.ndarray, offset_cm: np.ndarray) -> dict[int, int]
 
 def _thumbnails(image: np.ndarray, data: Fig6Data, top: int) -> None:
     """The camera-2 image of each group's representative, framed in the group's colour."""
-    u = 110
+    u = 130
     plot.text(image, "camera 2, one trial per group (nearest its group's mean):", (u, top - 14))
     for k, thumb in sorted(data.thumbnails.items()):
         name, color, _ = GROUPS[k]

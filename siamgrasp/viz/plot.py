@@ -5,6 +5,7 @@ with cv2 (already required). Coordinates: data (x, y) with y up; canvas pixels (
 down. Colours are RGB tuples; canvases are (H, W, 3) uint8 RGB. Text is ASCII (Hershey).
 """
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -131,19 +132,21 @@ class Axes:
             u = round(self.to_px(x, 0)[0])
             cv2.line(self.image, (u, v0), (u, v1), LIGHT, 1)
             text(self.image, tick_label(x, _step(xticks)), (u, v1 + 20), anchor="center")
-        for y in yticks:
+        labels = [tick_label(y, _step(yticks)) for y in yticks]
+        for y, label in zip(yticks, labels, strict=True):
             v = round(self.to_px(0, y)[1])
             cv2.line(self.image, (u0, v), (u1, v), LIGHT, 1)
-            text(self.image, tick_label(y, _step(yticks)), (u0 - 8, v + 5), anchor="right")
+            text(self.image, label, (u0 - 8, v + 5), anchor="right")
         cv2.rectangle(self.image, (u0, v0), (u1, v1), BLACK, 1)
         text(self.image, xlabel, ((u0 + u1) // 2, v1 + 48), LABEL_SCALE, anchor="center")
-        vertical_text(self.image, ylabel, (u0 - 62, (v0 + v1) // 2), LABEL_SCALE)
+        widest = max(cv2.getTextSize(label, FONT, TEXT_SCALE, 1)[0][0] for label in labels)
+        vertical_text(self.image, ylabel, (u0 - widest - 26, (v0 + v1) // 2), LABEL_SCALE)
         text(self.image, title, ((u0 + u1) // 2, v0 - 16), TITLE_SCALE, anchor="center")
 
     def plot(self, xs: Sequence[float], ys: Sequence[float], series: Series) -> None:
         """A line through the points (solid or dashed) with a marker at each."""
         points = [self.to_px(x, y) for x, y in zip(xs, ys, strict=True)]
-        for p0, p1 in zip(points, points[1:], strict=False):
+        for p0, p1 in itertools.pairwise(points):
             if series.line == "dashed":
                 dashed_line(self.image, p0, p1, series.color)
             elif series.line == "solid":

@@ -147,19 +147,20 @@ def _log_presamples(rec: rr.RecordingStream, sn: Any, presamples: list) -> None:
 def _log_trials(rec: rr.RecordingStream, store: RunStore, history: TrialHistory, sn: Any) -> None:
     """Per trial: both cameras, the tried grasp (and SSD candidates), S, y, version, point."""
     table, path = history.table, history.info.path
-    success = table["grasp.success"].astype(bool)
-    points = embed_trials(sn, path, np.flatnonzero(success))
-    point_of = dict(zip(np.flatnonzero(success).tolist(), [] if points is None else points))
+    successful = np.flatnonzero(table["grasp.success"].astype(bool))
+    points = embed_trials(sn, path, successful)
+    point_of = {} if points is None else dict(zip(successful.tolist(), points, strict=True))
     predictor, shown = CandidatePredictor(store), False
     for rows in batches(np.arange(history.n)):
-        for row, top, side in zip(rows, read_top_images(path, rows), read_side_images(path, rows)):
+        images = zip(read_top_images(path, rows), read_side_images(path, rows), strict=True)
+        for row, (top, side) in zip(rows.tolist(), images, strict=True):
             version = history.versions[int(history.first_version[row])]
-            _set_trial_time(rec, table, int(row))
+            _set_trial_time(rec, table, row)
             rec.log("camera1/image", _png(top))
             rec.log("camera2/image", _png(side))
-            rec.log("camera1/grasp", _grasp_strip(table, int(row)))
+            rec.log("camera1/grasp", _grasp_strip(table, row))
             shown = _log_candidates(rec, predictor(version, top), shown)
-            _log_scores(rec, table, int(row), point_of.get(int(row)))
+            _log_scores(rec, table, row, point_of.get(row))
             rec.log("trial/version", rr.TextDocument(describe(version)))
 
 
@@ -251,6 +252,6 @@ def _log_train(rec: rr.RecordingStream, event: dict) -> None:
 def _open_viewer(out: Path, serve: bool) -> None:
     """Open `out` in the native viewer (detached) or serve it to a browser (blocks)."""
     command = [sys.executable, "-m", "rerun", *(["--serve-web"] if serve else []), str(out)]
-    process = subprocess.Popen(command)  # noqa: S603 (our own interpreter and file)
+    process = subprocess.Popen(command)  # our own interpreter and file
     if serve:
         process.wait()

@@ -114,8 +114,7 @@ def fig6_data(history: TrialHistory, sn, presamples: list) -> Fig6Data:
     pre_images = np.stack([p.image_side for p in presamples]) if presamples else np.zeros(0)
     pre_points = embed(sn, pre_images)
     if points is None or len(points) == 0:
-        return Fig6Data(np.zeros((0, 2)), np.zeros(0), {}, np.zeros(0, int), np.zeros((0, 2)),
-                        np.zeros(0, bool), sn[0].ref if sn else "no SN")
+        return Fig6Data.empty(sn[0].ref if sn else "no SN")
     offsets = trial_offsets(table, rows)
     chosen = representatives(points, offsets)
     images = read_side_images(path, rows[list(chosen.values())]) if chosen else []

@@ -67,6 +67,14 @@ def test_config_rejects_mismatched_anchor_settings() -> None:
         SSDConfig(backbone="resnet")
 
 
+def test_backbone_defaults_resolve_in_post_init() -> None:
+    assert SSDConfig(backbone="vgg16") == SSDConfig.ssd300()
+    assert SSDConfig.ssd300().input_size == 300 and len(SSDConfig.ssd300().anchor_scales) == 7
+    small = SSDConfig()
+    assert small.input_size == 128 and small.feature_map_sizes == (16, 8, 4, 2)
+    assert SSDConfig(input_size=96).feature_map_sizes == (12, 6, 3, 2)
+
+
 def test_config_round_trips_through_a_dict() -> None:
     cfg = SSDConfig.ssd300(lr=3e-4, potential_alpha=False)
     assert SSDConfig.from_dict(cfg.to_dict()) == cfg

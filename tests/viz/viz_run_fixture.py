@@ -43,14 +43,50 @@ METRICS = [
     {"event": "train", "model": "sn", "iteration": 10, "loss": 0.8, "parts": {"same": 0.5}},
     {"event": "train", "model": "ssd", "iteration": 50, "loss": 3.0, "parts": {"L_pos": 1.0}},
     {"event": "train", "model": "ssd", "iteration": 100, "loss": 2.0, "parts": {"L_pos": 0.7}},
-    {"event": "eval", "method": "baseline", "scene": 0, "ssd_iterations": 50, "trials": 100,
-     "cond1": 0.40, "cond2": 0.80, "object": "cylinder", "seed": 0},
-    {"event": "eval", "method": "proposed", "scene": 0, "ssd_iterations": 50, "trials": 100,
-     "cond1": 0.50, "cond2": 0.82, "object": "cylinder", "seed": 0},
-    {"event": "eval", "method": "baseline", "scene": 1, "ssd_iterations": 100, "trials": 100,
-     "cond1": 0.845, "cond2": 0.97, "object": "cylinder", "seed": 0},
-    {"event": "eval", "method": "proposed", "scene": 1, "ssd_iterations": 100, "trials": 100,
-     "cond1": 0.945, "cond2": 0.98, "object": "cylinder", "seed": 0},
+    {
+        "event": "eval",
+        "method": "baseline",
+        "scene": 0,
+        "ssd_iterations": 50,
+        "trials": 100,
+        "cond1": 0.40,
+        "cond2": 0.80,
+        "object": "cylinder",
+        "seed": 0,
+    },
+    {
+        "event": "eval",
+        "method": "proposed",
+        "scene": 0,
+        "ssd_iterations": 50,
+        "trials": 100,
+        "cond1": 0.50,
+        "cond2": 0.82,
+        "object": "cylinder",
+        "seed": 0,
+    },
+    {
+        "event": "eval",
+        "method": "baseline",
+        "scene": 1,
+        "ssd_iterations": 100,
+        "trials": 100,
+        "cond1": 0.845,
+        "cond2": 0.97,
+        "object": "cylinder",
+        "seed": 0,
+    },
+    {
+        "event": "eval",
+        "method": "proposed",
+        "scene": 1,
+        "ssd_iterations": 100,
+        "trials": 100,
+        "cond1": 0.945,
+        "cond2": 0.98,
+        "object": "cylinder",
+        "seed": 0,
+    },
     {"event": "something_new", "value": 1},
 ]
 
@@ -142,3 +178,26 @@ def build_run(root: Path) -> dict[str, VersionInfo]:
     lines = [json.dumps(event) for event in METRICS]
     (Path(root) / "metrics.jsonl").write_text("\n".join(lines) + "\n")
     return {"v1": v1, "v2": v2, "v3": v3, "presamples": pre, "sn": sn}
+
+
+def build_ssd_run(root: Path) -> dict[str, VersionInfo]:
+    """A run whose one collect version names a (tiny, untrained) SSD checkpoint as its input.
+
+    conf_threshold 0 makes every image yield candidates, so the recording must show them.
+    """
+    from siamgrasp.models.ssd import SSDConfig, build_ssd, save_ssd
+
+    store = RunStore(root)
+    cfg = SSDConfig(input_size=64, width=8, conf_threshold=0.0, max_candidates=3)
+    with store.stage_dir("checkpoint", "ssd") as tmp:
+        save_ssd(tmp, build_ssd(cfg, seed=5), cfg)
+        ssd = store.publish(tmp, "checkpoint", "ssd", {"stage": "train_ssd", "seed": 5})
+    scene0 = [trial(k, *row) for k, row in enumerate(TRIALS) if row[0] == 0]
+    provenance = {"stage": "collect", "inputs": [ssd], "seed": 21}
+    return {"ssd": ssd, "v1": _publish_trials(store, [scene0], None, provenance)}
+
+
+def build_bare_run(root: Path) -> VersionInfo:
+    """Only one collect version: no pre-samples, no SN, no metrics.jsonl."""
+    scene0 = [trial(k, *row) for k, row in enumerate(TRIALS) if row[0] == 0]
+    return _publish_trials(RunStore(root), [scene0], None, {"stage": "collect", "seed": 31})

@@ -3,7 +3,8 @@
 Two backbones are settings of one `SSDConfig`: `"vgg16"` is the paper's SSD300 (VGG16 at
 300x300, GPU territory: ~24M parameters), `"small"` a CPU-trainable network (~1.9M parameters
 at 128x128). `SSDConfig.ssd300()` returns the paper's configuration with SSD300's default
-boxes; `SSDConfig()` the small one.
+boxes (the same as `SSDConfig(backbone="vgg16")`); `SSDConfig()` the small one. Fields
+left None take their backbone's default (`_DEFAULTS`) in `__post_init__`.
 """
 
 import dataclasses
@@ -24,6 +25,23 @@ ARCHITECTURE_FIELDS = (
     "aspect_ratios",
     "variances",
 )
+
+
+# Per-backbone defaults of the fields left None. Small: maps of 16, 8, 4, 2 cells at 128 px,
+# smallest boxes 0.1 * 128 = 13 px (a grasp box at 300 px is ~20-60 px). vgg16: SSD300's own
+# default boxes (Liu et al. 2016) at 300 px.
+_DEFAULTS: dict[str, dict[str, Any]] = {
+    "small": {
+        "input_size": 128,
+        "anchor_scales": (0.1, 0.2, 0.38, 0.6, 0.85),
+        "aspect_ratios": ((2.0,), (2.0, 3.0), (2.0, 3.0), (2.0,)),
+    },
+    "vgg16": {
+        "input_size": 300,
+        "anchor_scales": (0.07, 0.15, 0.33, 0.51, 0.69, 0.87, 1.05),
+        "aspect_ratios": ((2.0,), (2.0, 3.0), (2.0, 3.0), (2.0, 3.0), (2.0,), (2.0,)),
+    },
+}
 
 
 @dataclass(frozen=True)
@@ -61,10 +79,10 @@ class SSDConfig:
     """
 
     backbone: str = "small"  # "small" (CPU, default) or "vgg16" (the paper's SSD300, Table I)
-    input_size: int = 128  # square network input side (px); SSD300 needs 300
+    input_size: int | None = None  # square input side (px); None: 128 small, 300 vgg16 (SSD300)
     width: int = 32  # small backbone: channels of its first stage (x2, x4, x5 later); vgg16 ignores
-    anchor_scales: tuple[float, ...] = (0.1, 0.2, 0.38, 0.6, 0.85)  # s_k per map (+1 for s'_k)
-    aspect_ratios: tuple[tuple[float, ...], ...] = ((2.0,), (2.0, 3.0), (2.0, 3.0), (2.0,))
+    anchor_scales: tuple[float, ...] | None = None  # s_k per map (+1 for s'_k); None: _DEFAULTS
+    aspect_ratios: tuple[tuple[float, ...], ...] | None = None  # per map; None: _DEFAULTS
     variances: tuple[float, float] = (0.1, 0.2)  # SSD box-coder variances (centre, size)
     match_iou: float = 0.5  # anchor is positive when IoU(envelope of the grasp box) >= this
     neg_pos_ratio: int = 3  # SSD hard-negative mining: negatives kept per positive
@@ -86,6 +104,9 @@ class SSDConfig:
         owner = "SSDConfig"
         one_of(owner, "backbone", self.backbone, BACKBONES)
         one_of(owner, "rank_by", self.rank_by, RANK_KEYS)
+        for name, default in _DEFAULTS[self.backbone].items():
+            if getattr(self, name) is None:  # resolve the backbone's default (frozen: setattr)
+                object.__setattr__(self, name, default)
         if self.backbone == "vgg16":
             require(self.input_size == 300, f"{owner}.input_size must be 300 for vgg16 (SSD300)")
         else:
@@ -154,14 +175,7 @@ class SSDConfig:
     @classmethod
     def ssd300(cls, **overrides: Any) -> "SSDConfig":
         """The paper's detector: SSD300 (VGG16, 300x300) with SSD300's default boxes."""
-        settings: dict[str, Any] = {
-            "backbone": "vgg16",
-            "input_size": 300,
-            "anchor_scales": (0.07, 0.15, 0.33, 0.51, 0.69, 0.87, 1.05),
-            "aspect_ratios": ((2.0,), (2.0, 3.0), (2.0, 3.0), (2.0, 3.0), (2.0,), (2.0,)),
-        }
-        settings.update(overrides)
-        return cls(**settings)
+        return cls(**{"backbone": "vgg16", **overrides})
 
     def same_architecture(self, other: "SSDConfig") -> bool:
         """Whether weights trained under `other` fit (and decode the same) under this config."""

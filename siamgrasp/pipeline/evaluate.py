@@ -1,0 +1,152 @@
+"""The `evaluate` stage: the paper's protocol (Section IV-D) for one SSD checkpoint.
+
+Scenes of 1 to 5 objects, `trials_per_setup` trials each, every trial a fresh scene in which
+the SSD's top candidate by s is tried once. Success under condition (1) (within 5 deg and
+1.0 cm of the designed optimum) and (2) (any successful pick), per setup and overall. The
+evaluation trials are published as an `eval` dataset version (one episode per setup) whose
+provenance carries the figures, and appended to the run's metrics.
+
+Evaluation scenes are seeded from ("eval", n_objects, i); training scenes from ("scene", i):
+different derivations of the seed, so evaluation never replays a training scene.
+"""
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from siamgrasp.config_checks import positive, require
+from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, write_trials
+from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, TrialRecord
+from siamgrasp.pipeline.collect import task_text, trial_record
+from siamgrasp.pipeline.proposer import ssd_proposer
+from siamgrasp.pipeline.random_policy import RandomPolicyConfig, random_grasp
+from siamgrasp.pipeline.seeding import derive_seed, rng_for
+from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
+from siamgrasp.sim import PickingWorld, WorldConfig
+
+EVAL = "eval"
+METRICS_FILE = "metrics.jsonl"
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    trials_per_setup: int = 20  # Section IV-D: 20 trials for each object count (100 in all)
+    max_objects: int = 5  # setups of 1..max_objects objects (Section IV-D: 1 to 5)
+    world: WorldConfig = field(default_factory=WorldConfig)  # the robot cell
+    policy: RandomPolicyConfig = field(default_factory=RandomPolicyConfig)  # when no candidate
+
+    def __post_init__(self) -> None:
+        positive("EvaluateConfig", "trials_per_setup", self.trials_per_setup)
+        positive("EvaluateConfig", "max_objects", self.max_objects)
+        require(
+            self.max_objects <= self.world.max_objects,
+            f"EvaluateConfig.max_objects must be <= {self.world.max_objects}",
+        )
+
+
+def evaluate(
+    store: RunStore,
+    *,
+    ssd: VersionInfo,
+    seed: int,
+    config: EvaluateConfig,
+    redo: bool = False,
+    log: Callable[[str], None] = print,
+) -> tuple[StageResult, dict]:
+    """Run the protocol; returns the published eval version and its figures."""
+
+    def build(out_dir: Path) -> None:
+        setups = evaluation_trials(ssd, seed, config)
+        write_trials(
+            out_dir,
+            setups,
+            image_shape=_image_shape(config.world),
+            task=task_text(config.world),
+            repo_id="siamgrasp/eval",
+        )
+
+    result = run_stage(
+        store,
+        stage="evaluate",
+        kind="dataset",
+        name=EVAL,
+        inputs=[ssd],
+        config=config_dict(config),
+        seed=seed,
+        build=build,
+        redo=redo,
+        log=log,
+    )
+    figures = figures_of(result.version)
+    if not result.reused:
+        append_metrics(
+            store, {"event": "eval", "ssd": ssd.ref, "eval": result.version.ref, **figures}
+        )
+    log(
+        f"evaluate: condition (1) {figures['cond1']:.3f}, condition (2) {figures['cond2']:.3f} "
+        f"over {figures['trials']} trials"
+    )
+    return result, figures
+
+
+def evaluation_trials(
+    ssd: VersionInfo, seed: int, config: EvaluateConfig
+) -> list[list[TrialRecord]]:
+    world = PickingWorld(config.world)
+    # The test phase always tries the SSD's own best box, however unsure it is.
+    propose = ssd_proposer(ssd, world.camera, conf_threshold=0.0)
+    setups = []
+    for n_objects in range(1, config.max_objects + 1):
+        setup = []
+        for i in range(config.trials_per_setup):
+            world.reset(seed=derive_seed(seed, "eval", n_objects, i), n_objects=n_objects)
+            top = world.observe().top
+            candidates = propose(top)
+            if candidates:
+                pose, source = candidates[0], SOURCE_SSD
+            else:  # no box reached the confidence threshold: Algorithm 1's random pose
+                rng = rng_for(seed, "eval-policy", n_objects, i)
+                pose = random_grasp(top, world.camera, world.workspace, rng, config.policy)
+                source = SOURCE_RANDOM
+            outcome = world.grasp(pose.x, pose.y, pose.theta)
+            setup.append(
+                trial_record(n_objects - 1, i, top, pose, outcome, n_objects, source, world)
+            )
+        setups.append(setup)
+    return setups
+
+
+def figures_of(version: VersionInfo) -> dict:
+    """The figures of a published eval version, recomputed from its trials."""
+    table = read_trial_table(version.path)
+    success = table["grasp.success"].astype(bool)
+    strict = success & table["sim.strict"].astype(bool)
+    episodes = table["episode_index"]
+    per_setup = {
+        str(int(table["scene.n_objects"][episodes == e][0])): {
+            "trials": int((episodes == e).sum()),
+            "cond1": float(strict[episodes == e].mean()),
+            "cond2": float(success[episodes == e].mean()),
+        }
+        for e in np.unique(episodes)
+    }
+    return {
+        "trials": len(success),
+        "cond1": float(strict.mean()),
+        "cond2": float(success.mean()),
+        "per_setup": per_setup,
+    }
+
+
+def append_metrics(store: RunStore, event: dict) -> None:
+    """One JSON line in the run's metrics log (for reports and the Rerun recording)."""
+    path = store.root / METRICS_FILE
+    with path.open("a") as handle:
+        handle.write(json.dumps(event, sort_keys=True) + "\n")
+
+
+def _image_shape(world: WorldConfig) -> tuple[int, int, int]:
+    return (world.image_size, world.image_size, 3)

@@ -1,0 +1,118 @@
+"""The `train-ssd` stage: the SSD of Section III-A trained on a trials version (Eq. 1-2).
+
+Trains on the successful trials (their camera-1 image, grasp box, S and object count K) and
+publishes an `ssd` checkpoint version. Online learning continues from the previous checkpoint
+(the weights are never re-initialised, Section III-D). Baseline mode (Section V-A): alpha_k = 1
+and S = 1.
+"""
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from siamgrasp.config_checks import positive
+from siamgrasp.datasets import RunStore, VersionInfo, read_top_images, read_trial_table
+from siamgrasp.datasets.records import LABEL_UNSCORED
+from siamgrasp.errors import DatasetError
+from siamgrasp.models.ssd import GraspSample, SSDConfig, SSDTrainer, build_ssd
+from siamgrasp.models.ssd.checkpoint import load_ssd_with_extra, save_ssd
+from siamgrasp.pipeline.collect import TRIALS
+from siamgrasp.pipeline.score import require_latest
+from siamgrasp.pipeline.seeding import derive_seed
+from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
+
+SSD = "ssd"
+
+
+@dataclass(frozen=True)
+class TrainSSDConfig:
+    iterations: int = 200  # SSD training iterations run by this stage (batches of ssd.batch_size)
+    baseline: bool = False  # Section V-A baseline: alpha_k = 1 and S = 1 (binary teaching)
+    ssd: SSDConfig = field(default_factory=SSDConfig)  # detector design and optimiser
+
+    def __post_init__(self) -> None:
+        positive("TrainSSDConfig", "iterations", self.iterations)
+
+    def detector_config(self) -> SSDConfig:
+        """The SSD config with Eq. 1-2's feedback switched by the method."""
+        return dataclasses.replace(
+            self.ssd, potential_alpha=not self.baseline, use_score_weight=not self.baseline
+        )
+
+
+def training_samples(trials: VersionInfo, baseline: bool) -> list[GraspSample]:
+    """Successful trials as SSD samples; the proposed method needs every one of them scored."""
+    table = read_trial_table(trials.path)
+    rows = np.flatnonzero(table["grasp.success"].astype(bool))
+    if len(rows) == 0:
+        raise DatasetError(f"{trials.ref} has no successful trial to train the SSD on")
+    unscored = int((table["grasp.label"][rows] == LABEL_UNSCORED).sum())
+    if not baseline and unscored:
+        raise DatasetError(
+            f"{trials.ref} has {unscored} unscored successful trials; run `siamgrasp score` first"
+        )
+    images = read_top_images(trials.path, rows)
+    scores = np.ones(len(rows)) if baseline else table["grasp.score"][rows]
+    return [
+        GraspSample(
+            images[i], table["grasp.box"][row], float(scores[i]), int(table["scene.n_objects"][row])
+        )
+        for i, row in enumerate(rows)
+    ]
+
+
+def train_ssd(
+    store: RunStore,
+    *,
+    seed: int,
+    config: TrainSSDConfig,
+    trials: VersionInfo | None = None,
+    previous: VersionInfo | None = None,
+    redo: bool = False,
+    log: Callable[[str], None] = print,
+) -> StageResult:
+    trials = trials or require_latest(store, TRIALS, "collect")
+    inputs = [v for v in (trials, previous) if v is not None]
+    cfg = config.detector_config()
+
+    def build(out_dir: Path) -> None:
+        samples = training_samples(trials, config.baseline)
+        model, done = _starting_model(previous, cfg, seed)
+        history = SSDTrainer(model, cfg, derive_seed(seed, "ssd-train", done)).train(
+            samples, config.iterations
+        )
+        total = done + config.iterations
+        log(
+            f"train-ssd: {config.iterations} iterations on {len(samples)} trials "
+            f"(total {total}), last loss {history[-1]['loss']:.4f}"
+        )
+        save_ssd(
+            out_dir, model, cfg, extra={"iterations_total": total, "loss_last": history[-1]["loss"]}
+        )
+
+    return run_stage(
+        store,
+        stage="train-ssd",
+        kind="checkpoint",
+        name=SSD,
+        inputs=inputs,
+        config=config_dict(config),
+        seed=seed,
+        build=build,
+        redo=redo,
+        log=log,
+    )
+
+
+def _starting_model(previous: VersionInfo | None, cfg: SSDConfig, seed: int):
+    """(model, iterations already trained): the previous checkpoint, or a fresh seeded one."""
+    if previous is None:
+        return build_ssd(cfg, seed=derive_seed(seed, "ssd-init")), 0
+    model, old_cfg, extra = load_ssd_with_extra(previous.path)
+    if not cfg.same_architecture(old_cfg):
+        raise DatasetError(f"{previous.ref} has another SSD architecture than the one requested")
+    model.train()
+    return model, int(extra.get("iterations_total", 0))
