@@ -45,6 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_train_ssd(commands)
     _add_evaluate(commands)
     _add_versions(commands)
+    _add_viz(commands)
+    _add_report(commands)
     _add_run(commands)
     return parser
 
@@ -160,11 +162,35 @@ def _add_versions(commands: argparse._SubParsersAction) -> None:
 
 
 def _add_run(commands: argparse._SubParsersAction) -> None:
-    sub = commands.add_parser("run", help="the main job: pre-samples, a short collection, images")
+    sub = commands.add_parser("run", help="the main job: Algorithm 1's online loop end to end")
     _common(sub)
-    sub.add_argument("--episodes", type=int, default=3, help="scenes to collect (default 3)")
-    sub.add_argument("--n-obj", type=int, default=3, help="N_obj: objects per scene (default 3)")
+    sub.add_argument(
+        "--preset",
+        default="quick",
+        help="quick (a few minutes on 2 cores) or paper (Algorithm 1's parameters)",
+    )
+    sub.add_argument("--method", default="proposed", help="proposed or baseline (S = alpha = 1)")
+    sub.add_argument(
+        "--schedule", default=None, help="pipelined (training in a second process) or sequential"
+    )
     sub.set_defaults(handler=_run_main)
+
+
+def _add_viz(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("viz", help="write a Rerun recording of the run's trial history")
+    sub.add_argument("--root", type=Path, required=True, help="run directory")
+    sub.add_argument("--out", type=Path, default=None, help="the .rrd to write (default R/run.rrd)")
+    viewer = sub.add_mutually_exclusive_group()
+    viewer.add_argument("--spawn", action="store_true", help="open the native Rerun viewer")
+    viewer.add_argument("--serve", action="store_true", help="serve the Rerun web viewer")
+    sub.set_defaults(handler=_run_viz)
+
+
+def _add_report(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("report", help="figures (Fig. 4-6), Table II and report.md")
+    sub.add_argument("--root", type=Path, required=True, help="run directory")
+    sub.add_argument("--out", type=Path, default=None, help="folder (default R/report)")
+    sub.set_defaults(handler=_run_report)
 
 
 def _world_config(args: argparse.Namespace):
@@ -292,17 +318,29 @@ def _run_versions(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_viz(args: argparse.Namespace) -> int:
+    from siamgrasp.viz import write_recording
+
+    out = args.out or args.root / "run.rrd"
+    print(f"viz: wrote {write_recording(args.root, out, spawn=args.spawn, serve=args.serve)}")
+    return 0
+
+
+def _run_report(args: argparse.Namespace) -> int:
+    from siamgrasp.viz import write_report
+
+    print(f"report: wrote {write_report(args.root, args.out)}")
+    return 0
+
+
 def _run_main(args: argparse.Namespace) -> int:
     from siamgrasp.pipeline.main_job import main_job
+    from siamgrasp.pipeline.run_config import preset
 
-    main_job(
-        args.root,
-        seed=args.seed,
-        world=_world_config(args),
-        episodes=args.episodes,
-        n_obj=args.n_obj,
-        redo=args.redo,
-    )
+    overrides = {"method": args.method, "world": _world_config(args)}
+    if args.schedule:
+        overrides["schedule"] = args.schedule
+    main_job(args.root, preset(args.preset, **overrides), seed=args.seed)
     return 0
 
 

@@ -1,7 +1,4 @@
-"""The main job (README's `make run`): pre-samples, a short collection, and images to look at.
-
-Later stages (SN scoring, SSD training, the online loop of Algorithm 1) extend this job.
-"""
+"""The main job (README's `make run`): Algorithm 1's online loop, then images to look at."""
 
 from collections.abc import Callable
 from pathlib import Path
@@ -9,44 +6,32 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from siamgrasp.datasets import RunStore, read_side_images, read_top_images, read_trial_table
-from siamgrasp.pipeline.collect import TRIALS, CollectConfig, collect
-from siamgrasp.pipeline.presample import PresampleConfig, presample
-from siamgrasp.sim import WorldConfig
+from siamgrasp.datasets import read_side_images, read_top_images, read_trial_table
+from siamgrasp.pipeline.run import RunState, run
+from siamgrasp.pipeline.run_config import RunConfig
+from siamgrasp.viz import write_recording, write_report
 
 
 def main_job(
     root: Path,
+    config: RunConfig,
     *,
     seed: int,
-    world: WorldConfig,
-    episodes: int,
-    n_obj: int,
-    redo: bool = False,
     n_images: int = 4,
     log: Callable[[str], None] = print,
-) -> list[Path]:
-    store = RunStore(root)
-    presample(store, seed=seed, config=PresampleConfig(world=world), redo=redo, log=log)
-    config = CollectConfig(n_obj=n_obj, world=world)
-    result = collect(
-        store,
-        episodes=episodes,
-        seed=seed,
-        config=config,
-        base=store.latest(TRIALS),
-        redo=redo,
-        log=log,
-    )
-    written = export_trial_images(result.version.path, Path(root) / "images", n_images)
-    table = read_trial_table(result.version.path)
+) -> RunState:
+    state = run(root, config, seed=seed, log=log)
+    images = Path(root) / "images"
+    export_trial_images(state.trials.path, images, n_images)
+    table = read_trial_table(state.trials.path)
     success = table["grasp.success"].astype(bool)
-    strict = table["sim.strict"].astype(bool)
+    recording = write_recording(Path(root), Path(root) / "run.rrd")
+    report = write_report(Path(root))
     log(
-        f"{len(success)} trials, {int(success.sum())} successful, {int(strict.sum())} at the "
-        f"optimum (condition 1); images in {Path(root) / 'images'}"
+        f"{len(success)} trials, {int(success.sum())} successful; images in {images}; "
+        f"Rerun recording {recording} (open it with `rerun {recording}`); report {report}"
     )
-    return written
+    return state
 
 
 def export_trial_images(dataset: Path, out_dir: Path, n_images: int) -> list[Path]:

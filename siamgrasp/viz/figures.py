@@ -72,7 +72,9 @@ def figure4(events: list[dict]) -> np.ndarray:
         return no_data(title, "no evaluation events in metrics.jsonl")
     image = plot.canvas(620, 960)
     xs = np.concatenate([c[:, 0] for c in curves.values()])
-    axes = plot.Axes(image, (110, 60, 930, 520), plot.padded_limits(xs), (0.0, 100.0))
+    # Training starts at iteration 0, so the axis does too (as in the paper's Fig. 4).
+    xlim = (0.0, 1.05 * xs.max()) if xs.min() >= 0 and xs.max() > 0 else plot.padded_limits(xs)
+    axes = plot.Axes(image, (110, 60, 930, 520), xlim, (0.0, 100.0))
     xlabel = "SSD training iterations" if key == "ssd_iterations" else "scenes collected"
     axes.frame(title, xlabel, "success rate (%)")
     methods = sorted({m for m, _ in curves})
@@ -168,7 +170,7 @@ GROUPS = (  # name, colour, marker; "left" / "right" are the sides of d (see geo
     ("near optimum (|d| <= 1 cm)", NEAR, "circle"),
     ("left of optimum (d < -1 cm)", LEFT, "triangle"),
     ("right of optimum (d > +1 cm)", RIGHT, "square"),
-    ("no simulator truth", UNKNOWN, "circle"),
+    ("without simulator truth", UNKNOWN, "circle"),
 )
 
 

@@ -190,12 +190,17 @@ def _step(ticks: np.ndarray) -> float:
     return float(ticks[1] - ticks[0]) if len(ticks) > 1 else 1.0
 
 
-def padded_limits(values: np.ndarray, pad: float = 0.05, floor: float = 1e-6):
-    """(low, high) around `values` with `pad` of the span on each side (never empty)."""
+def padded_limits(values: np.ndarray, pad: float = 0.05, floor: float = 1.0):
+    """(low, high) around `values` with `pad` of the span on each side (never empty).
+
+    A single value (or equal values) gets a span of 10% of its size, at least `floor`.
+    """
     values = np.asarray(values, dtype=np.float64)
     low, high = float(values.min()), float(values.max())
-    span = max(high - low, floor)
-    return low - pad * span, high + pad * span
+    if high <= low:
+        half = max(0.1 * abs(high), floor) / 2
+        return low - half, high + half
+    return low - pad * (high - low), high + pad * (high - low)
 
 
 def save_png(image: np.ndarray, path) -> None:

@@ -30,6 +30,7 @@ import rerun.blueprint as rrb
 from siamgrasp.datasets import RunStore, read_side_images, read_top_images
 from siamgrasp.viz.candidates import CandidatePredictor, Candidates
 from siamgrasp.viz.colors import CANDIDATE, FAILURE, OPTIMUM, SUBOPTIMUM, SUCCESS, score_colors
+from siamgrasp.viz.eval_events import complete_events
 from siamgrasp.viz.geometry import box_outline
 from siamgrasp.viz.run_data import (
     TrialHistory,
@@ -62,7 +63,7 @@ def write_recording(root: Path, out: Path, *, spawn: bool = False, serve: bool =
     with rec:  # leaving the block finalizes the file (footer and manifest)
         _log_presamples(rec, sn, load_presamples(store)[1])
         _log_trials(rec, store, history, sn)
-        _log_metrics(rec, load_metrics(store.root), history)
+        _log_metrics(rec, complete_events(store, load_metrics(store.root)), history)
     if spawn or serve:
         _open_viewer(out, serve)
     return out

@@ -15,6 +15,7 @@ from siamgrasp import __version__
 from siamgrasp.datasets import RunStore, VersionInfo, read_side_images, read_top_images
 from siamgrasp.viz import plot
 from siamgrasp.viz.candidates import CandidatePredictor
+from siamgrasp.viz.eval_events import complete_events
 from siamgrasp.viz.figures import (
     GROUPS,
     Fig5Panel,
@@ -50,7 +51,7 @@ def write_report(root: Path, out_dir: Path | None = None) -> Path:
     out_dir = Path(out_dir) if out_dir is not None else store.root / "report"
     out_dir.mkdir(parents=True, exist_ok=True)
     history = load_history(store)
-    events = load_metrics(store.root)
+    events = complete_events(store, load_metrics(store.root))
     plot.save_png(figure4(events), out_dir / FIG4)
     panels = fig5_panels(store, history)
     plot.save_png(figure5(panels), out_dir / FIG5)
@@ -130,11 +131,13 @@ def fig6_data(history: TrialHistory, sn, presamples: list) -> Fig6Data:
 
 
 def run_object(history: TrialHistory) -> str:
-    """The object of the run, from a trials version's config (collect's `world.object`)."""
+    """'cylinder' or 'cylinder (left optimum)', from a trials version's config (`world`)."""
     for info in reversed(list(history.versions.values())):
         world = info.config.get("world")
         if isinstance(world, dict) and isinstance(world.get("object"), str):
-            return world["object"]
+            optimum = world.get("optimum")
+            suffix = f" ({optimum} optimum)" if optimum not in (None, "center") else ""
+            return world["object"] + suffix
     return "unknown object"
 
 
@@ -147,10 +150,11 @@ def final_rates(events: list[dict], condition: str, default_object: str) -> dict
     for order, event in enumerate(events):
         if event.get("event") != "eval" or not isinstance(event.get(condition), int | float):
             continue
-        label = str(event.get("object", default_object))
-        if event.get("optimum") not in (None, "center"):
-            label += f" ({event['optimum']} optimum)"
-        key = (label, str(event.get("method", "proposed")), event.get("seed"))
+        key = (
+            _object_label(event, default_object),
+            str(event.get("method", "proposed")),
+            event.get("seed"),
+        )
         progress = float(event.get("ssd_iterations", event.get("scene", order)))
         if key not in last or progress >= last[key][0]:
             last[key] = (progress, 100.0 * float(event[condition]))
@@ -158,6 +162,16 @@ def final_rates(events: list[dict], condition: str, default_object: str) -> dict
     for (label, method, _), (_, rate) in sorted(last.items(), key=lambda kv: str(kv[0])):
         rates[(label, method)].append(rate)
     return rates
+
+
+def _object_label(event: dict, default: str) -> str:
+    """The event's object (and non-centre optimum), else the run's own label."""
+    if "object" not in event:
+        return default
+    optimum = event.get("optimum")
+    return str(event["object"]) + (
+        f" ({optimum} optimum)" if optimum not in (None, "center") else ""
+    )
 
 
 def _cell(values: list[float] | None) -> str:

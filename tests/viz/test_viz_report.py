@@ -4,8 +4,9 @@ import cv2
 import numpy as np
 import pytest
 import viz_run_fixture as fixture
+from rrd_reading import entity_paths
 
-from siamgrasp.viz import write_report
+from siamgrasp.viz import write_recording, write_report
 from siamgrasp.viz.report import FIG4, FIG5, FIG6, table2_markdown
 
 
@@ -89,10 +90,6 @@ def test_table2_averages_seeds_and_says_na_when_absent():
 
 def test_a_bare_run_still_reports_and_records(tmp_path):
     """No SN, no pre-samples, no metrics: figures say so, Table II is n/a, the .rrd is lean."""
-    from rrd_reading import entity_paths
-
-    from siamgrasp.viz import write_recording
-
     root = tmp_path / "run"
     fixture.build_bare_run(root)
     text = write_report(root, tmp_path / "out").read_text()

@@ -21,11 +21,12 @@ def run(tmp_path_factory):
 def test_candidates_are_the_ssd_predictions_ranked_by_conf(run):
     root, versions = run
     rrd = write_recording(root, root / "run.rrd")
-    model, cfg = ssd.load_ssd(versions["ssd"].path)
+    model, cfg = ssd.load_ssd(versions["ssd2"].path)
     rows = entity_rows(rrd, "/camera1/candidates")
-    images = read_top_images(versions["v1"].path)
-    assert [r["trial"] for r in rows] == [0, 1, 2]
-    for row, image in zip(rows, images, strict=True):
+    images = read_top_images(versions["v2"].path)
+    # Only scene 1 (trials 3-5) was collected with an SSD: trials@v2 names ssd@v2.
+    assert [r["trial"] for r in rows] == [3, 4, 5]
+    for row, image in zip(rows, images[3:], strict=True):
         found = sorted(ssd.predict(model, image, cfg), key=lambda c: -c.conf)
         assert len(found) == 3  # conf_threshold 0: max_candidates boxes
         expected = [box_outline(c.box) for c in found]
@@ -33,7 +34,19 @@ def test_candidates_are_the_ssd_predictions_ranked_by_conf(run):
         assert row["LineStrips2D:labels"] == [f"{k + 1}: s={c.s:.2f}" for k, c in enumerate(found)]
 
 
-def test_fig5_names_the_checkpoint(run):
+def test_eval_event_of_the_evaluate_stage_is_placed_by_provenance(run):
+    root, _ = run
+    rrd = write_recording(root, root / "run2.rrd")
+    (row,) = entity_rows(rrd, "/metrics/cond1/proposed")
+    # ssd@v2: 50 + 30 iterations, trained on trials@v1 (scene 0, whose last trial is 2).
+    assert (row["ssd_iteration"], row["scene"], row["trial"]) == (80, 0, 2)
+    assert row["Scalars:scalars"] == [0.6]
+
+
+def test_report_names_the_checkpoint_and_fills_table2(run):
     root, _ = run
     report = write_report(root, root / "report").read_text()
-    assert "candidates of ssd@v1" in report
+    assert "trial 3 (scene 1), S=0.00, from trials@v2; candidates of ssd@v2" in report
+    assert "trial 0 (scene 0), S=0.00, from trials@v1; no SSD candidates" in report
+    assert "| cylinder (left optimum) | n/a | 60.0 | n/a | 90.0 |" in report
+    assert "methods proposed, seeds 41." in report

@@ -141,10 +141,10 @@ def presamples() -> list[PresampleRecord]:
     ]
 
 
-def _publish_trials(store: RunStore, scenes, base, provenance: dict) -> VersionInfo:
-    with store.stage_dir("dataset", "trials") as tmp:
+def _publish_trials(store: RunStore, scenes, base, provenance: dict, name="trials") -> VersionInfo:
+    with store.stage_dir("dataset", name) as tmp:
         write_trials(tmp, scenes, base=base.path if base else None, image_shape=SHAPE, task=TASK)
-        return store.publish(tmp, "dataset", "trials", provenance)
+        return store.publish(tmp, "dataset", name, provenance)
 
 
 def _publish_presamples(store: RunStore) -> VersionInfo:
@@ -180,21 +180,49 @@ def build_run(root: Path) -> dict[str, VersionInfo]:
     return {"v1": v1, "v2": v2, "v3": v3, "presamples": pre, "sn": sn}
 
 
-def build_ssd_run(root: Path) -> dict[str, VersionInfo]:
-    """A run whose one collect version names a (tiny, untrained) SSD checkpoint as its input.
+WORLD = {"world": {"object": "cylinder", "optimum": "left"}}  # as collect's config holds it
 
-    conf_threshold 0 makes every image yield candidates, so the recording must show them.
+
+def _publish_ssd(store: RunStore, cfg, inputs: list, iterations: int) -> VersionInfo:
+    from siamgrasp.models.ssd import build_ssd, save_ssd
+
+    config = {"iterations": iterations, "baseline": False}
+    with store.stage_dir("checkpoint", "ssd") as tmp:
+        save_ssd(tmp, build_ssd(cfg, seed=5), cfg)
+        provenance = {"stage": "train-ssd", "inputs": inputs, "config": config, "seed": 5}
+        return store.publish(tmp, "checkpoint", "ssd", provenance)
+
+
+def build_ssd_run(root: Path) -> dict[str, VersionInfo]:
+    """trials@v1 (random) -> ssd@v1 (50 it.) -> ssd@v2 (+30 it.) -> trials@v2 (proposed by
+    ssd@v2) and eval@v1 of ssd@v2, logged in metrics.jsonl as the evaluate stage logs it.
+
+    The SSD is tiny and untrained; conf_threshold 0 makes every image yield candidates.
     """
-    from siamgrasp.models.ssd import SSDConfig, build_ssd, save_ssd
+    from siamgrasp.models.ssd import SSDConfig
 
     store = RunStore(root)
     cfg = SSDConfig(input_size=64, width=8, conf_threshold=0.0, max_candidates=3)
-    with store.stage_dir("checkpoint", "ssd") as tmp:
-        save_ssd(tmp, build_ssd(cfg, seed=5), cfg)
-        ssd = store.publish(tmp, "checkpoint", "ssd", {"stage": "train_ssd", "seed": 5})
-    scene0 = [trial(k, *row) for k, row in enumerate(TRIALS) if row[0] == 0]
-    provenance = {"stage": "collect", "inputs": [ssd], "seed": 21}
-    return {"ssd": ssd, "v1": _publish_trials(store, [scene0], None, provenance)}
+    records = [trial(k, *row) for k, row in enumerate(TRIALS)]
+    scene0 = [r for r in records if r.scene_index == 0]
+    scene1 = [r for r in records if r.scene_index == 1]
+    v1 = _publish_trials(store, [scene0], None, {"stage": "collect", "config": WORLD, "seed": 21})
+    ssd1 = _publish_ssd(store, cfg, [v1], 50)
+    ssd2 = _publish_ssd(store, cfg, [v1, ssd1], 30)
+    provenance = {"stage": "collect", "inputs": [v1, ssd2], "config": WORLD, "seed": 22}
+    v2 = _publish_trials(store, [scene1], v1, provenance)
+    provenance = {"stage": "evaluate", "inputs": [ssd2], "seed": 41}
+    evaluation = _publish_trials(store, [scene0], None, provenance, name="eval")
+    event = {
+        "event": "eval",
+        "ssd": ssd2.ref,
+        "eval": evaluation.ref,
+        "trials": 3,
+        "cond1": 0.6,
+        "cond2": 0.9,
+    }
+    (Path(root) / "metrics.jsonl").write_text(json.dumps(event) + "\n")
+    return {"v1": v1, "v2": v2, "ssd1": ssd1, "ssd2": ssd2, "eval": evaluation}
 
 
 def build_bare_run(root: Path) -> VersionInfo:

@@ -1,0 +1,202 @@
+"""The online self-supervised loop of Algorithm 1, as a chain of stages (the main job).
+
+Per scene n (Algorithm 1, lines 3-21):
+  collect scene n with SSD checkpoint C[n-2]     (lines 4-19; random poses while none exists)
+  proposed: update the SN, rescore every trial   (lines 14 and 20)
+  C[n-1] = train-ssd(C[n-2], trials up to n-1)   (line 2: training runs beside the trials)
+  evaluate C[n-1] every `eval_every` scenes      (Section IV-D)
+
+Scene n uses the checkpoint trained on scenes before n-1, so training on scene n-1 can run
+in another process while scene n is collected ("pipelined"); "sequential" computes the same
+dependencies in one process. Both give the same versions. Every step is a stage with a
+provenance key, so re-running a killed run reuses what was published and `collect` resumes
+its journal: the run continues where it stopped and ends with the same content hashes.
+"""
+
+import json
+import multiprocessing
+import os
+from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+
+from siamgrasp.datasets import RunStore, VersionInfo
+from siamgrasp.pipeline.collect import CollectConfig, collect
+from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
+from siamgrasp.pipeline.presample import PresampleConfig, presample
+from siamgrasp.pipeline.run_config import RunConfig
+from siamgrasp.pipeline.score import train_sn, write_scores
+from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
+
+METRICS_FILE = "metrics.jsonl"
+
+
+@dataclass
+class RunState:
+    """What the loop has produced so far (all of it published versions)."""
+
+    presamples: VersionInfo
+    trials: VersionInfo | None = None  # the latest trials version the SSD trains on
+    sn: VersionInfo | None = None  # the latest SN checkpoint (proposed method)
+    checkpoints: list[VersionInfo] = field(default_factory=list)  # C[0], C[1], ...
+    events: list[dict] = field(default_factory=list)  # metrics of this run, in order
+
+
+def run(
+    root: Path, config: RunConfig, *, seed: int, log: Callable[[str], None] = print
+) -> RunState:
+    """Algorithm 1 end to end; returns the final state (versions and metrics)."""
+    torch.set_num_threads(1)  # bit-identical training needs a fixed thread count
+    store = RunStore(root)
+    state = RunState(presamples=_presamples(store, config, seed, log))
+    with _Trainer(config.schedule == "pipelined") as trainer:
+        for n in range(config.n_env):
+            pending = trainer.submit(_ssd_job(store, config, state, seed)) if n else None
+            _collect_scene(store, config, state, seed, n, log)
+            if pending is not None:
+                _finish_training(store, config, state, pending.result(), seed, log)
+        _finish_training(store, config, state, _ssd_job(store, config, state, seed)(), seed, log)
+    _write_metrics(store, state)
+    log(f"run: {config.n_env} scenes done; final SSD {state.checkpoints[-1].ref}")
+    return state
+
+
+def _presamples(store: RunStore, config: RunConfig, seed: int, log) -> VersionInfo:
+    cfg = PresampleConfig(n_presamples=config.n_presamples, world=config.world)
+    return presample(store, seed=seed, config=cfg, log=log).version
+
+
+def _collect_scene(
+    store: RunStore, config: RunConfig, state: RunState, seed: int, n: int, log
+) -> None:
+    """Lines 4-20 for scene n: trials with C[n-2], then (proposed) the SN's scores."""
+    ssd = state.checkpoints[n - 2] if n >= 2 else None
+    cfg = CollectConfig(
+        n_obj=config.n_obj,
+        n_trial=config.n_trial,
+        max_attempts=config.max_attempts,
+        world=config.world,
+    )
+    trials = collect(
+        store, episodes=1, seed=seed, config=cfg, base=state.trials, ssd=ssd, log=log
+    ).version
+    if not config.baseline:
+        state.sn = train_sn(
+            store,
+            seed=seed,
+            config=config.sn,
+            trials=trials,
+            presamples=state.presamples,
+            previous=state.sn,
+            redo=False,
+            log=log,
+        ).version
+        trials = write_scores(
+            store,
+            trials=trials,
+            presamples=state.presamples,
+            sn=state.sn,
+            only_unscored=False,
+            stage="rescore",
+            redo=False,
+            log=log,
+        ).version
+    state.trials = trials
+
+
+def _ssd_job(store: RunStore, config: RunConfig, state: RunState, seed: int) -> "_SSDJob":
+    """C[m] = train-ssd(C[m-1], the trials so far): runnable here or in the trainer process."""
+    previous = state.checkpoints[-1] if state.checkpoints else None
+    train = TrainSSDConfig(
+        iterations=config.ssd_iterations_per_scene, baseline=config.baseline, ssd=config.ssd
+    )
+    return _SSDJob(store.root, train, state.trials, previous, seed)
+
+
+@dataclass(frozen=True)
+class _SSDJob:
+    root: Path
+    config: TrainSSDConfig
+    trials: VersionInfo
+    previous: VersionInfo | None
+    seed: int
+
+    def __call__(self) -> VersionInfo:
+        torch.set_num_threads(1)
+        return train_ssd(
+            RunStore(self.root),
+            seed=self.seed,
+            config=self.config,
+            trials=self.trials,
+            previous=self.previous,
+            log=print,
+        ).version
+
+
+def _finish_training(
+    store: RunStore, config: RunConfig, state: RunState, checkpoint: VersionInfo, seed: int, log
+) -> None:
+    state.checkpoints.append(checkpoint)
+    m = len(state.checkpoints) - 1
+    iterations = (m + 1) * config.ssd_iterations_per_scene
+    state.events.append(
+        {
+            "event": "train",
+            "model": "ssd",
+            "iteration": iterations,
+            "ssd": checkpoint.ref,
+            "trials": state.trials.ref,
+        }
+    )
+    if (m + 1) % config.eval_every == 0 or m + 1 == config.n_env:
+        eval_cfg = EvaluateConfig(
+            trials_per_setup=config.eval_trials_per_setup,
+            max_objects=config.world.max_objects,
+            world=config.world,
+        )
+        result, figures = evaluate(store, ssd=checkpoint, seed=seed, config=eval_cfg, log=log)
+        state.events.append(
+            {
+                "event": "eval",
+                "method": config.method,
+                "scene": m,
+                "ssd_iterations": iterations,
+                "ssd": checkpoint.ref,
+                "eval": result.version.ref,
+                **figures,
+            }
+        )
+    _write_metrics(store, state)
+
+
+def _write_metrics(store: RunStore, state: RunState) -> None:
+    """The run's metrics, rewritten whole (atomically) so a resumed run ends identical."""
+    path = store.root / METRICS_FILE
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text("".join(json.dumps(e, sort_keys=True) + "\n" for e in state.events))
+    os.replace(tmp, path)
+
+
+class _Trainer:
+    """One extra process for SSD training (pipelined), or inline calls (sequential)."""
+
+    def __init__(self, parallel: bool) -> None:
+        context = multiprocessing.get_context("spawn")
+        self.pool = ProcessPoolExecutor(1, mp_context=context) if parallel else None
+
+    def submit(self, job: Callable[[], VersionInfo]) -> Future:
+        if self.pool is not None:
+            return self.pool.submit(job)
+        done: Future = Future()
+        done.set_result(job())
+        return done
+
+    def __enter__(self) -> "_Trainer":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)

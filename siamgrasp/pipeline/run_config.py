@@ -1,0 +1,78 @@
+"""Settings of the online loop (Algorithm 1) and its two presets."""
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from siamgrasp.config_checks import one_of, positive, require
+from siamgrasp.models.siamese import SiameseConfig
+from siamgrasp.models.ssd import SSDConfig
+from siamgrasp.sim import WorldConfig
+
+METHODS = ("proposed", "baseline")
+SCHEDULES = ("pipelined", "sequential")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Algorithm 1 end to end. Parameter names follow the paper."""
+
+    method: str = "proposed"  # "proposed" (S and alpha_k, Eq. 1-2) or "baseline" (S = alpha = 1)
+    n_presamples: int = 30  # |d'| (Algorithm 1 parameters)
+    n_env: int = 50  # N_env: scenes of the online loop
+    n_obj: int = 5  # N_obj: objects per scene
+    n_trial: int = 5  # N_trial: predicted candidates tried before random poses
+    max_attempts: int = 40  # grasp attempts per scene, so that a scene always ends
+    # SSD iterations after each scene: 10000 iterations over N_env = 50 scenes (Section V-A).
+    ssd_iterations_per_scene: int = 200
+    eval_every: int = 1  # evaluate the SSD after every this many scenes (Section IV-D)
+    eval_trials_per_setup: int = 20  # Section IV-D: 20 trials for each of 1..5 objects
+    # "pipelined": scene n is collected with the SSD trained on scenes < n-1 while another
+    # process trains on scene n-1 (parallel and deterministic); "sequential": the same
+    # dependencies, computed in one process (for debugging); both give identical versions.
+    schedule: str = "pipelined"
+    world: WorldConfig = field(default_factory=WorldConfig)  # the robot cell and its optimum
+    sn: SiameseConfig = field(default_factory=SiameseConfig)  # Siamese networks (Table I)
+    ssd: SSDConfig = field(default_factory=SSDConfig)  # the grasp detector (Table I)
+
+    def __post_init__(self) -> None:
+        owner = "RunConfig"
+        one_of(owner, "method", self.method, METHODS)
+        one_of(owner, "schedule", self.schedule, SCHEDULES)
+        for name in (
+            "n_presamples",
+            "n_env",
+            "n_obj",
+            "n_trial",
+            "max_attempts",
+            "ssd_iterations_per_scene",
+            "eval_every",
+            "eval_trials_per_setup",
+        ):
+            positive(owner, name, getattr(self, name))
+        require(
+            self.n_obj <= self.world.max_objects,
+            f"{owner}.n_obj must be <= {self.world.max_objects}, got {self.n_obj}",
+        )
+
+    @property
+    def baseline(self) -> bool:
+        return self.method == "baseline"
+
+
+PAPER = RunConfig()  # Algorithm 1's parameters: 30 pre-samples, N_env 50, N_trial 5, N_obj 5
+# The same loop sized to finish in a few minutes on a 2-core laptop, every artefact included.
+QUICK = RunConfig(
+    n_env=4,
+    n_obj=3,
+    max_attempts=15,
+    ssd_iterations_per_scene=40,
+    eval_every=2,
+    eval_trials_per_setup=4,
+    sn=SiameseConfig(pretrain_steps=100, train_steps=30),
+)
+PRESETS = {"paper": PAPER, "quick": QUICK}
+
+
+def preset(name: str, **overrides: object) -> RunConfig:
+    one_of("run", "preset", name, PRESETS)
+    return dataclasses.replace(PRESETS[name], **overrides)

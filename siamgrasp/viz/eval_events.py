@@ -1,0 +1,77 @@
+"""Evaluation events completed from provenance, so figures need no more than the run itself.
+
+The `evaluate` stage logs {"event": "eval", "ssd": "ssd@v3", "eval": "eval@v2", "cond1",
+"cond2", "trials", "per_setup"}. The figures also want how far the SSD had trained, which
+method trained it, the seed, and where in the trial history it stands; all of that is in the
+provenance chain of the named versions:
+- ssd_iterations: the sum of `iterations` over the `ssd` checkpoint and its `ssd` ancestors;
+- method: "baseline" when train-ssd's config says `baseline`, else "proposed";
+- scene: the last episode of the trials version the checkpoint was trained on;
+- seed: the seed of the `eval` dataset version.
+Keys an event already has are kept; a ref that does not resolve adds nothing.
+"""
+
+from typing import Any
+
+from siamgrasp.datasets import RunStore, VersionInfo
+from siamgrasp.datasets.layout import load_info
+from siamgrasp.errors import DatasetError
+from siamgrasp.viz.run_data import SSD, TRIALS
+
+
+def complete_events(store: RunStore, events: list[dict]) -> list[dict]:
+    """`events` with each eval event's missing keys filled from provenance (copies)."""
+    return [_complete(store, e) if e.get("event") == "eval" else e for e in events]
+
+
+def _complete(store: RunStore, event: dict) -> dict:
+    found: dict[str, Any] = {}
+    checkpoint = _resolve(store, event.get("ssd"), "checkpoint")
+    if checkpoint is not None:
+        found.update(ssd_facts(store, checkpoint))
+    evaluation = _resolve(store, event.get("eval"), "dataset")
+    if evaluation is not None and evaluation.seed is not None:
+        found["seed"] = evaluation.seed
+    return {**found, **event}
+
+
+def ssd_facts(store: RunStore, checkpoint: VersionInfo) -> dict[str, Any]:
+    """ssd_iterations, method and scene of an SSD checkpoint, as far as provenance tells."""
+    facts: dict[str, Any] = {
+        "method": "baseline" if checkpoint.config.get("baseline") else "proposed"
+    }
+    total = _total_iterations(store, checkpoint)
+    if total is not None:
+        facts["ssd_iterations"] = total
+    trials = _input(store, checkpoint, TRIALS, "dataset")
+    if trials is not None:
+        facts["scene"] = int(load_info(trials.path)["total_episodes"]) - 1
+    return facts
+
+
+def _total_iterations(store: RunStore, checkpoint: VersionInfo) -> int | None:
+    total, current, seen = 0, checkpoint, set()
+    while current is not None and current.version not in seen:
+        seen.add(current.version)
+        iterations = current.config.get("iterations")
+        if not isinstance(iterations, int):
+            return None
+        total += iterations
+        current = _input(store, current, SSD, "checkpoint")
+    return total
+
+
+def _input(store: RunStore, info: VersionInfo, name: str, kind: str) -> VersionInfo | None:
+    for ref in info.inputs:
+        if ref.get("name") == name:
+            return _resolve(store, f"{name}@{int(ref['version'])}", kind)
+    return None
+
+
+def _resolve(store: RunStore, ref: Any, kind: str) -> VersionInfo | None:
+    if not isinstance(ref, str):
+        return None
+    try:
+        return store.resolve(ref, kind)
+    except DatasetError:
+        return None
