@@ -167,7 +167,8 @@ def _add_run(commands: argparse._SubParsersAction) -> None:
     sub.add_argument(
         "--preset",
         default="quick",
-        help="quick (a few minutes on 2 cores) or paper (Algorithm 1's parameters)",
+        help="quick (a few minutes on 2 cores), paper (Algorithm 1's parameters) "
+        "or tiny (a smoke test)",
     )
     sub.add_argument("--method", default="proposed", help="proposed or baseline (S = alpha = 1)")
     sub.add_argument(

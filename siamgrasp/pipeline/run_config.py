@@ -70,7 +70,20 @@ QUICK = RunConfig(
     eval_trials_per_setup=4,
     sn=SiameseConfig(pretrain_steps=100, train_steps=30),
 )
-PRESETS = {"paper": PAPER, "quick": QUICK}
+# The smallest loop that still runs every stage: for smoke tests and CI.
+TINY = RunConfig(
+    n_presamples=6,
+    n_env=3,
+    n_obj=2,
+    max_attempts=5,
+    ssd_iterations_per_scene=3,
+    eval_every=1,
+    eval_trials_per_setup=1,
+    schedule="sequential",
+    sn=SiameseConfig(input_size=32, pretrain_steps=5, train_steps=3, batch_pairs=8),
+    ssd=SSDConfig(batch_size=4),
+)
+PRESETS = {"paper": PAPER, "quick": QUICK, "tiny": TINY}
 
 
 def preset(name: str, **overrides: object) -> RunConfig:

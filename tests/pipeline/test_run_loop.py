@@ -1,0 +1,87 @@
+"""Algorithm 1 end to end (`siamgrasp run --preset tiny`): artefacts, schedules, kill and resume."""
+
+import itertools
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from siamgrasp.cli import main
+from siamgrasp.datasets import RunStore
+
+RUN = ["run", "--preset", "tiny", "--seed", "5"]
+
+
+def final_hashes(root: Path) -> dict[str, str]:
+    """The content hash of the latest version of every artifact name."""
+    store = RunStore(root)
+    names = (
+        ("trials", "dataset"),
+        ("eval", "dataset"),
+        ("ssd", "checkpoint"),
+        ("sn", "checkpoint"),
+    )
+    return {name: store.latest(name, kind).content_hash for name, kind in names}
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("run")
+    assert main([*RUN, "--root", str(root)]) == 0
+    return root
+
+
+def test_run_chains_versions_by_provenance(finished: Path) -> None:
+    store = RunStore(finished)
+    trials = store.versions("trials")
+    assert len(trials) >= 3
+    for older, newer in itertools.pairwise(trials):
+        assert any(i["name"] == "trials" and i["version"] == older.version for i in newer.inputs)
+    ssd = store.versions("ssd", kind="checkpoint")
+    assert len(ssd) == 3  # C[0..N-1], one per scene
+    assert ssd[1].inputs[-1]["name"] == "ssd"  # each continues the previous checkpoint
+    assert (ssd[-1].path / "weights.safetensors").is_file()
+    assert store.latest("sn", kind="checkpoint") is not None
+
+
+def test_run_metrics_have_both_conditions(finished: Path) -> None:
+    events = [json.loads(line) for line in (finished / "metrics.jsonl").read_text().splitlines()]
+    evals = [e for e in events if e["event"] == "eval"]
+    assert [e["ssd_iterations"] for e in evals] == [3, 6, 9]
+    for event in evals:
+        assert 0.0 <= event["cond1"] <= event["cond2"] <= 1.0
+        assert set(event["per_setup"]) == {"1", "2", "3", "4", "5"}
+    assert (finished / "run.rrd").stat().st_size > 0
+    assert (finished / "report" / "report.md").is_file()
+    assert sorted(p.name for p in (finished / "images").glob("*.png"))
+
+
+def test_pipelined_schedule_gives_the_same_versions(finished: Path, tmp_path: Path) -> None:
+    assert main([*RUN, "--root", str(tmp_path), "--schedule", "pipelined"]) == 0
+    assert final_hashes(tmp_path) == final_hashes(finished)
+
+
+def test_killed_run_resumes_to_the_same_hashes(finished: Path, tmp_path: Path) -> None:
+    command = [sys.executable, "-m", "siamgrasp.cli", *RUN, "--root", str(tmp_path)]
+    child = subprocess.Popen(
+        command, env=os.environ.copy(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
+    for _ in range(1200):  # bounded: at most ~120 s
+        if len(RunStore(tmp_path).versions("trials")) >= 3:
+            break
+        assert child.poll() is None, child.stderr.read().decode()
+        time.sleep(0.1)
+    child.send_signal(signal.SIGKILL)
+    child.wait()
+    assert main([*RUN, "--root", str(tmp_path)]) == 0
+    assert final_hashes(tmp_path) == final_hashes(finished)
+
+
+def test_bad_preset_is_a_one_line_error(tmp_path: Path, capsys) -> None:
+    assert main(["run", "--preset", "huge", "--root", str(tmp_path)]) == 2
+    assert "preset" in capsys.readouterr().err
