@@ -45,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_train_ssd(commands)
     _add_evaluate(commands)
     _add_versions(commands)
+    _add_compare(commands)
     _add_viz(commands)
     _add_report(commands)
     _add_run(commands)
@@ -175,6 +176,16 @@ def _add_run(commands: argparse._SubParsersAction) -> None:
         "--schedule", default=None, help="pipelined (training in a second process) or sequential"
     )
     sub.set_defaults(handler=_run_main)
+
+
+def _add_compare(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("compare", help="proposed vs baseline over objects and seeds")
+    sub.add_argument("--root", type=Path, required=True, help="folder for the runs and figures")
+    sub.add_argument("--objects", default="cylinder", help="comma list, e.g. cylinder,pen")
+    sub.add_argument("--optima", default="center", help="cylinder designs, e.g. center,left,right")
+    sub.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 per method (default 5)")
+    sub.add_argument("--preset", default="quick", help="run preset: quick, paper or tiny")
+    sub.set_defaults(handler=_run_compare)
 
 
 def _add_viz(commands: argparse._SubParsersAction) -> None:
@@ -316,6 +327,16 @@ def _run_versions(args: argparse.Namespace) -> int:
                 f"{version.name}@v{version.version}  {version.stage:<10} {short_hash}  "
                 f"inputs: {inputs}  {version.path}"
             )
+    return 0
+
+
+def _run_compare(args: argparse.Namespace) -> int:
+    from siamgrasp.pipeline.compare import compare, parse_designs
+    from siamgrasp.pipeline.run_config import preset
+
+    designs = parse_designs(args.objects, args.optima)
+    summary = compare(args.root, preset(args.preset), designs=designs, seeds=range(args.seeds))
+    print(json.dumps(summary, sort_keys=True))
     return 0
 
 

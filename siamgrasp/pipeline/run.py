@@ -162,6 +162,9 @@ def _finish_training(
             {
                 "event": "eval",
                 "method": config.method,
+                "object": config.world.object,
+                "optimum": config.world.optimum,
+                "seed": seed,
                 "scene": m,
                 "ssd_iterations": iterations,
                 "ssd": checkpoint.ref,

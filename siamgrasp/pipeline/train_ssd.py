@@ -6,18 +6,20 @@ publishes an `ssd` checkpoint version. Online learning continues from the previo
 and S = 1.
 """
 
+import contextlib
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from siamgrasp.config_checks import positive
 from siamgrasp.datasets import RunStore, VersionInfo, read_top_images, read_trial_table
 from siamgrasp.datasets.records import LABEL_UNSCORED
 from siamgrasp.errors import DatasetError
-from siamgrasp.models.ssd import GraspSample, SSDConfig, SSDTrainer, build_ssd
+from siamgrasp.models.ssd import GraspSample, GraspSSD, SSDConfig, SSDTrainer, build_ssd
 from siamgrasp.models.ssd.checkpoint import load_ssd_with_extra, save_ssd
 from siamgrasp.pipeline.collect import TRIALS
 from siamgrasp.pipeline.score import require_latest
@@ -32,9 +34,13 @@ class TrainSSDConfig:
     iterations: int = 200  # SSD training iterations run by this stage (batches of ssd.batch_size)
     baseline: bool = False  # Section V-A baseline: alpha_k = 1 and S = 1 (binary teaching)
     ssd: SSDConfig = field(default_factory=SSDConfig)  # detector design and optimiser
+    # CPU threads torch uses while training: float sums (hence the weights' bytes) are
+    # reproducible only for a fixed count, so it is part of the provenance.
+    torch_threads: int = 1
 
     def __post_init__(self) -> None:
         positive("TrainSSDConfig", "iterations", self.iterations)
+        positive("TrainSSDConfig", "torch_threads", self.torch_threads)
 
     def detector_config(self) -> SSDConfig:
         """The SSD config with Eq. 1-2's feedback switched by the method."""
@@ -74,16 +80,23 @@ def train_ssd(
     redo: bool = False,
     log: Callable[[str], None] = print,
 ) -> StageResult:
+    """Train on `trials` (default: the latest trials version) and publish an `ssd` checkpoint.
+
+    `previous` continues that checkpoint's weights (same architecture; a fresh Adam), and its
+    `iterations_total` accumulates. Raises DatasetError (no usable trials, unscored trials in
+    proposed mode, another architecture) or TrainingDiverged (a non-finite loss); either way no
+    version is published.
+    """
     trials = trials or require_latest(store, TRIALS, "collect")
     inputs = [v for v in (trials, previous) if v is not None]
     cfg = config.detector_config()
 
     def build(out_dir: Path) -> None:
         samples = training_samples(trials, config.baseline)
-        model, done = _starting_model(previous, cfg, seed)
-        history = SSDTrainer(model, cfg, derive_seed(seed, "ssd-train", done)).train(
-            samples, config.iterations
-        )
+        with torch_threads(config.torch_threads):
+            model, done = _starting_model(previous, cfg, seed)
+            trainer = SSDTrainer(model, cfg, derive_seed(seed, "ssd-train", done))
+            history = trainer.train(samples, config.iterations)
         total = done + config.iterations
         log(
             f"train-ssd: {config.iterations} iterations on {len(samples)} trials "
@@ -107,7 +120,20 @@ def train_ssd(
     )
 
 
-def _starting_model(previous: VersionInfo | None, cfg: SSDConfig, seed: int):
+@contextlib.contextmanager
+def torch_threads(count: int) -> Iterator[None]:
+    """Run a block with `count` torch CPU threads, restoring the previous count afterwards."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def _starting_model(
+    previous: VersionInfo | None, cfg: SSDConfig, seed: int
+) -> tuple[GraspSSD, int]:
     """(model, iterations already trained): the previous checkpoint, or a fresh seeded one."""
     if previous is None:
         return build_ssd(cfg, seed=derive_seed(seed, "ssd-init")), 0

@@ -1,0 +1,106 @@
+"""`siamgrasp compare`: proposed against baseline over objects and seeds (Table II, Fig. 4).
+
+Each (object, optimum, method, seed) is one run of Algorithm 1 in its own run directory
+`R/<object>-<optimum>/<method>/seed<k>`; re-running reuses every finished stage. The figures
+are gathered from the runs' evaluation events.
+"""
+
+import dataclasses
+import json
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from siamgrasp.pipeline.run import run
+from siamgrasp.pipeline.run_config import METHODS, RunConfig
+from siamgrasp.sim import WorldConfig
+from siamgrasp.viz.figures import figure4
+from siamgrasp.viz.plot import save_png
+from siamgrasp.viz.report import table2_markdown
+
+
+def compare(
+    root: Path,
+    base: RunConfig,
+    *,
+    designs: Sequence[tuple[str, str]],
+    seeds: Sequence[int],
+    methods: Sequence[str] = METHODS,
+    log: Callable[[str], None] = print,
+) -> dict:
+    """Run every design x method x seed; write Table II, Fig. 4 and a JSON summary under root."""
+    events = []
+    for obj, optimum in designs:
+        for method in methods:
+            for seed in seeds:
+                config = dataclasses.replace(
+                    base,
+                    method=method,
+                    world=dataclasses.replace(base.world, object=obj, optimum=optimum),
+                )
+                log(f"compare: {obj} ({optimum}), {method}, seed {seed}")
+                state = run(
+                    root / f"{obj}-{optimum}" / method / f"seed{seed}",
+                    config,
+                    seed=seed,
+                    log=lambda _line: None,
+                )
+                events.extend(state.events)
+    return write_comparison(root, events)
+
+
+def write_comparison(root: Path, events: list[dict]) -> dict:
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "compare_events.jsonl").write_text(
+        "".join(json.dumps(e, sort_keys=True) + "\n" for e in events)
+    )
+    save_png(figure4(events), root / "fig4_compare.png")
+    table = table2_markdown(events, default_object="cylinder")
+    (root / "table2.md").write_text(table + "\n")
+    summary = summarise(events)
+    (root / "compare.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    return summary
+
+
+def summarise(events: list[dict]) -> dict:
+    """Final cond-(1)/(2) rates per design and method: mean and 95% interval over seeds."""
+    final: dict[tuple, dict] = {}
+    for event in (e for e in events if e.get("event") == "eval"):
+        key = (event["object"], event["optimum"], event["method"], event["seed"])
+        if key not in final or event["ssd_iterations"] >= final[key]["ssd_iterations"]:
+            final[key] = event
+    summary: dict = {}
+    for (obj, optimum, method, _), event in sorted(final.items()):
+        entry = summary.setdefault(f"{obj}-{optimum}", {}).setdefault(method, {"runs": []})
+        entry["runs"].append({k: event[k] for k in ("seed", "cond1", "cond2", "ssd_iterations")})
+    for methods in summary.values():
+        for entry in methods.values():
+            for condition in ("cond1", "cond2"):
+                entry[condition] = interval([r[condition] for r in entry["runs"]])
+    return summary
+
+
+def interval(values: list[float]) -> dict:
+    """Mean and a 95% normal-approximation interval (half-width 1.96 s / sqrt(n))."""
+    mean = float(np.mean(values))
+    half = 1.96 * float(np.std(values, ddof=1)) / math.sqrt(len(values)) if len(values) > 1 else 0.0
+    return {
+        "mean": mean,
+        "low": max(0.0, mean - half),
+        "high": min(1.0, mean + half),
+        "n": len(values),
+    }
+
+
+def parse_designs(objects: str, optima: str) -> list[tuple[str, str]]:
+    """`cylinder,pen` x `center` -> designs; the cylinder also takes left and right."""
+    designs = []
+    for obj in objects.split(","):
+        for optimum in optima.split(","):
+            if obj != "cylinder" and optimum != "center":
+                continue  # only the cylinder has left / right designs
+            WorldConfig(object=obj, optimum=optimum)  # a bad name is a one-line error here
+            designs.append((obj, optimum))
+    return designs
