@@ -29,6 +29,7 @@ from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
 from siamgrasp.pipeline.presample import PresampleConfig, presample
 from siamgrasp.pipeline.run_config import RunConfig
 from siamgrasp.pipeline.score import train_sn, write_scores
+from siamgrasp.pipeline.stage import StageResult
 from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
 
 METRICS_FILE = "metrics.jsonl"
@@ -43,6 +44,12 @@ class RunState:
     sn: VersionInfo | None = None  # the latest SN checkpoint (proposed method)
     checkpoints: list[VersionInfo] = field(default_factory=list)  # C[0], C[1], ...
     events: list[dict] = field(default_factory=list)  # metrics of this run, in order
+    seconds: dict[str, float] = field(default_factory=dict)  # wall time per stage (benchmarks)
+
+    def timed(self, result: StageResult) -> VersionInfo:
+        stage = result.version.stage
+        self.seconds[stage] = self.seconds.get(stage, 0.0) + result.seconds
+        return result.version
 
 
 def run(
@@ -51,7 +58,14 @@ def run(
     """Algorithm 1 end to end; returns the final state (versions and metrics)."""
     torch.set_num_threads(1)  # bit-identical training needs a fixed thread count
     store = RunStore(root)
-    state = RunState(presamples=_presamples(store, config, seed, log))
+    state = RunState(
+        presamples=presample(
+            store,
+            seed=seed,
+            log=log,
+            config=PresampleConfig(n_presamples=config.n_presamples, world=config.world),
+        ).version
+    )
     with _Trainer(config.schedule == "pipelined") as trainer:
         for n in range(config.n_env):
             pending = trainer.submit(_ssd_job(store, config, state, seed)) if n else None
@@ -62,11 +76,6 @@ def run(
     _write_metrics(store, state)
     log(f"run: {config.n_env} scenes done; final SSD {state.checkpoints[-1].ref}")
     return state
-
-
-def _presamples(store: RunStore, config: RunConfig, seed: int, log) -> VersionInfo:
-    cfg = PresampleConfig(n_presamples=config.n_presamples, world=config.world)
-    return presample(store, seed=seed, config=cfg, log=log).version
 
 
 def _collect_scene(
@@ -80,30 +89,34 @@ def _collect_scene(
         max_attempts=config.max_attempts,
         world=config.world,
     )
-    trials = collect(
-        store, episodes=1, seed=seed, config=cfg, base=state.trials, ssd=ssd, log=log
-    ).version
+    trials = state.timed(
+        collect(store, episodes=1, seed=seed, config=cfg, base=state.trials, ssd=ssd, log=log)
+    )
     if not config.baseline:
-        state.sn = train_sn(
-            store,
-            seed=seed,
-            config=config.sn,
-            trials=trials,
-            presamples=state.presamples,
-            previous=state.sn,
-            redo=False,
-            log=log,
-        ).version
-        trials = write_scores(
-            store,
-            trials=trials,
-            presamples=state.presamples,
-            sn=state.sn,
-            only_unscored=False,
-            stage="rescore",
-            redo=False,
-            log=log,
-        ).version
+        state.sn = state.timed(
+            train_sn(
+                store,
+                seed=seed,
+                config=config.sn,
+                trials=trials,
+                presamples=state.presamples,
+                previous=state.sn,
+                redo=False,
+                log=log,
+            )
+        )
+        trials = state.timed(
+            write_scores(
+                store,
+                trials=trials,
+                presamples=state.presamples,
+                sn=state.sn,
+                only_unscored=False,
+                stage="rescore",
+                redo=False,
+                log=log,
+            )
+        )
     state.trials = trials
 
 
@@ -124,7 +137,7 @@ class _SSDJob:
     previous: VersionInfo | None
     seed: int
 
-    def __call__(self) -> VersionInfo:
+    def __call__(self) -> StageResult:
         torch.set_num_threads(1)
         return train_ssd(
             RunStore(self.root),
@@ -133,12 +146,13 @@ class _SSDJob:
             trials=self.trials,
             previous=self.previous,
             log=print,
-        ).version
+        )
 
 
 def _finish_training(
-    store: RunStore, config: RunConfig, state: RunState, checkpoint: VersionInfo, seed: int, log
+    store: RunStore, config: RunConfig, state: RunState, trained: StageResult, seed: int, log
 ) -> None:
+    checkpoint = state.timed(trained)
     state.checkpoints.append(checkpoint)
     m = len(state.checkpoints) - 1
     iterations = (m + 1) * config.ssd_iterations_per_scene
@@ -158,6 +172,7 @@ def _finish_training(
             world=config.world,
         )
         result, figures = evaluate(store, ssd=checkpoint, seed=seed, config=eval_cfg, log=log)
+        state.timed(result)
         state.events.append(
             {
                 "event": "eval",
@@ -190,7 +205,7 @@ class _Trainer:
         context = multiprocessing.get_context("spawn")
         self.pool = ProcessPoolExecutor(1, mp_context=context) if parallel else None
 
-    def submit(self, job: Callable[[], VersionInfo]) -> Future:
+    def submit(self, job: Callable[[], StageResult]) -> Future:
         if self.pool is not None:
             return self.pool.submit(job)
         done: Future = Future()

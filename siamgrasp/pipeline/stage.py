@@ -9,6 +9,7 @@ atomically by the store; a failure leaves no version behind.
 
 import dataclasses
 import json
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +23,7 @@ from siamgrasp.datasets import RunStore, VersionInfo, input_ref, provenance_key
 class StageResult:
     version: VersionInfo
     reused: bool  # True when an identical earlier run was found and nothing was recomputed
+    seconds: float = 0.0  # wall time spent building it (for benchmarks; not in provenance)
 
 
 def config_dict(config: Any) -> dict[str, Any]:
@@ -61,9 +63,10 @@ def run_stage(
         "package_version": __version__,
         "provenance_key": key,
     }
+    started = time.perf_counter()
     with store.stage_dir(kind, name) as tmp:
         build(tmp)
         version = store.publish(tmp, kind, name, provenance)
     short_hash = version.content_hash.removeprefix("sha256:")[:12]
     log(f"{stage}: wrote {name}@v{version.version} ({short_hash})")
-    return StageResult(version, reused=False)
+    return StageResult(version, reused=False, seconds=time.perf_counter() - started)

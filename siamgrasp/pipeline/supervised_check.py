@@ -204,7 +204,7 @@ def _report(
         "run_root": str(root),
         "settings": config_dict(config),
         "mode": "baseline (alpha_k = 1, S = 1)" if config.baseline else "proposed, S = 1",
-        "train_trials": int(len(table["grasp.success"])),
+        "train_trials": len(table["grasp.success"]),
         "train_successes": int(table["grasp.success"].sum()),
         "versions": {"trials": trials.ref, "ssd": ssd.ref, "eval": eval_version.ref},
         "cond1": figures["cond1"],

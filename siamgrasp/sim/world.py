@@ -163,8 +163,8 @@ class PickingWorld:
         width = float(self.data.qpos[self._hand_q[4]] + self.data.qpos[self._hand_q[5]])
         success = width > g.success_width
         held = [i for i in self._active if self._object_z(i) > _LIFTED_FRACTION * g.lift_height]
-        side = self._render("side") if success else None
         picked = self._nearest(held, optima, x, y) if success and held else -1
+        side = self._render_side(picked) if success else None
         tilt = self._tilt_deg(picked) if picked >= 0 else float("nan")
         target = picked if picked >= 0 else self._nearest(self._active, optima, x, y)
         if success:
@@ -317,3 +317,23 @@ class PickingWorld:
     def _render(self, camera: str) -> np.ndarray:
         self._renderer.update_scene(self.data, camera=camera)
         return self._renderer.render().copy()
+
+    def _render_side(self, held: int) -> np.ndarray:
+        """Camera 2 of a held object in its canonical presentation: +x (marked) end on the right.
+
+        The gripper is symmetric under a half turn, so the same grasp can leave an object's
+        marked end on either side of camera 2 depending on its yaw on the table; a robot shows
+        it the same way every time (a half turn of the wrist before the picture when needed).
+        Seen from the other side of the pads the cell is this image mirrored (hand, pads,
+        lights and a hanging object are symmetric about the pads' mid-plane), so the half
+        turn is a horizontal flip. Measured: without it, two grasps at the same point of a
+        cylinder differ by up to ~1,000 pixels (the cap swaps ends), and the cylinder's left
+        optimum seen from one side differs from its right optimum seen from the other by
+        little more: the pixel teaching signal of Section III-D could not tell them apart.
+        """
+        image = self._render("side")
+        if held < 0:
+            return image
+        image_right = self.data.cam_xmat[self.model.camera("side").id].reshape(3, 3)[:, 0]
+        object_x = self.data.xmat[self._obj_body[held]].reshape(3, 3)[:, 0]
+        return image if float(image_right @ object_x) >= 0.0 else image[:, ::-1].copy()

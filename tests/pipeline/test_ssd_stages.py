@@ -57,9 +57,7 @@ def test_train_ssd_writes_a_checkpoint_naming_its_trials(trained: Path) -> None:
     trials = store.resolve("trials@1")
     ssd = store.resolve("ssd@1", kind="checkpoint")
     assert ssd.stage == "train-ssd" and ssd.kind == "checkpoint"
-    assert ssd.inputs == [
-        {"name": "trials", "version": 1, "content_hash": trials.content_hash}
-    ]
+    assert ssd.inputs == [{"name": "trials", "version": 1, "content_hash": trials.content_hash}]
     assert ssd.config["baseline"] is True and ssd.config["iterations"] == 3
     assert {p.name for p in ssd.path.iterdir()} >= {"weights.safetensors", "checkpoint.json"}
     extra = checkpoint_extra(trained, "ssd@1")
@@ -200,8 +198,9 @@ def test_a_diverging_loss_is_a_one_line_error_and_no_version(trained: Path, tmp_
     assert version_refs(root) == before
     # An absurd learning rate through the stage's config: NaN within a few steps.
     store = RunStore(root)
-    config = TrainSSDConfig(iterations=5, baseline=True, ssd=SSDConfig(lr=1e38))
+    config = TrainSSDConfig(iterations=5, baseline=True, ssd=SSDConfig(lr=1e30))
     with pytest.raises(TrainingDiverged, match="loss"):
         train_ssd(store, seed=5, config=config, trials=store.resolve("trials@1"), log=print)
     assert version_refs(root) == before
-    assert not any((root / ".staging").iterdir()) if (root / ".staging").exists() else True
+    staging = root / ".staging"
+    assert not staging.exists() or not any(staging.iterdir())  # nothing half-built left over

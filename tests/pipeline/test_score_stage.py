@@ -1,0 +1,183 @@
+"""The `score` and `rescore` stages on real simulator data, through the real CLI.
+
+Issue 4, "What must be true": on trials collected with random grasps on cylinders, S ranks the
+successful trials by their true distance from the designed optimum (Spearman of S against
+`sim.position_error_cm` <= -0.6, ROC AUC of condition (1) from S >= 0.85), for the centre,
+left and right designs. Data: 30 pre-samples (`presample`, seed 0), then 24 scenes of random
+grasps (seed 1). The random policy draws angles within 5 degrees of the blob's cross axis
+(not the default 45): condition (1) needs <= 5 degrees, and with 45 only ~1 in 300 successful
+trials meets it, too few positives for an AUC; 5 degrees gives ~5 % (7 in 120 here) while
+the positions stay uniformly random along the object. The CLI's `collect` has no flag for the
+policy, so that one step calls the stage function; everything else goes through `main`.
+"""
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from siamgrasp.cli import main
+from siamgrasp.datasets import (
+    RunStore,
+    VersionInfo,
+    read_side_images,
+    read_top_images,
+    read_trial_table,
+)
+from siamgrasp.datasets.records import LABEL_UNSCORED
+from siamgrasp.errors import TrainingDiverged
+from siamgrasp.models.grasp_score import ranking_figures
+from siamgrasp.models.siamese import SiameseConfig
+from siamgrasp.pipeline.collect import TRIALS, CollectConfig, collect
+from siamgrasp.pipeline.random_policy import RandomPolicyConfig
+from siamgrasp.pipeline.score import SN, score
+from siamgrasp.sim import WorldConfig
+
+EPISODES = 24  # scenes of 5 cylinders: ~120 successful trials
+ANGLE_SPREAD_DEG = 5.0  # see the module docstring
+COLLECT_SEED = 1
+SCORE_SEED = 0
+
+
+def cli(*args: str | Path) -> int:
+    return main([str(a) for a in args])
+
+
+def presample_and_collect(root: Path, optimum: str) -> None:
+    assert cli("presample", "--root", root, "--seed", 0, "--optimum", optimum) == 0
+    world = WorldConfig(optimum=optimum)
+    config = CollectConfig(world=world, policy=RandomPolicyConfig(angle_spread_deg=ANGLE_SPREAD_DEG))
+    collect(RunStore(root), episodes=EPISODES, seed=COLLECT_SEED, config=config, log=lambda _: None)
+
+
+def scored_run(root: Path, optimum: str) -> Path:
+    presample_and_collect(root, optimum)
+    assert cli("score", "--root", root, "--seed", SCORE_SEED) == 0
+    return root
+
+
+def figures(version: VersionInfo) -> dict[str, float | int]:
+    table = read_trial_table(version.path)
+    ok = table["grasp.success"].astype(bool)
+    return ranking_figures(
+        table["grasp.score"][ok].astype(np.float64),
+        table["sim.position_error_cm"][ok].astype(np.float64),
+        table["sim.strict"][ok].astype(bool),
+    )
+
+
+@pytest.fixture(scope="module")
+def collected(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Pre-samples and trials of the centre design, not yet scored (kept as a template)."""
+    root = tmp_path_factory.mktemp("collected")
+    presample_and_collect(root, "center")
+    return root
+
+
+@pytest.fixture(scope="module")
+def center_run(collected: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("center") / "run"
+    shutil.copytree(collected, root)  # a second root holding the same versions
+    assert cli("score", "--root", root, "--seed", SCORE_SEED) == 0
+    return root
+
+
+def test_s_ranks_centre_grasps_by_distance_from_the_optimum(center_run: Path) -> None:
+    store = RunStore(center_run)
+    scored = store.latest(TRIALS)
+    assert scored.version == 2 and scored.stage == "score"
+    result = figures(scored)
+    assert result["n"] >= 100 and result["n_strict"] >= 4, result
+    assert result["spearman"] <= -0.6, result
+    assert result["roc_auc"] >= 0.85, result
+    table = read_trial_table(scored.path)
+    ok = table["grasp.success"].astype(bool)
+    assert set(np.unique(table["grasp.label"][ok])) <= {0, 1}
+    assert (table["grasp.label"][~ok] == LABEL_UNSCORED).all()
+    assert ((table["grasp.score"][ok] >= 0) & (table["grasp.score"][ok] <= 1)).all()
+    # y against the optimum pre-samples says "same" for every condition-(1) trial it can
+    # see, and "different" beyond 3 cm, where the droop is unmistakable.
+    err = table["sim.position_error_cm"][ok]
+    assert (table["grasp.label"][ok][err > 3.0] == 1).all()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("optimum", ["left", "right"])
+def test_s_follows_the_designed_optimum_not_the_centre(
+    optimum: str, tmp_path: Path, center_run: Path
+) -> None:
+    scored = RunStore(scored_run(tmp_path, optimum)).latest(TRIALS)
+    result = figures(scored)
+    assert result["n_strict"] >= 4, result
+    assert result["spearman"] <= -0.6, result
+    assert result["roc_auc"] >= 0.85, result
+    table = read_trial_table(scored.path)
+    ok = table["grasp.success"].astype(bool)
+    S, err = table["grasp.score"][ok], table["sim.position_error_cm"][ok]
+    # 4-6 cm from an end design is (only) the object's centre, the centre design's optimum.
+    near_design, near_centre = np.median(S[err <= 1.5]), np.median(S[(err >= 4) & (err <= 6)])
+    assert near_design > 2 * near_centre, (near_design, near_centre)
+
+
+def test_score_is_deterministic_for_a_seed(collected: Path, center_run: Path) -> None:
+    a, b = RunStore(collected), RunStore(center_run)
+    assert cli("score", "--root", collected, "--seed", SCORE_SEED) == 0
+    assert a.latest(TRIALS).content_hash == b.latest(TRIALS).content_hash
+    assert a.latest(SN, kind="checkpoint").content_hash == b.latest(SN, kind="checkpoint").content_hash
+
+
+def test_rescore_changes_only_s_and_y(center_run: Path) -> None:
+    store = RunStore(center_run)
+    unscored, scored = store.get(TRIALS, 1), store.get(TRIALS, 2)
+    # Rescoring the unscored collection with the SN that scored it gives S and y to every
+    # successful trial: the same values `score` wrote (one SN, one content hash).
+    assert cli("rescore", "--root", center_run, "--input", unscored.ref) == 0
+    rescored = store.latest(TRIALS)
+    assert rescored.version == 3 and rescored.stage == "rescore"
+    assert rescored.content_hash == scored.content_hash
+    before, after = read_trial_table(unscored.path), read_trial_table(rescored.path)
+    assert before.keys() == after.keys()
+    for key in before:
+        if key not in ("grasp.score", "grasp.label"):
+            assert np.array_equal(before[key], after[key]), key
+    ok = before["grasp.success"].astype(bool)
+    assert not np.array_equal(before["grasp.score"][ok], after["grasp.score"][ok])
+    assert (before["grasp.label"] == LABEL_UNSCORED).all()
+    assert (after["grasp.label"][ok] != LABEL_UNSCORED).all()
+    for read in (read_top_images, read_side_images):
+        assert np.array_equal(read(unscored.path), read(rescored.path))
+    # Once more with the same SN: the same content again.
+    assert cli("rescore", "--root", center_run, "--input", unscored.ref, "--redo") == 0
+    assert store.latest(TRIALS).content_hash == scored.content_hash
+
+
+def test_diverging_training_stops_and_writes_nothing(collected: Path, tmp_path: Path) -> None:
+    root = tmp_path / "run"
+    shutil.copytree(collected, root)
+    store = RunStore(root)
+    before = [(v.name, v.version) for v in store.versions()]
+    absurd = SiameseConfig(lr=1e30, pretrain_steps=5, train_steps=5)
+    with pytest.raises(TrainingDiverged) as raised:
+        score(store, seed=0, config=absurd, log=lambda _: None)
+    assert "\n" not in str(raised.value) and "SN" in str(raised.value)
+    assert [(v.name, v.version) for v in store.versions()] == before
+
+
+def test_score_before_presample_is_a_one_line_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def one_line_error(*args: str | Path) -> str:
+        capsys.readouterr()
+        assert cli(*args) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1, err
+        return err
+
+    assert "run `siamgrasp collect` first" in one_line_error("score", "--root", tmp_path)
+    assert "run `siamgrasp collect` first" in one_line_error("rescore", "--root", tmp_path)
+    tiny = ("--episodes", "1", "--n-obj", "1", "--max-attempts", "2")
+    assert cli("collect", "--root", tmp_path, *tiny) == 0
+    before = [v.ref for v in RunStore(tmp_path).versions()]
+    assert "run `siamgrasp presample` first" in one_line_error("score", "--root", tmp_path)
+    assert [v.ref for v in RunStore(tmp_path).versions()] == before
