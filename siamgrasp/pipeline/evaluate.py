@@ -1,10 +1,11 @@
 """The `evaluate` stage: the paper's protocol (Section IV-D) for one SSD checkpoint.
 
 Scenes of 1 to 5 objects, `trials_per_setup` trials each, every trial a fresh scene in which
-the SSD's top candidate by s is tried once. Success under condition (1) (within 5 deg and
-1.0 cm of the designed optimum) and (2) (any successful pick), per setup and overall. The
-evaluation trials are published as an `eval` dataset version (one episode per setup) whose
-provenance carries the figures, and appended to the run's metrics.
+the SSD's top candidate by s (among its detected boxes; its most confident box when it detects
+none) is tried once. Success under condition (1) (within 5 deg and 1.0 cm of the designed
+optimum) and (2) (any successful pick), per setup and overall. The evaluation trials are
+published as an `eval` dataset version (one episode per setup) whose provenance carries the
+figures, and appended to the run's metrics.
 
 Evaluation scenes are seeded from ("eval", n_objects, i); training scenes from ("scene", i):
 different derivations of the seed, so evaluation never replays a training scene.
@@ -96,8 +97,8 @@ def evaluation_trials(
     ssd: VersionInfo, seed: int, config: EvaluateConfig
 ) -> list[list[TrialRecord]]:
     world = PickingWorld(config.world)
-    # The test phase always tries the SSD's own best box, however unsure it is.
-    propose = ssd_proposer(ssd, world.camera, conf_threshold=0.0)
+    # The top detected box by s; with none detected, the SSD's most confident box.
+    propose = ssd_proposer(ssd, world.camera, fallback_to_best=True)
     setups = []
     for n_objects in range(1, config.max_objects + 1):
         setup = []
@@ -107,7 +108,7 @@ def evaluation_trials(
             candidates = propose(top)
             if candidates:
                 pose, source = candidates[0], SOURCE_SSD
-            else:  # no box reached the confidence threshold: Algorithm 1's random pose
+            else:  # the detector returned no box at all: Algorithm 1's random pose
                 rng = rng_for(seed, "eval-policy", n_objects, i)
                 pose = random_grasp(top, world.camera, world.workspace, rng, config.policy)
                 source = SOURCE_RANDOM

@@ -29,7 +29,7 @@ import numpy as np
 from siamgrasp.config_checks import positive, require
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, write_trials
 from siamgrasp.datasets.records import LABEL_SAME, SOURCE_RANDOM, TrialRecord
-from siamgrasp.models.ssd import AugmentConfig, SSDConfig
+from siamgrasp.models.ssd import SSDConfig
 from siamgrasp.pipeline.collect import TRIALS, task_text, trial_record
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
@@ -41,22 +41,26 @@ TARGET_COND1 = 0.9  # issue 5: at least 90 % condition-(1) success on 100 evalua
 
 
 def supervised_ssd_config() -> SSDConfig:
-    """The small SSD as tuned for the check (measured; see the report in the module doc).
+    """The small SSD as measured for the check: SSDConfig's defaults but two settings.
 
-    Smaller default boxes than SSDConfig's: at 128 px the cylinder's grasp box is ~20 x 5 px
-    (0.16 x 0.04 of the input), whose envelope is 0.04-0.14 a side; anchors of scale 0.1 on
-    the stride-8 map match it.
+    - rank_by="conf": with S = 1 on every trial the s head has nothing to rank by; the check
+      is of the detector alone (loc, conf, theta), so the test trial is the most confident box.
+    - theta_loss_weight=3.0: condition (1) allows only 5 deg; measured (1000 iterations, 300
+      oracle trials, 100 evaluation trials) the misses were angle misses: weight 1.0 gave
+      99 % (median angle error 1.27 deg, 90th percentile 3.1 deg), 3.0 gave 100 % (1.18, 2.3).
+    The default boxes fit as they are: at 128 px the cylinder's grasp box is ~20 x 5 px
+    (0.16 x 0.04 of the input) and its envelope matches the scale-0.1 boxes of the stride-8 map.
     """
-    return SSDConfig(rank_by="conf", augment=AugmentConfig(max_rotation_deg=10.0))
+    return SSDConfig(rank_by="conf", theta_loss_weight=3.0)
 
 
 @dataclass(frozen=True)
 class SupervisedCheckConfig:
     """The check's settings; the defaults are the ones measured to pass on the cylinder."""
 
-    train_scenes: int = 40  # oracle scenes collected (each gives n_obj trials)
+    train_scenes: int = 60  # oracle scenes collected (each gives n_obj trials: 300)
     n_obj: int = 5  # objects per oracle scene (trials see K = n_obj .. 1)
-    iterations: int = 1500  # SSD training iterations
+    iterations: int = 1000  # SSD training iterations (batches of ssd.batch_size = 16)
     baseline: bool = False  # False: Eq. 2's alpha_k with S = 1; True: alpha_k = 1 and S = 1
     eval_trials_per_setup: int = 20  # Section IV-D: 20 trials per object count (100 in all)
     world: WorldConfig = field(default_factory=WorldConfig)  # the robot cell (object kind)

@@ -71,7 +71,13 @@ def test_training_is_deterministic_for_a_seed(trained: Path, tmp_path: Path) -> 
     for name in ("same", "other"):  # the same trials in fresh roots
         (tmp_path / name / "datasets").mkdir(parents=True)
         shutil.copytree(trained / "datasets" / "trials", tmp_path / name / "datasets" / "trials")
-    assert cli(*TRAIN, "--root", tmp_path / "same", "--seed", "5") == 0
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)  # the stage pins its own count (1) and restores the caller's
+    try:
+        assert cli(*TRAIN, "--root", tmp_path / "same", "--seed", "5") == 0
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(threads)
     assert cli(*TRAIN, "--root", tmp_path / "other", "--seed", "6") == 0
     same = RunStore(tmp_path / "same").resolve("ssd@1", kind="checkpoint")
     other = RunStore(tmp_path / "other").resolve("ssd@1", kind="checkpoint")
@@ -146,6 +152,8 @@ def test_evaluate_reports_and_publishes_the_protocol(trained: Path, tmp_path: Pa
         assert setup["cond1"] == pytest.approx(strict[rows].mean())
         assert setup["cond2"] == pytest.approx(success[rows].mean())
     assert np.array_equal(np.unique(table["episode_index"]), np.arange(5))
+    # An undertrained SSD detects nothing: the test phase still tries its most confident box.
+    assert (table["grasp.source"] == SOURCE_SSD).all()
     dataset = LeRobotDataset("siamgrasp/eval", root=version.path)
     assert dataset.num_episodes == 5 and dataset.num_frames == 10
     metrics = [json.loads(line) for line in (root / "metrics.jsonl").read_text().splitlines()]
