@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
+from tqdm import tqdm
 
 from siamgrasp.datasets import RunStore, VersionInfo
 from siamgrasp.pipeline.collect import CollectConfig, collect
@@ -66,16 +67,31 @@ def run(
             config=PresampleConfig(n_presamples=config.n_presamples, world=config.world),
         ).version
     )
+    scenes = tqdm(range(config.n_env), desc=f"run ({config.method})", unit="scene")
     with _Trainer(config.schedule == "pipelined") as trainer:
-        for n in range(config.n_env):
+        for n in scenes:
             pending = trainer.submit(_ssd_job(store, config, state, seed)) if n else None
             _collect_scene(store, config, state, seed, n, log)
             if pending is not None:
                 _finish_training(store, config, state, pending.result(), seed, log)
+            scenes.set_postfix(progress(state, config))
         _finish_training(store, config, state, _ssd_job(store, config, state, seed)(), seed, log)
+    scenes.close()
     _write_metrics(store, state)
     log(f"run: {config.n_env} scenes done; final SSD {state.checkpoints[-1].ref}")
     return state
+
+
+def progress(state: RunState, config: RunConfig) -> dict[str, object]:
+    """The progress bar's postfix: trials, SSD iterations and the latest success rates."""
+    evals = [e for e in state.events if e["event"] == "eval"]
+    latest = evals[-1] if evals else {}
+    return {
+        "trials": state.trials.ref if state.trials else "-",
+        "ssd_iterations": len(state.checkpoints) * config.ssd_iterations_per_scene,
+        "cond1": f"{latest['cond1']:.2f}" if latest else "-",
+        "cond2": f"{latest['cond2']:.2f}" if latest else "-",
+    }
 
 
 def _collect_scene(
