@@ -7,7 +7,11 @@ Writes JSON (default benchmarks/results/bench_siamese.json):
 - ranking figures on synthetic camera-2 images (siamgrasp.models.synthetic): Spearman of S
   against |offset| and ROC AUC of "offset < 1 cm" from S, for an untrained net (baseline),
   after pre-training, and after each online round, for every norm of Eq. 6.
-The real-simulator figures are added by the pipeline's benchmark using `ranking_figures`.
+- the same figures on the real simulator (`sim_ranking`), for the cylinder's centre, left and
+  right designs: the `presample`, `collect` (random grasps) and `score` stages in a temporary
+  run directory, Spearman of S against `sim.position_error_cm` and ROC AUC of condition (1)
+  over the successful trials; baselines from the same run: the SN after pre-training only,
+  and the whole stage with the old, narrow sub-optimal pre-samples (2-3.5 cm).
 
     .venv/bin/python benchmarks/bench_siamese.py [--out PATH] [--quick]
 """
@@ -17,6 +21,7 @@ import json
 import os
 import platform
 import statistics
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -25,6 +30,11 @@ from typing import Any
 import numpy as np
 import torch
 
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from siamgrasp.datasets import RunStore, read_trial_table
 from siamgrasp.models.contrastive import contrastive_loss
 from siamgrasp.models.grasp_score import NORMS, normalise, ranking_figures
 from siamgrasp.models.siamese import SiameseConfig, SiameseNet, augment
@@ -35,6 +45,12 @@ from siamgrasp.models.sn_training import (
 )
 from siamgrasp.models.synthetic import SyntheticSideCamera, side_images
 from siamgrasp.models.teaching import calibrate
+from siamgrasp.pipeline.collect import TRIALS, CollectConfig, collect
+from siamgrasp.pipeline.presample import PRESAMPLES, PresampleConfig, presample
+from siamgrasp.pipeline.random_policy import RandomPolicyConfig
+from siamgrasp.pipeline.score import load_presample_set, score, successful_side_images
+from siamgrasp.pipeline.seeding import derive_seed
+from siamgrasp.sim import WorldConfig
 
 THREADS = 2
 SEED = 0
@@ -75,9 +91,9 @@ def inference_seconds_per_image(cfg: SiameseConfig, n: int) -> float:
 
 def timing_figures(quick: bool) -> dict[str, Any]:
     default = SiameseConfig()
-    sizes = {default.input_size: 10, 96: 5, 300: 2}
+    sizes = {default.input_size: 10, 64: 5, 96: 5, 300: 2}
     if quick:
-        sizes = {default.input_size: 3, 96: 2, 300: 1}
+        sizes = {default.input_size: 3, 64: 2, 96: 2, 300: 1}
     out: dict[str, Any] = {}
     for size, steps in sizes.items():
         cfg = replace(default, input_size=size)
@@ -159,6 +175,77 @@ def _figures(
     return per_norm
 
 
+SIM_EPISODES = 60  # scenes of 5 cylinders: ~300 successful trials per design
+SIM_ANGLE_SPREAD_DEG = 5.0  # random-policy angle spread: ~5 % of trials meet condition (1)
+SIM_DESIGNS = ("center", "left", "right")
+
+
+def sim_ranking(quick: bool, work: Path) -> dict[str, Any]:
+    """The stages on the real simulator, per cylinder design (see the module docstring)."""
+    episodes = 6 if quick else SIM_EPISODES
+    sn = SiameseConfig()
+    if quick:
+        sn = replace(sn, pretrain_steps=10, train_steps=10)
+    out: dict[str, Any] = {
+        "episodes": episodes,
+        "angle_spread_deg": SIM_ANGLE_SPREAD_DEG,
+        "seeds": {"presample": 0, "collect": 1, "score": 0},
+    }
+    for design in SIM_DESIGNS:
+        world = WorldConfig(optimum=design)
+        wide, narrow = (
+            PresampleConfig(world=world),
+            PresampleConfig(world=world, suboptimal_max_cm=3.5),
+        )
+        start = time.perf_counter()
+        figures = _sim_design(work / design, world, wide, sn, episodes)
+        figures["stage_s"] = time.perf_counter() - start
+        figures["baseline narrow pre-samples (2-3.5 cm)"] = _sim_design(
+            work / f"{design}-narrow", world, narrow, sn, episodes
+        )["scored"]
+        out[design] = figures
+    return out
+
+
+def _sim_design(
+    root: Path, world: WorldConfig, pre_cfg: PresampleConfig, sn: SiameseConfig, episodes: int
+) -> dict[str, Any]:
+    store = RunStore(root)
+    quiet = lambda _: None  # noqa: E731
+    presample(store, seed=0, config=pre_cfg, log=quiet)
+    policy = RandomPolicyConfig(angle_spread_deg=SIM_ANGLE_SPREAD_DEG)
+    collect(
+        store,
+        episodes=episodes,
+        seed=1,
+        config=CollectConfig(world=world, policy=policy),
+        log=quiet,
+    )
+    start = time.perf_counter()
+    score(store, seed=0, config=sn, log=quiet)
+    score_s = time.perf_counter() - start
+    table = read_trial_table(store.latest(TRIALS).path)
+    ok = table["grasp.success"].astype(bool)
+    error = table["sim.position_error_cm"][ok].astype(np.float64)
+    strict = table["sim.strict"][ok].astype(bool)
+    scored = ranking_figures(table["grasp.score"][ok].astype(np.float64), error, strict)
+    # Baseline: the same pre-training, no trial steps (Algorithm 1, line 1 only).
+    pre = load_presample_set(store.latest(PRESAMPLES))
+    net = SiameseNet(sn, seed=derive_seed(0, "sn-init"))
+    pretrain(net, pre.images, pre.optimal, sn, derive_seed(0, "sn-pretrain"))
+    sides = successful_side_images(store.latest(TRIALS).path)
+    S_pre, _ = score_images(net, sides, pre.optimum_images, sn)
+    return {
+        "scored": {
+            **scored,
+            "score_stage_s": score_s,
+            "y_same_frac": float((table["grasp.label"][ok] == 0).mean()),
+        },
+        "pretrained only (baseline)": ranking_figures(S_pre, error, strict),
+        "n_trials": len(ok),
+    }
+
+
 def _mean_or_none(values: np.ndarray) -> float | None:
     return float(values.mean()) if values.size else None
 
@@ -167,6 +254,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_siamese.json"))
     parser.add_argument("--quick", action="store_true", help="few steps: a smoke run")
+    parser.add_argument(
+        "--work", type=Path, default=None, help="run directories (default: a temp dir)"
+    )
     args = parser.parse_args()
     torch.set_num_threads(THREADS)
     default = SiameseConfig()
@@ -183,13 +273,19 @@ def main() -> None:
         "timing": timing_figures(args.quick),
         "synthetic_ranking": synthetic_ranking(args.quick),
     }
+    with tempfile.TemporaryDirectory(prefix="bench-siamese-") as tmp:
+        result["sim_ranking"] = sim_ranking(args.quick, args.work or Path(tmp))
     result["machine"]["load_average_at_end"] = os.getloadavg()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     print(
         json.dumps(
-            {"timing": result["timing"], "rounds": result["synthetic_ranking"]["rounds"]}, indent=1
-        )[:4000]
+            {
+                "timing": {k: v for k, v in result["timing"].items() if k != "train_step_s_all"},
+                "sim_ranking": result["sim_ranking"],
+            },
+            indent=1,
+        )[:6000]
     )
 
 

@@ -98,6 +98,12 @@ def _add_collect(commands: argparse._SubParsersAction) -> None:
     )
     sub.add_argument("--max-attempts", type=int, default=40, help="grasp attempts per scene cap")
     sub.add_argument(
+        "--angle-spread-deg",
+        type=float,
+        default=None,
+        help="random grasps: angle spread around the blob's cross axis (deg)",
+    )
+    sub.add_argument(
         "--input",
         default=None,
         help="trials version to append to, e.g. trials@3 (default: the latest)",
@@ -117,10 +123,12 @@ def _add_score(commands: argparse._SubParsersAction) -> None:
     )
     _common(sub, world=False)
     sub.add_argument("--input", default=None, help="trials version to score (default: latest)")
-    sub.add_argument("--input-size", type=int, default=64, help="SN input side in pixels")
-    sub.add_argument("--pretrain-steps", type=int, default=300, help="SN pre-training steps")
-    sub.add_argument("--train-steps", type=int, default=100, help="SN steps on trials")
-    sub.add_argument("--norm", default="exp", help="Eq. 6 norm: exp, minmax or clip")
+    # None: SiameseConfig's own default (one place for every default).
+    sub.add_argument("--input-size", type=int, default=None, help="SN input side in pixels")
+    sub.add_argument("--pretrain-steps", type=int, default=None, help="SN pre-training steps")
+    sub.add_argument("--train-steps", type=int, default=None, help="SN steps on trials")
+    sub.add_argument("--norm", default=None, help="Eq. 6 norm: exp, minmax or clip")
+    sub.add_argument("--lr", type=float, default=None, help="Adam step size of the SN")
     sub.set_defaults(handler=_run_score)
 
 
@@ -205,6 +213,11 @@ def _add_report(commands: argparse._SubParsersAction) -> None:
     sub.set_defaults(handler=_run_report)
 
 
+def _given(args: argparse.Namespace, names: Sequence[str]) -> dict:
+    """The options the user gave (not None), as config keyword arguments."""
+    return {name: getattr(args, name) for name in names if getattr(args, name) is not None}
+
+
 def _world_config(args: argparse.Namespace):
     from siamgrasp.sim import WorldConfig
 
@@ -223,6 +236,7 @@ def _run_presample(args: argparse.Namespace) -> int:
 def _run_collect(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
     from siamgrasp.pipeline.collect import TRIALS, CollectConfig, collect
+    from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 
     store = RunStore(args.root)
     config = CollectConfig(
@@ -230,6 +244,7 @@ def _run_collect(args: argparse.Namespace) -> int:
         n_trial=args.n_trial,
         max_attempts=args.max_attempts,
         world=_world_config(args),
+        policy=RandomPolicyConfig(**_given(args, ("angle_spread_deg",))),
     )
     if args.fresh:
         base = None
@@ -254,12 +269,8 @@ def _run_score(args: argparse.Namespace) -> int:
     from siamgrasp.pipeline.score import score
 
     store = RunStore(args.root)
-    config = SiameseConfig(
-        input_size=args.input_size,
-        pretrain_steps=args.pretrain_steps,
-        train_steps=args.train_steps,
-        norm=args.norm,
-    )
+    names = ("input_size", "pretrain_steps", "train_steps", "norm", "lr")
+    config = SiameseConfig(**_given(args, names))
     trials = store.resolve(args.input) if args.input else None
     score(store, seed=args.seed, config=config, trials=trials, redo=args.redo)
     return 0

@@ -6,8 +6,10 @@
 
 y = 1 means the pair is different, y = 0 the same. Note Eq. 5 hinges on margin - D^2, not
 on the more common (margin - D)^2 of Hadsell et al.: different pairs are pushed apart until
-D^2 reaches the margin, with a gradient that does not vanish as D -> 0. We implement the
-paper's form. The sum over pairs is taken as a mean over the batch, so the loss scale and the
+D^2 reaches the margin, with a push (-2D in D) that grows with D and vanishes as D -> 0.
+Nothing orders pairs beyond the margin: the ranking of far grasps comes from chains of
+trial-trial pairs (see SiameseConfig.optimum_anchor_fraction). We implement the paper's form.
+The sum over pairs is taken as a mean over the batch, so the loss scale and the
 Adam step do not depend on `batch_pairs`.
 """
 

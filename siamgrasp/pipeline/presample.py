@@ -31,8 +31,16 @@ class PresampleConfig:
     optimal_jitter_cm: float = 0.3  # placement noise of a "human" grasp at the optimum (cm)
     angle_jitter_deg: float = 2.0  # angular placement noise of every pre-sample (deg)
     suboptimal_min_cm: float = 2.0  # |offset| along the object of a sub-optimal pre-sample ...
-    suboptimal_max_cm: float = 3.5  # ... drawn uniformly between these (cm), either side
-    max_retries: int = 5  # new scenes tried when a scripted grasp slips (bounded, deterministic)
+    # ... drawn uniformly between these (cm), either side. Spanning the object (not only
+    # 2-3.5 cm) is what lets the SN order far grasps: the pre-sample flags tie every
+    # sub-optimal grasp to one group away from the optimum, so the chain of far trials
+    # cannot fold back toward it inside the [-1, 1]^2 feature box. Measured on ~300 real
+    # trials (benchmarks/bench_siamese.py, sim_ranking), Spearman(S, error) with 2-3.5 cm ->
+    # 2-8 cm: centre -0.68 -> -0.94, right -0.36 -> -0.96, left -0.62 -> -0.60.
+    suboptimal_max_cm: float = 8.0
+    # New scenes (and a new offset) tried when a scripted grasp slips or misses: an offset
+    # toward the near end of an end design can fall off the object (bounded, deterministic).
+    max_retries: int = 20
     world: WorldConfig = field(default_factory=WorldConfig)  # the robot cell
 
     def __post_init__(self) -> None:

@@ -26,9 +26,11 @@ def test_table_i_layers_and_parameter_count() -> None:
         c.kernel_size == (5, 5) and c.stride == (1, 1) and c.padding == (1, 1) for c in convs
     )
     assert [f.out_features for f in fcs] == [500, 10, 2]
+    # the default 32 -> conv 30 -> pool 15 -> conv 13 -> pool 6
+    assert cfg.input_size == 32 and feature_side(cfg) == 6
+    assert fcs[0].in_features == 50 * 6 * 6
     # 64 -> conv 62 -> pool 31 -> conv 29 -> pool 14
-    assert feature_side(cfg) == 14
-    assert fcs[0].in_features == 50 * 14 * 14
+    assert feature_side(SiameseConfig(input_size=64)) == 14
     # the paper's 300 x 300: 298 -> 149 -> 147 -> 73, fc 500 alone ~133M weights
     assert 50 * feature_side(SiameseConfig(input_size=300)) ** 2 * 500 == 133_225_000
 

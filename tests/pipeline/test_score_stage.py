@@ -47,13 +47,27 @@ def cli(*args: str | Path) -> int:
 def presample_and_collect(root: Path, optimum: str) -> None:
     assert cli("presample", "--root", root, "--seed", 0, "--optimum", optimum) == 0
     world = WorldConfig(optimum=optimum)
-    config = CollectConfig(world=world, policy=RandomPolicyConfig(angle_spread_deg=ANGLE_SPREAD_DEG))
+    config = CollectConfig(
+        world=world, policy=RandomPolicyConfig(angle_spread_deg=ANGLE_SPREAD_DEG)
+    )
     collect(RunStore(root), episodes=EPISODES, seed=COLLECT_SEED, config=config, log=lambda _: None)
+
+
+def score_cli(root: Path) -> int:
+    """`siamgrasp score` with SiameseConfig's defaults (spelled out: the CLI has its own)."""
+    default = SiameseConfig()
+    return cli(
+        "score", "--root", root, "--seed", SCORE_SEED,
+        "--input-size", default.input_size,
+        "--pretrain-steps", default.pretrain_steps,
+        "--train-steps", default.train_steps,
+        "--norm", default.norm,
+    )  # fmt: skip
 
 
 def scored_run(root: Path, optimum: str) -> Path:
     presample_and_collect(root, optimum)
-    assert cli("score", "--root", root, "--seed", SCORE_SEED) == 0
+    assert score_cli(root) == 0
     return root
 
 
@@ -79,7 +93,7 @@ def collected(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def center_run(collected: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("center") / "run"
     shutil.copytree(collected, root)  # a second root holding the same versions
-    assert cli("score", "--root", root, "--seed", SCORE_SEED) == 0
+    assert score_cli(root) == 0
     return root
 
 
@@ -122,9 +136,11 @@ def test_s_follows_the_designed_optimum_not_the_centre(
 
 def test_score_is_deterministic_for_a_seed(collected: Path, center_run: Path) -> None:
     a, b = RunStore(collected), RunStore(center_run)
-    assert cli("score", "--root", collected, "--seed", SCORE_SEED) == 0
+    assert score_cli(collected) == 0
     assert a.latest(TRIALS).content_hash == b.latest(TRIALS).content_hash
-    assert a.latest(SN, kind="checkpoint").content_hash == b.latest(SN, kind="checkpoint").content_hash
+    assert (
+        a.latest(SN, kind="checkpoint").content_hash == b.latest(SN, kind="checkpoint").content_hash
+    )
 
 
 def test_rescore_changes_only_s_and_y(center_run: Path) -> None:
