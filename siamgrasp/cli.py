@@ -309,7 +309,7 @@ def _run_train_ssd(args: argparse.Namespace) -> int:
 
 def _run_evaluate(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
-    from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
+    from siamgrasp.pipeline.evaluate import EvaluateConfig, append_metrics, evaluate
     from siamgrasp.pipeline.score import require_latest
     from siamgrasp.pipeline.train_ssd import SSD
 
@@ -320,7 +320,20 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         else require_latest(store, SSD, "train-ssd", kind="checkpoint")
     )
     config = EvaluateConfig(trials_per_setup=args.trials_per_setup, world=_world_config(args))
-    _, figures = evaluate(store, ssd=ssd, seed=args.seed, config=config, redo=args.redo)
+    result, figures = evaluate(store, ssd=ssd, seed=args.seed, config=config, redo=args.redo)
+    if not result.reused:
+        append_metrics(
+            store,
+            {
+                "event": "eval",
+                "ssd": ssd.ref,
+                "eval": result.version.ref,
+                "seed": args.seed,
+                "object": args.object,
+                "optimum": args.optimum,
+                **figures,
+            },
+        )
     print(json.dumps(figures, sort_keys=True))
     return 0
 

@@ -20,7 +20,7 @@ from siamgrasp.datasets.features import (
 from siamgrasp.datasets.hashing import content_hash, files_hash
 from siamgrasp.datasets.journal import TrialJournal
 from siamgrasp.datasets.presamples import read_presamples, write_presamples
-from siamgrasp.datasets.store import RunStore, VersionInfo, input_ref, provenance_key
+from siamgrasp.datasets.store import METRICS_FILE, RunStore, VersionInfo, input_ref, provenance_key
 from siamgrasp.datasets.trials import (
     read_side_images,
     read_top_images,
@@ -32,6 +32,7 @@ from siamgrasp.datasets.trials import (
 
 __all__ = [
     "DEFAULT_IMAGE_SHAPE",
+    "METRICS_FILE",
     "TRIAL_FEATURES",
     "RunStore",
     "TrialJournal",

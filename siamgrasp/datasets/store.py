@@ -134,6 +134,10 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+# The run's log of evaluation and training events, one JSON object per line (R/metrics.jsonl).
+METRICS_FILE = "metrics.jsonl"
+
+
 class RunStore:
     """The versioned artifacts of one run directory `root` (created on first write)."""
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from siamgrasp.config_checks import positive, require
-from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, write_trials
+from siamgrasp.datasets import METRICS_FILE, RunStore, VersionInfo, read_trial_table, write_trials
 from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, TrialRecord
 from siamgrasp.pipeline.collect import task_text, trial_record
 from siamgrasp.pipeline.proposer import ssd_proposer
@@ -29,7 +29,6 @@ from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
 from siamgrasp.sim import PickingWorld, WorldConfig
 
 EVAL = "eval"
-METRICS_FILE = "metrics.jsonl"
 
 
 @dataclass(frozen=True)
@@ -82,10 +81,6 @@ def evaluate(
         log=log,
     )
     figures = figures_of(result.version)
-    if not result.reused:
-        append_metrics(
-            store, {"event": "eval", "ssd": ssd.ref, "eval": result.version.ref, **figures}
-        )
     log(
         f"evaluate: condition (1) {figures['cond1']:.3f}, condition (2) {figures['cond2']:.3f} "
         f"over {figures['trials']} trials"

@@ -24,7 +24,7 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
-from siamgrasp.datasets import RunStore, VersionInfo
+from siamgrasp.datasets import METRICS_FILE, RunStore, VersionInfo
 from siamgrasp.pipeline.collect import CollectConfig, collect
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
 from siamgrasp.pipeline.presample import PresampleConfig, presample
@@ -32,8 +32,6 @@ from siamgrasp.pipeline.run_config import RunConfig
 from siamgrasp.pipeline.score import train_sn, write_scores
 from siamgrasp.pipeline.stage import StageResult
 from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
-
-METRICS_FILE = "metrics.jsonl"
 
 
 @dataclass

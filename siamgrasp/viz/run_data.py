@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from siamgrasp.datasets import (
+    METRICS_FILE,
     RunStore,
     VersionInfo,
     read_presamples,
@@ -29,7 +30,6 @@ TRIALS = "trials"  # dataset name of the trial history (pipeline/collect.py)
 PRESAMPLES = "presamples"  # dataset name of the pre-samples (pipeline/presample.py)
 SN = "sn"  # checkpoint name of the Siamese network (pipeline/score.py)
 SSD = "ssd"  # checkpoint name of the SSD detector
-METRICS_FILE = "metrics.jsonl"
 IMAGE_BATCH = 64  # images decoded at a time (memory bound: 64 x 300 x 300 x 3 = 17 MB)
 
 
