@@ -30,6 +30,7 @@ from siamgrasp.pipeline.collect import TRIALS
 from siamgrasp.pipeline.presample import PRESAMPLES
 from siamgrasp.pipeline.seeding import derive_seed
 from siamgrasp.pipeline.stage import StageResult, run_stage
+from siamgrasp.pipeline.threads import torch_threads
 
 SN = "sn"  # the checkpoint name of the Siamese network
 
@@ -137,6 +138,7 @@ def train_sn(
     """Pre-train (first time) or update the SN and publish it as an `sn` checkpoint version."""
     inputs = [v for v in (presamples, trials, previous) if v is not None]
 
+    @torch_threads()
     def build(out_dir: Path) -> None:
         pre = load_presample_set(presamples)
         if previous is None:
@@ -205,6 +207,7 @@ def write_scores(
 ) -> StageResult:
     """A trials version with S (Eq. 6) and y of the successful trials; failures keep S=0, y=-1."""
 
+    @torch_threads()
     def build(out_dir: Path) -> None:
         net, config, teaching = load_siamese(sn.path)
         pre = load_presample_set(presamples)

@@ -6,14 +6,12 @@ publishes an `ssd` checkpoint version. Online learning continues from the previo
 and S = 1.
 """
 
-import contextlib
 import dataclasses
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from siamgrasp.config_checks import positive
 from siamgrasp.datasets import RunStore, VersionInfo, read_top_images, read_trial_table
@@ -25,6 +23,7 @@ from siamgrasp.pipeline.collect import TRIALS
 from siamgrasp.pipeline.score import require_latest
 from siamgrasp.pipeline.seeding import derive_seed
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
+from siamgrasp.pipeline.threads import torch_threads
 
 SSD = "ssd"
 
@@ -118,17 +117,6 @@ def train_ssd(
         redo=redo,
         log=log,
     )
-
-
-@contextlib.contextmanager
-def torch_threads(count: int) -> Iterator[None]:
-    """Run a block with `count` torch CPU threads, restoring the previous count afterwards."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(count)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
 
 
 def _starting_model(
