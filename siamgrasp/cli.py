@@ -183,6 +183,11 @@ def _add_run(commands: argparse._SubParsersAction) -> None:
     sub.add_argument(
         "--schedule", default=None, help="pipelined (training in a second process) or sequential"
     )
+    sub.add_argument(
+        "--live",
+        action="store_true",
+        help="show the run in a Rerun viewer, refreshed after every scene",
+    )
     sub.set_defaults(handler=_run_main)
 
 
@@ -386,7 +391,7 @@ def _run_main(args: argparse.Namespace) -> int:
     overrides = {"method": args.method, "world": _world_config(args)}
     if args.schedule:
         overrides["schedule"] = args.schedule
-    main_job(args.root, preset(args.preset, **overrides), seed=args.seed)
+    main_job(args.root, preset(args.preset, **overrides), seed=args.seed, live=args.live)
     return 0
 
 

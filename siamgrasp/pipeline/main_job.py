@@ -9,7 +9,7 @@ import numpy as np
 from siamgrasp.datasets import read_side_images, read_top_images, read_trial_table
 from siamgrasp.pipeline.run import RunState, run
 from siamgrasp.pipeline.run_config import RunConfig
-from siamgrasp.viz import write_recording, write_report
+from siamgrasp.viz import live_stream, log_run, write_recording, write_report
 
 
 def main_job(
@@ -18,9 +18,21 @@ def main_job(
     *,
     seed: int,
     n_images: int = 4,
+    live: bool = False,
     log: Callable[[str], None] = print,
 ) -> RunState:
-    state = run(root, config, seed=seed, log=log)
+    """Run Algorithm 1, then write images, the Rerun recording and the report.
+
+    `live`: also show the run in a spawned Rerun viewer, refreshed after every scene.
+    """
+    on_scene = None
+    if live:
+        stream = live_stream()
+
+        def on_scene(_state: RunState) -> None:
+            log_run(stream, Path(root))
+
+    state = run(root, config, seed=seed, log=log, on_scene=on_scene)
     images = Path(root) / "images"
     export_trial_images(state.trials.path, images, n_images)
     table = read_trial_table(state.trials.path)

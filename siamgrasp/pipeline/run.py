@@ -52,9 +52,17 @@ class RunState:
 
 
 def run(
-    root: Path, config: RunConfig, *, seed: int, log: Callable[[str], None] = print
+    root: Path,
+    config: RunConfig,
+    *,
+    seed: int,
+    log: Callable[[str], None] = print,
+    on_scene: Callable[[RunState], None] | None = None,
 ) -> RunState:
-    """Algorithm 1 end to end; returns the final state (versions and metrics)."""
+    """Algorithm 1 end to end; returns the final state (versions and metrics).
+
+    `on_scene(state)` is called after every scene (e.g. to refresh a live Rerun viewer).
+    """
     torch.set_num_threads(1)  # bit-identical training needs a fixed thread count
     store = RunStore(root)
     state = RunState(
@@ -73,6 +81,8 @@ def run(
             if pending is not None:
                 _finish_training(store, config, state, pending.result(), seed, log)
             scenes.set_postfix(progress(state, config))
+            if on_scene is not None:
+                on_scene(state)
         _finish_training(store, config, state, _ssd_job(store, config, state, seed)(), seed, log)
     scenes.close()
     _write_metrics(store, state)

@@ -56,17 +56,37 @@ def write_recording(root: Path, out: Path, *, spawn: bool = False, serve: bool =
     """
     store = RunStore(Path(root))
     history = load_history(store)
-    sn = load_sn(store)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     rec = _open_stream(history, out)
     with rec:  # leaving the block finalizes the file (footer and manifest)
-        _log_presamples(rec, sn, load_presamples(store)[1])
-        _log_trials(rec, store, history, sn)
-        _log_metrics(rec, complete_events(store, load_metrics(store.root)), history)
+        log_run(rec, store.root)
     if spawn or serve:
         _open_viewer(out, serve)
     return out
+
+
+def log_run(rec: rr.RecordingStream, root: Path) -> None:
+    """Log run directory `root`'s trial history and metrics into the stream `rec`.
+
+    Called once for a file, or after every scene on a live stream (`live_stream`): each call
+    logs the whole history again at the same timeline positions, so the viewer shows the run
+    as it grows.
+    """
+    store = RunStore(Path(root))
+    history = load_history(store)
+    sn = load_sn(store)
+    _log_presamples(rec, sn, load_presamples(store)[1])
+    _log_trials(rec, store, history, sn)
+    _log_metrics(rec, complete_events(store, load_metrics(store.root)), history)
+
+
+def live_stream() -> rr.RecordingStream:
+    """A stream shown live in a newly spawned native Rerun viewer (for `run --live`)."""
+    rec = rr.RecordingStream(APPLICATION_ID)
+    rec.set_log_time_enabled(False)
+    rec.spawn(default_blueprint=blueprint())
+    return rec
 
 
 def _open_stream(history: TrialHistory, out: Path) -> rr.RecordingStream:

@@ -2,6 +2,7 @@
 
 import math
 import uuid
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -159,3 +160,29 @@ def test_recording_id_comes_from_the_trials_content(run):
 def test_a_run_without_trials_is_a_one_line_error(tmp_path):
     with pytest.raises(DatasetError, match="no trials dataset"):
         write_recording(tmp_path, tmp_path / "x.rrd")
+
+
+def test_run_logs_live_after_every_scene(tmp_path: Path) -> None:
+    """`run(on_scene=...)` refreshes a stream as the run grows (here a saved one, not a viewer)."""
+    import rerun as rr
+
+    from siamgrasp.pipeline.run import run
+    from siamgrasp.pipeline.run_config import preset
+    from siamgrasp.viz import log_run
+
+    out = tmp_path / "live.rrd"
+    rec = rr.RecordingStream("siamgrasp-live-test")
+    rec.save(out)
+    seen: list[int] = []
+
+    def on_scene(state) -> None:
+        log_run(rec, tmp_path / "run")
+        seen.append(state.trials.version)
+
+    with rec:
+        run(
+            tmp_path / "run", preset("tiny", n_env=2), seed=1, log=lambda _: None, on_scene=on_scene
+        )
+    assert len(seen) == 2 and seen[0] < seen[1]
+    paths = entity_paths(out)
+    assert {"/camera1/image", "/camera2/image", "/scores/S"} <= paths
