@@ -10,7 +10,7 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from siamgrasp.errors import SiamgraspError
+from siamgrasp.errors import DatasetError, SiamgraspError
 
 Handler = Callable[[argparse.Namespace], int]
 
@@ -346,6 +346,8 @@ def _run_evaluate(args: argparse.Namespace) -> int:
 def _run_versions(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
 
+    if not args.root.is_dir():
+        raise DatasetError(f"no run directory at {args.root}")
     for version in RunStore(args.root).versions():
         if args.json:
             print(json.dumps(version.to_json(), sort_keys=True))

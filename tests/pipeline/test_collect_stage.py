@@ -175,3 +175,8 @@ def test_presample_stage_makes_labelled_side_images(tmp_path: Path) -> None:
     assert all(abs(r.offset_cm) < 1.0 for r in records[:3])
     assert all(abs(r.offset_cm) >= 2.0 for r in records[3:])
     assert all(r.image_side.shape == (300, 300, 3) and r.image_side.any() for r in records)
+
+
+def test_versions_of_a_missing_run_directory_is_an_error(tmp_path: Path, capsys) -> None:
+    assert cli("versions", "--root", str(tmp_path / "nowhere")) == 2
+    assert "no run directory" in capsys.readouterr().err
