@@ -44,6 +44,7 @@ def main() -> None:
     parser.add_argument("--optima", default="center")
     parser.add_argument("--seeds", type=int, default=2)
     args = parser.parse_args()
+    reused = (args.out / "runs").exists()  # finished stages are reused: wall_s is then small
     started = time.perf_counter()
     summary = compare(
         args.out / "runs",
@@ -55,6 +56,7 @@ def main() -> None:
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
         "settings": dataclasses.asdict(SETTINGS) | {"seeds": args.seeds},
         "wall_s": round(time.perf_counter() - started, 1),
+        "reused_existing_runs": reused,
         "summary": summary,
     }
     for name in ("table2.md", "fig4_compare.png", "compare.json", "compare_events.jsonl"):

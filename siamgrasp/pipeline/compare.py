@@ -20,6 +20,16 @@ from siamgrasp.viz.figures import figure4
 from siamgrasp.viz.plot import save_png
 from siamgrasp.viz.report import table2_markdown
 
+# Final figures summarised over seeds: the two conditions, then condition (1)'s two halves.
+FIGURES = (
+    "cond1",
+    "cond2",
+    "position_ok",
+    "angle_ok",
+    "median_position_error_cm",
+    "median_angle_error_deg",
+)
+
 
 def compare(
     root: Path,
@@ -74,10 +84,10 @@ def summarise(events: list[dict]) -> dict:
     summary: dict = {}
     for (obj, optimum, method, _), event in sorted(final.items()):
         entry = summary.setdefault(f"{obj}-{optimum}", {}).setdefault(method, {"runs": []})
-        entry["runs"].append({k: event[k] for k in ("seed", "cond1", "cond2", "ssd_iterations")})
+        entry["runs"].append({k: event.get(k) for k in ("seed", "ssd_iterations", *FIGURES)})
     for methods in summary.values():
         for entry in methods.values():
-            for condition in ("cond1", "cond2"):
+            for condition in FIGURES:
                 entry[condition] = interval([r[condition] for r in entry["runs"]])
     return summary
 
@@ -88,8 +98,8 @@ def interval(values: list[float]) -> dict:
     half = 1.96 * float(np.std(values, ddof=1)) / math.sqrt(len(values)) if len(values) > 1 else 0.0
     return {
         "mean": mean,
-        "low": max(0.0, mean - half),
-        "high": min(1.0, mean + half),
+        "low": mean - half,
+        "high": mean + half,
         "n": len(values),
     }
 

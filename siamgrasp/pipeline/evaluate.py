@@ -27,6 +27,7 @@ from siamgrasp.pipeline.random_policy import RandomPolicyConfig, random_grasp
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
 from siamgrasp.sim import PickingWorld, WorldConfig
+from siamgrasp.sim.world import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 
 EVAL = "eval"
 
@@ -134,6 +135,20 @@ def figures_of(version: VersionInfo) -> dict:
         "cond1": float(strict.mean()),
         "cond2": float(success.mean()),
         "per_setup": per_setup,
+        **condition_parts(table, success),
+    }
+
+
+def condition_parts(table: dict, success: np.ndarray) -> dict:
+    """Condition (1) split into its two halves (success within 1.0 cm; within 5 deg), and the
+    median errors: which half limits a detector."""
+    position = table["sim.position_error_cm"]
+    angle = table["sim.angle_error_deg"]
+    return {
+        "position_ok": float((success & (position <= STRICT_POSITION_CM)).mean()),
+        "angle_ok": float((success & (angle <= STRICT_ANGLE_DEG)).mean()),
+        "median_position_error_cm": float(np.median(position)),
+        "median_angle_error_deg": float(np.median(angle)),
     }
 
 
