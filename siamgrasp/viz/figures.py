@@ -83,7 +83,8 @@ def figure4(events: list[dict]) -> np.ndarray:
         cond = "cond. 1 (optimum)" if condition == "cond1" else "cond. 2 (any grasp)"
         line, mark = ("solid", "circle") if condition == "cond1" else ("dashed", "square")
         axes.plot(points[:, 0], points[:, 1], plot.Series(f"{method}, {cond}", color, mark, line))
-    axes.legend("lower right")
+    # Condition (2) curves run high and condition (1) curves low: the middle is freest.
+    axes.legend("center right")
     return image
 
 

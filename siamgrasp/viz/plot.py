@@ -170,7 +170,10 @@ class Axes:
         height = 10 + 22 * len(entries)
         u0, v0, u1, v1 = self.rect
         left = u1 - width - 10 if "right" in corner else u0 + 10
-        top = v1 - height - 10 if "lower" in corner else v0 + 10
+        if "center" in corner:
+            top = (v0 + v1 - height) // 2
+        else:
+            top = v1 - height - 10 if "lower" in corner else v0 + 10
         cv2.rectangle(self.image, (left, top), (left + width, top + height), WHITE, -1)
         cv2.rectangle(self.image, (left, top), (left + width, top + height), GRAY, 1)
         for k, entry in enumerate(entries):
