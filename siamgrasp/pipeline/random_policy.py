@@ -30,16 +30,16 @@ class RandomPolicyConfig:
         positive("RandomPolicyConfig", "min_blob_pixels", self.min_blob_pixels)
 
 
-def object_blobs(top: np.ndarray, config: RandomPolicyConfig) -> tuple[int, np.ndarray]:
-    """(number of labels, (H, W) int32 label image): 0 = table, 1.. = object blobs."""
+def object_blobs(top: np.ndarray, config: RandomPolicyConfig) -> np.ndarray:
+    """(H, W) int32 label image: 0 = table, 1.. = object blobs."""
     table_colour = np.median(top.reshape(-1, 3), axis=0).astype(np.int16)
     difference = np.abs(top.astype(np.int16) - table_colour).max(axis=2)
     mask = (difference > config.colour_threshold).astype(np.uint8)
     mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     small = np.flatnonzero(stats[:, cv2.CC_STAT_AREA] < config.min_blob_pixels)
     labels[np.isin(labels, small[small > 0])] = 0
-    return count, labels
+    return labels
 
 
 def blob_cross_angle(labels: np.ndarray, label: int) -> float:
@@ -58,7 +58,7 @@ def random_grasp(
 ) -> GraspPose:
     """A grasp at a random object pixel (or anywhere in the workspace when none is seen)."""
     spread = math.radians(config.angle_spread_deg)
-    _, labels = object_blobs(top, config)
+    labels = object_blobs(top, config)
     rows, cols = np.nonzero(labels)
     if len(rows) == 0:
         x_min, x_max, y_min, y_max = workspace

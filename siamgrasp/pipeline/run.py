@@ -84,8 +84,7 @@ def run(
             if on_scene is not None:
                 on_scene(state)
         _finish_training(store, config, state, _ssd_job(store, config, state, seed)(), seed, log)
-    scenes.close()
-    _write_metrics(store, state)
+    scenes.close()  # _finish_training has written the metrics of the last checkpoint
     log(f"run: {config.n_env} scenes done; final SSD {state.checkpoints[-1].ref}")
     return state
 

@@ -74,7 +74,8 @@ def score(
     trials = trials or require_latest(store, TRIALS, "collect")
     presamples = presamples or require_latest(store, PRESAMPLES, "presample")
     previous = store.latest(SN, kind="checkpoint")
-    if previous is not None and load_siamese(previous.path)[1] != config:
+    # The checkpoint's provenance holds the config it was trained with: no need to load it.
+    if previous is not None and previous.config != config.to_dict():
         previous = None  # a different SN design starts afresh from the pre-samples
     sn = train_sn(
         store,
