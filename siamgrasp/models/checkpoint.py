@@ -50,8 +50,8 @@ def save_checkpoint(
     }
     # allow_nan=False: a NaN in a config is a bug, and strict JSON readers reject it.
     meta_text = json.dumps(meta, indent=2, sort_keys=True, allow_nan=False)
-    _atomic_write(out / WEIGHTS_FILE, lambda tmp: save_file(tensors, str(tmp)))
-    _atomic_write(out / META_FILE, lambda tmp: tmp.write_text(meta_text + "\n"))
+    atomic_write(out / WEIGHTS_FILE, lambda tmp: save_file(tensors, str(tmp)))
+    atomic_write(out / META_FILE, lambda tmp: tmp.write_text(meta_text + "\n"))
     return out
 
 
@@ -103,7 +103,7 @@ def _read_weights(path: Path) -> dict[str, torch.Tensor]:
     return state_dict
 
 
-def _atomic_write(final: Path, write: Any) -> None:
+def atomic_write(final: Path, write: Any) -> None:
     """Call `write(tmp_path)`, fsync, then rename onto `final`."""
     tmp = final.with_name(final.name + ".tmp")
     write(tmp)

@@ -159,13 +159,18 @@ class SiameseNet(nn.Module):
             nn.Tanh(),  # Section III-B: entries in [-1, 1]
         )
         init_weights(self, torch.Generator().manual_seed(seed))
+        # NHWC convs: the 5x5 convs over 3 and 20 channels run ~1.7x faster than in NCHW on
+        # oneDNN (benchmarks/results/bench_siamese.json); the weights' values are the same.
+        self.to(memory_format=torch.channels_last)
 
     def embed(self, x: torch.Tensor) -> torch.Tensor:
         """(N, 3, S, S) float in [0, 1] -> (N, embedding_dim) in [-1, 1]."""
         side = self.cfg.input_size
         if x.ndim != 4 or tuple(x.shape[1:]) != (3, side, side):
             raise DatasetError(f"SN input must be (N, 3, {side}, {side}), got {tuple(x.shape)}")
-        return self.head(self.features(x).flatten(1))  # (N, C2, F, F) -> (N, C2*F*F) -> (N, E)
+        maps = self.features(x.contiguous(memory_format=torch.channels_last))
+        # flatten in (C, H, W) order, as the fc weights expect whatever the memory layout
+        return self.head(maps.contiguous().flatten(1))  # (N, C2*F*F) -> (N, E)
 
     def forward(self, x1: torch.Tensor, x2: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Both branches (shared weights): (N, 3, S, S) x 2 -> (f1, f2), each (N, E)."""

@@ -224,6 +224,20 @@ def _group_by_scene(records: list[TrialRecord]) -> dict[int, list[TrialRecord]]:
     return scenes
 
 
+def scene_summary(trials: VersionInfo, scene_index: int) -> dict[str, int | float]:
+    """Trials, successes and SSD-proposed trials of one scene of a trials version."""
+    table = read_trial_table(trials.path)
+    in_scene = table["episode_index"] == scene_index
+    from_ssd = int((table["grasp.source"][in_scene] == SOURCE_SSD).sum())
+    n_trials = int(in_scene.sum())
+    return {
+        "trials": n_trials,
+        "successes": int(table["grasp.success"][in_scene].astype(bool).sum()),
+        "ssd_proposed": from_ssd,
+        "ssd_share": from_ssd / n_trials if n_trials else 0.0,
+    }
+
+
 def _episode_count(base: VersionInfo | None) -> int:
     if base is None:
         return 0

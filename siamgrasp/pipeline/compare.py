@@ -7,14 +7,12 @@ are gathered from the runs' evaluation events.
 
 import dataclasses
 import json
-import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-import numpy as np
-
 from siamgrasp.pipeline.run import run
 from siamgrasp.pipeline.run_config import METHODS, RunConfig
+from siamgrasp.pipeline.statistics import t_interval, wilson_interval
 from siamgrasp.sim import WorldConfig
 from siamgrasp.viz.figures import figure4
 from siamgrasp.viz.plot import save_png
@@ -75,7 +73,8 @@ def write_comparison(root: Path, events: list[dict]) -> dict:
 
 
 def summarise(events: list[dict]) -> dict:
-    """Final cond-(1)/(2) rates per design and method: mean and 95% interval over seeds."""
+    """Final figures per design and method: mean and 95% t interval over seeds, and each
+    run's Wilson interval of condition (1)."""
     final: dict[tuple, dict] = {}
     for event in (e for e in events if e.get("event") == "eval"):
         key = (event["object"], event["optimum"], event["method"], event["seed"])
@@ -84,24 +83,16 @@ def summarise(events: list[dict]) -> dict:
     summary: dict = {}
     for (obj, optimum, method, _), event in sorted(final.items()):
         entry = summary.setdefault(f"{obj}-{optimum}", {}).setdefault(method, {"runs": []})
-        entry["runs"].append({k: event.get(k) for k in ("seed", "ssd_iterations", *FIGURES)})
+        run_figures = {k: event.get(k) for k in ("seed", "ssd_iterations", "trials", *FIGURES)}
+        run_figures["cond1_wilson95"] = wilson_interval(
+            round(event["cond1"] * event["trials"]), event["trials"]
+        )
+        entry["runs"].append(run_figures)
     for methods in summary.values():
         for entry in methods.values():
             for condition in FIGURES:
-                entry[condition] = interval([r[condition] for r in entry["runs"]])
+                entry[condition] = t_interval([r[condition] for r in entry["runs"]])
     return summary
-
-
-def interval(values: list[float]) -> dict:
-    """Mean and a 95% normal-approximation interval (half-width 1.96 s / sqrt(n))."""
-    mean = float(np.mean(values))
-    half = 1.96 * float(np.std(values, ddof=1)) / math.sqrt(len(values)) if len(values) > 1 else 0.0
-    return {
-        "mean": mean,
-        "low": mean - half,
-        "high": mean + half,
-        "n": len(values),
-    }
 
 
 def parse_designs(objects: str, optima: str) -> list[tuple[str, str]]:

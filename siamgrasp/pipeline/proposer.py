@@ -21,14 +21,11 @@ def ssd_proposer(
 ) -> Proposer:
     """Camera-1 image -> grasp poses through the world's one pixel <-> table mapping.
 
-    Candidates are the detected boxes (p(grasp) >= the checkpoint's conf_threshold, or
-    `conf_threshold` when given) in the checkpoint's rank order (s by default). With
-    `fallback_to_best`, an image with no detected box gets the single most confident box
-    instead of no candidate (the test phase always tries the SSD's own best guess).
-
-    Why not a threshold of 0 instead: the s head learns only at matched boxes, so ranking
-    every box of the image by s picks background boxes (measured in the supervised check:
-    condition (1) 18-62 % that way against 90-100 % for detected boxes ranked by s).
+    Candidates are the checkpoint's `max_candidates` most confident boxes after NMS (with
+    p(grasp) >= its conf_threshold, or `conf_threshold` when given; 0 by default) in its rank
+    order (s by default): `models.ssd.postprocess` says why. With `fallback_to_best`, an image
+    with no candidate (possible only with a threshold) gets the single most confident box (the
+    test phase always tries the SSD's own best guess).
     """
     model, cfg = load_ssd(checkpoint.path)
     if conf_threshold is not None:

@@ -25,7 +25,7 @@ import torch
 from tqdm import tqdm
 
 from siamgrasp.datasets import METRICS_FILE, RunStore, VersionInfo
-from siamgrasp.pipeline.collect import CollectConfig, collect
+from siamgrasp.pipeline.collect import CollectConfig, collect, scene_summary
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
 from siamgrasp.pipeline.presample import PresampleConfig, presample
 from siamgrasp.pipeline.run_config import RunConfig
@@ -93,8 +93,10 @@ def progress(state: RunState, config: RunConfig) -> dict[str, object]:
     """The progress bar's postfix: trials, SSD iterations and the latest success rates."""
     evals = [e for e in state.events if e["event"] == "eval"]
     latest = evals[-1] if evals else {}
+    scenes = [e for e in state.events if e["event"] == "collect"]
     return {
         "trials": state.trials.ref if state.trials else "-",
+        "ssd_share": f"{scenes[-1]['ssd_share']:.2f}" if scenes else "-",
         "ssd_iterations": len(state.checkpoints) * config.ssd_iterations_per_scene,
         "cond1": f"{latest['cond1']:.2f}" if latest else "-",
         "cond2": f"{latest['cond2']:.2f}" if latest else "-",
@@ -114,6 +116,11 @@ def _collect_scene(
     )
     trials = state.timed(
         collect(store, episodes=1, seed=seed, config=cfg, base=state.trials, ssd=ssd, log=log)
+    )
+    # Algorithm 1 tries the SSD's candidates first: the share of trials they make up per scene.
+    state.events.append(
+        {"event": "collect", "scene": n, "ssd": ssd.ref if ssd else None, "trials": trials.ref}
+        | scene_summary(trials, n)
     )
     if not config.baseline:
         state.sn = state.timed(

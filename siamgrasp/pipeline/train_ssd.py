@@ -18,7 +18,7 @@ from siamgrasp.datasets import RunStore, VersionInfo, read_top_images, read_tria
 from siamgrasp.datasets.records import LABEL_UNSCORED
 from siamgrasp.errors import DatasetError
 from siamgrasp.models.ssd import GraspSample, GraspSSD, SSDConfig, SSDTrainer, build_ssd
-from siamgrasp.models.ssd.checkpoint import load_ssd_with_extra, save_ssd
+from siamgrasp.models.ssd.checkpoint import load_optimizer_state, load_ssd_with_extra, save_ssd
 from siamgrasp.pipeline.collect import TRIALS
 from siamgrasp.pipeline.score import require_latest
 from siamgrasp.pipeline.seeding import derive_seed
@@ -42,9 +42,15 @@ class TrainSSDConfig:
         positive("TrainSSDConfig", "torch_threads", self.torch_threads)
 
     def detector_config(self) -> SSDConfig:
-        """The SSD config with Eq. 1-2's feedback switched by the method."""
+        """The SSD config with Eq. 1-2's feedback switched by the method.
+
+        The baseline's candidates are ordered by p(grasp): with S = 1 for every success its s
+        head is taught no order, so p(grasp) is the only score the baseline learns.
+        """
+        if not self.baseline:
+            return dataclasses.replace(self.ssd, potential_alpha=True, use_score_weight=True)
         return dataclasses.replace(
-            self.ssd, potential_alpha=not self.baseline, use_score_weight=not self.baseline
+            self.ssd, potential_alpha=False, use_score_weight=False, rank_by="conf"
         )
 
 
@@ -81,10 +87,10 @@ def train_ssd(
 ) -> StageResult:
     """Train on `trials` (default: the latest trials version) and publish an `ssd` checkpoint.
 
-    `previous` continues that checkpoint's weights (same architecture; a fresh Adam), and its
-    `iterations_total` accumulates. Raises DatasetError (no usable trials, unscored trials in
-    proposed mode, another architecture) or TrainingDiverged (a non-finite loss); either way no
-    version is published.
+    `previous` continues that checkpoint's weights and Adam state (same architecture; the
+    paper never re-initialises), and its `iterations_total` accumulates. Raises DatasetError
+    (no usable trials, unscored trials in proposed mode, another architecture) or
+    TrainingDiverged (a non-finite loss); either way no version is published.
     """
     trials = trials or require_latest(store, TRIALS, "collect")
     inputs = [v for v in (trials, previous) if v is not None]
@@ -94,7 +100,8 @@ def train_ssd(
         samples = training_samples(trials, config.baseline)
         with torch_threads(config.torch_threads):
             model, done = _starting_model(previous, cfg, seed)
-            trainer = SSDTrainer(model, cfg, derive_seed(seed, "ssd-train", done))
+            state = load_optimizer_state(previous.path) if previous is not None else None
+            trainer = SSDTrainer(model, cfg, derive_seed(seed, "ssd-train", done), state)
             history = trainer.train(samples, config.iterations)
         total = done + config.iterations
         log(
@@ -102,7 +109,11 @@ def train_ssd(
             f"(total {total}), last loss {history[-1]['loss']:.4f}"
         )
         save_ssd(
-            out_dir, model, cfg, extra={"iterations_total": total, "loss_last": history[-1]["loss"]}
+            out_dir,
+            model,
+            cfg,
+            extra={"iterations_total": total, "loss_last": history[-1]["loss"]},
+            optimizer=trainer.optimizer,
         )
 
     return run_stage(

@@ -121,7 +121,9 @@ def blueprint() -> rrb.Blueprint:
     )
     plots = rrb.Vertical(
         rrb.TimeSeriesView(name="S and y per trial", origin="scores"),
-        rrb.TimeSeriesView(name="Success rate, conditions 1 and 2", origin="metrics"),
+        rrb.TimeSeriesView(
+            name="Success rates (1), (2); share of SSD-proposed trials", origin="metrics"
+        ),
         rrb.TimeSeriesView(name="Training losses", origin="train"),
     )
     return rrb.Blueprint(
@@ -242,6 +244,24 @@ def _log_metrics(rec: rr.RecordingStream, events: list[dict], history: TrialHist
             _log_eval(rec, event, history)
         elif event.get("event") == "train" and isinstance(event.get("loss"), int | float):
             _log_train(rec, event)
+        elif event.get("event") == "collect" and isinstance(event.get("ssd_share"), int | float):
+            _log_collect(rec, event, history)
+
+
+def _set_scene_time(rec: rr.RecordingStream, scene: int, history: TrialHistory) -> None:
+    """The scene timeline, and the trial timeline just after that scene's last trial."""
+    rec.set_time("scene", sequence=scene)
+    last = history.table["index"][history.table["episode_index"] <= scene]
+    if len(last):
+        rec.set_time("trial", sequence=int(last.max()))
+
+
+def _log_collect(rec: rr.RecordingStream, event: dict, history: TrialHistory) -> None:
+    """Share of a scene's trials that were SSD candidates (Algorithm 1 exploiting)."""
+    rec.reset_time()
+    if isinstance(event.get("scene"), int):
+        _set_scene_time(rec, event["scene"], history)
+    rec.log("metrics/ssd_share", rr.Scalars(float(event["ssd_share"])))
 
 
 def _log_eval(rec: rr.RecordingStream, event: dict, history: TrialHistory) -> None:
@@ -249,10 +269,7 @@ def _log_eval(rec: rr.RecordingStream, event: dict, history: TrialHistory) -> No
     if isinstance(event.get("ssd_iterations"), int):
         rec.set_time("ssd_iteration", sequence=event["ssd_iterations"])
     if isinstance(event.get("scene"), int):
-        rec.set_time("scene", sequence=event["scene"])
-        last = history.table["index"][history.table["episode_index"] <= event["scene"]]
-        if len(last):  # the trial timeline: after the last trial of that scene
-            rec.set_time("trial", sequence=int(last.max()))
+        _set_scene_time(rec, event["scene"], history)
     method = str(event.get("method", "proposed"))
     for condition in ("cond1", "cond2"):
         if isinstance(event.get(condition), int | float):

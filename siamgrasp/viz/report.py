@@ -62,6 +62,7 @@ def write_report(root: Path, out_dir: Path | None = None) -> Path:
     sections = [
         _header(store, history),
         _fig4_section(events),
+        _collection_section(events),
         _fig5_section(history, panels),
         _fig6_section(history, sn, presample_info, fig6),
         _table2_section(events, run_object(history)),
@@ -229,6 +230,23 @@ def _fig4_section(events: list[dict]) -> str:
         "Solid: condition (1), a successful grasp within 5 deg and 1.0 cm of the designed "
         "optimum; dashed: condition (2), any successful grasp. Each point is the mean over "
         f"the evaluations at that iteration. {_metrics_sources(events)}"
+    )
+
+
+def _collection_section(events: list[dict]) -> str:
+    """Per scene: how many trials were the SSD's candidates (Algorithm 1) and how many random."""
+    scenes = [e for e in events if e.get("event") == "collect"]
+    if not scenes:
+        return "## Collection\n\nNo per-scene collection events in the metrics."
+    rows = [
+        f"| {e['scene']} | {e['trials']} | {e['successes']} | {e['ssd_proposed']} "
+        f"| {100.0 * e['ssd_share']:.0f} |"
+        for e in scenes
+    ]
+    return (
+        "## Collection: trials proposed by the SSD per scene\n\n"
+        "| scene | trials | successes | SSD candidates | share (%) |\n|---|---|---|---|---|\n"
+        + "\n".join(rows)
     )
 
 

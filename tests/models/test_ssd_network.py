@@ -44,9 +44,10 @@ GOLDEN_RAW = {
     "s_logit": [-0.001791, 0.002869, -0.011233, -6.6e-05],
 }  # fmt: skip
 GOLDEN_CANDIDATES = [  # box (cx, cy, w, h, theta) in the 150x150 image, conf, s
-    ([46.39544, 83.87247, 21.21023, 10.56468, -1.30246], 0.498534, 0.508617),
-    ([102.61611, 102.53492, 21.17781, 21.02274, -1.15103], 0.50058, 0.507395),
-    ([65.12781, 65.14027, 21.1863, 10.56737, -0.95075], 0.499075, 0.506324),
+    # the 3 most confident boxes after NMS, in order of s
+    ([140.19846, 83.78594, 21.13695, 21.13566, -1.09767], 0.509777, 0.506228),
+    ([93.22042, 55.72923, 17.32446, 51.80720, 0.71746], 0.509041, 0.503254),
+    ([140.20593, 102.59069, 21.19874, 21.12097, -1.53498], 0.509405, 0.496826),
 ]
 
 
@@ -138,6 +139,11 @@ def test_detect_decodes_suppresses_and_ranks_by_s() -> None:
     assert dets.boxes[1] == pytest.approx([37.0, 37.0, 60.0, 60.0, 0.3], abs=1e-4)
     assert dets.s.tolist() == pytest.approx([1 / (1 + math.exp(-2.0)), 0.5])
     assert dets.conf.tolist() == pytest.approx([1 / (1 + math.exp(-1.0)), 1 / (1 + math.exp(-3.0))])
+    # Only the top_k most confident boxes are candidates: s orders them, it does not pick
+    # a less confident box from outside them.
+    assert detect(output, anchors, cfg, (300, 300), top_k=1)[0].conf.tolist() == pytest.approx(
+        [1 / (1 + math.exp(-3.0))]
+    )
     by_conf = detect(output, anchors, dataclasses.replace(cfg, rank_by="conf"), (300, 300))[0]
     assert by_conf.boxes[0] == pytest.approx(dets.boxes[1])
     # A 150 px original halves the pixel boxes (edges aligned: (37 + 0.5) / 2 - 0.5 = 18.25).

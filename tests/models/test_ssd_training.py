@@ -132,3 +132,37 @@ def test_config_validates_training_settings() -> None:
         dataclasses.replace(TINY, batch_size=0)
     with pytest.raises(Exception, match="neg_pos_ratio"):
         dataclasses.replace(TINY, neg_pos_ratio=0)
+
+
+def test_saved_optimizer_state_continues_adam_exactly(tmp_path) -> None:
+    """A checkpoint with its Adam state continues training as if it had never stopped."""
+    from siamgrasp.models.ssd.checkpoint import load_optimizer_state
+    from siamgrasp.models.ssd.training import prepare_samples
+
+    prepared = prepare_samples(bar_set(3, 6, size=80), TINY.input_size)
+    model = build_ssd(TINY, seed=2)
+    trainer = SSDTrainer(model, TINY, seed=4)
+    trainer.train(bar_set(3, 6, size=80), 2)
+    save_ssd(tmp_path / "ckpt", model, TINY, optimizer=trainer.optimizer)
+    batch = trainer.draw_batch(prepared)
+    trainer.step(batch)  # the uninterrupted run's third step
+
+    loaded, _ = load_ssd(tmp_path / "ckpt")
+    state = load_optimizer_state(tmp_path / "ckpt")
+    assert state is not None and int(state[0]["step"]) == 2
+    SSDTrainer(loaded, TINY, seed=0, optimizer_state=state).step(batch)
+    fresh, _ = load_ssd(tmp_path / "ckpt")
+    SSDTrainer(fresh, TINY, seed=0).step(batch)  # a fresh Adam: another first step
+    expected = model.state_dict()
+    assert all(torch.equal(expected[k], loaded.state_dict()[k]) for k in expected)
+    assert not all(torch.equal(expected[k], fresh.state_dict()[k]) for k in expected)
+
+
+def test_optimizer_state_of_another_shape_is_refused(tmp_path) -> None:
+    model = build_ssd(TINY, seed=2)
+    trainer = SSDTrainer(model, TINY, seed=4)
+    trainer.train(bar_set(3, 4, size=80), 1)
+    state = trainer.optimizer.state_dict()["state"]
+    state[0] = {**state[0], "exp_avg": torch.zeros(3)}
+    with pytest.raises(DatasetError, match="optimizer state"):
+        SSDTrainer(build_ssd(TINY, seed=2), TINY, seed=0, optimizer_state=state)

@@ -90,11 +90,13 @@ class SSDConfig:
     use_score_weight: bool = True  # Eq. 1: S weights the positive terms; False: S = 1 (baseline)
     theta_loss_weight: float = 1.0  # weight of the angle term inside L_pos (not in the paper)
     s_loss_weight: float = 1.0  # weight of the s-head regression term L_s (not in the paper)
-    conf_threshold: float = 0.5  # post-processing: keep boxes with p(grasp) >= this
+    # Post-processing: boxes need p(grasp) >= this to be candidates; 0 = Algorithm 1's own rule
+    # (the max_candidates most confident boxes after NMS, whatever their p(grasp)).
+    conf_threshold: float = 0.0
     pre_nms_top_n: int = 200  # post-processing: highest-p(grasp) boxes passed to NMS
     nms_iou: float = 0.45  # post-processing: NMS IoU threshold on axis-aligned envelopes
-    rank_by: str = "s"  # order of candidates: "s" (Algorithm 1, proposed) or "conf"
-    max_candidates: int = 5  # candidates returned per image (N_trial = 5, Algorithm 1)
+    rank_by: str = "s"  # order of the candidates: "s" (Algorithm 1) or "conf"
+    max_candidates: int = 5  # candidates per image: the most confident boxes after NMS
     lr: float = 1e-3  # Adam learning rate (Section IV-C names Adam; the rate is not given)
     weight_decay: float = 0.0  # Adam L2 weight decay
     batch_size: int = 16  # images per training iteration

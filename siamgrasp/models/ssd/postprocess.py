@@ -2,8 +2,15 @@
 
 Per image: decode loc and theta, softmax conf, keep boxes with p(grasp) >= conf_threshold
 (at most pre_nms_top_n of them), NMS on their axis-aligned envelopes (torchvision.ops.nms,
-scored by p(grasp)), then order the survivors by predicted s (Algorithm 1 tries candidates in
-order of s; `rank_by="conf"` orders by p(grasp) instead) and keep the first `top_k`.
+scored by p(grasp)), keep the `top_k` most confident survivors (the candidates d_pred), and
+order those by predicted s (Algorithm 1 tries candidates in order of s; `rank_by="conf"` keeps
+the p(grasp) order).
+
+Why the candidates are the most confident boxes and not those above an absolute threshold:
+with one positive box per trial among several equally graspable places, p(grasp) of a good
+box stays far below 0.5 for thousands of iterations, so a threshold silently turns Algorithm 1
+into random collection. Why s does not pick among every box: the s head learns only at matched
+boxes, so on background boxes it is meaningless.
 Converting pixel boxes to table poses is the world's camera model's job (pipeline/).
 """
 
@@ -85,9 +92,9 @@ def _detect_one(
     order = torch.sort(p_grasp[keep], descending=True, stable=True).indices[: cfg.pre_nms_top_n]
     keep = keep[order]
     kept = nms(rotated_envelope_xyxy(boxes[keep]), p_grasp[keep], cfg.nms_iou)
-    keep = keep[kept]
-    rank_key = s[keep] if cfg.rank_by == "s" else p_grasp[keep]
-    keep = keep[torch.sort(rank_key, descending=True, stable=True).indices[:top_k]]
+    keep = keep[kept][:top_k]  # nms returns the survivors by decreasing p(grasp)
+    if cfg.rank_by == "s":
+        keep = keep[torch.sort(s[keep], descending=True, stable=True).indices]
     return Detections(
         boxes=_to_pixels(boxes[keep].cpu().double().numpy(), cfg.input_size, to_original),
         conf=p_grasp[keep].cpu().double().numpy(),

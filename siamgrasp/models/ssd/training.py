@@ -43,7 +43,16 @@ class SSDTrainer:
     trainer lives on the model's device.
     """
 
-    def __init__(self, model: GraspSSD, cfg: SSDConfig, seed: int) -> None:
+    def __init__(
+        self,
+        model: GraspSSD,
+        cfg: SSDConfig,
+        seed: int,
+        optimizer_state: dict[int, dict[str, torch.Tensor]] | None = None,
+    ) -> None:
+        """`optimizer_state`: Adam's per-parameter state of an earlier run on these weights
+        (`checkpoint.load_optimizer_state`), continued instead of a fresh Adam; the learning
+        rate and decay are cfg's."""
         if not cfg.same_architecture(model.cfg):
             raise ConfigError("SSDTrainer: cfg describes another architecture than the model's")
         self.model = model
@@ -52,7 +61,18 @@ class SSDTrainer:
         self.optimizer = torch.optim.Adam(
             model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay
         )
+        if optimizer_state is not None:
+            self._load_optimizer_state(optimizer_state)
         self.iteration = 0  # iterations run so far, over all calls
+
+    def _load_optimizer_state(self, state: dict[int, dict[str, torch.Tensor]]) -> None:
+        params = [p for group in self.optimizer.param_groups for p in group["params"]]
+        if sorted(state) != list(range(len(params))) or any(
+            state[i]["exp_avg"].shape != p.shape for i, p in enumerate(params)
+        ):
+            raise DatasetError("SSD optimizer state does not fit the model's parameters")
+        groups = self.optimizer.state_dict()["param_groups"]
+        self.optimizer.load_state_dict({"state": state, "param_groups": groups})
 
     def train(self, samples: Sequence[GraspSample], iterations: int) -> list[dict[str, float]]:
         """Run `iterations` steps on `samples`; returns one loss dict per step (+ "iteration").

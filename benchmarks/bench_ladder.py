@@ -1,0 +1,306 @@
+"""The ablation ladder of issue 10: which part of the method loses condition (1)?
+
+Everything is held fixed but one thing per rung: the world, the SSD design and its training
+budget (iterations), the 100-trial evaluation (1..5 objects x 20) and the seed. R1-R3 share one
+random-policy trial set (the same `collect` stage in every rung's root: the same content hash).
+
+- R0: oracle grasps at the designed optimum, S = 1 (the detector alone).
+- R1: the random trials, S from the simulator's true error with Eq. 6's norm:
+  S = exp(-d^2 / margin), d^2 = (position error / 1.0 cm)^2 + (angle error / 5 deg)^2,
+  i.e. d in units of condition (1)'s tolerances (a perfect score, angle included).
+- R2: the random trials, S from the SNs trained on them (the method's score, offline).
+- R3: the random trials, S = alpha = 1 (the baseline's loss).
+- R4 / R5: the online loop (Algorithm 1, the SSD proposing its own trials), proposed /
+  baseline, with the same number of scenes and the budget spread over them.
+
+Candidates are ordered by s where S varies (R1, R2, R4) and by p(grasp) where S is constant
+(R0, R3, R5: the baseline's rule, `TrainSSDConfig.detector_config`).
+
+    .venv/bin/python benchmarks/bench_ladder.py [--scenes 50] [--iterations 2000] [--workers 2]
+"""
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+import numpy as np
+import torch
+
+from siamgrasp import __version__
+from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, with_scores
+from siamgrasp.datasets.records import LABEL_DIFFERENT, LABEL_SAME, LABEL_UNSCORED
+from siamgrasp.models.siamese import SiameseConfig
+from siamgrasp.pipeline.collect import CollectConfig, collect
+from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
+from siamgrasp.pipeline.presample import PresampleConfig, presample
+from siamgrasp.pipeline.run import run
+from siamgrasp.pipeline.run_config import PAPER
+from siamgrasp.pipeline.score import score
+from siamgrasp.pipeline.stage import run_stage
+from siamgrasp.pipeline.statistics import wilson_interval
+from siamgrasp.pipeline.supervised_check import SupervisedCheckConfig, collect_oracle_trials
+from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
+from siamgrasp.sim import WorldConfig
+from siamgrasp.sim.world import STRICT_ANGLE_DEG, STRICT_POSITION_CM
+
+RUNGS = ("R0", "R1", "R2", "R3", "R4", "R5")
+RUNG_NAMES = {
+    "R0": "oracle grasps, S = 1",
+    "R1": "random trials, true S (Eq. 6 norm of the true error)",
+    "R2": "random trials, S from the SNs (offline)",
+    "R3": "random trials, S = alpha = 1 (baseline loss)",
+    "R4": "online loop, proposed",
+    "R5": "online loop, baseline",
+}
+FIGURES = (
+    "cond1",
+    "cond2",
+    "position_ok",
+    "angle_ok",
+    "median_position_error_cm",
+    "median_angle_error_deg",
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class LadderSettings:
+    scenes: int = 50  # scenes of the random trial set and of the online loop (paper: N_env 50)
+    n_obj: int = 5  # objects per scene (paper: N_obj 5)
+    iterations: int = 2000  # SSD training iterations of every rung
+    eval_trials_per_setup: int = 20  # 1..5 objects x this (paper: 20, 100 trials)
+    sn: SiameseConfig = PAPER.sn  # the SNs (R2, R4); train_steps are its updates per scene
+    seed: int = 0
+    world: WorldConfig = dataclasses.field(default_factory=WorldConfig)
+
+
+def collect_random_trials(store: RunStore, s: LadderSettings) -> VersionInfo:
+    """The shared random-policy trial set: `collect` without an SSD (every pose random)."""
+    config = CollectConfig(n_obj=s.n_obj, world=s.world)
+    return collect(store, episodes=s.scenes, seed=s.seed, config=config, log=_quiet).version
+
+
+def true_scores(store: RunStore, trials: VersionInfo, margin: float) -> VersionInfo:
+    """R1's teaching signal: S from the simulator's true error, y from condition (1)."""
+
+    def build(out_dir: Path) -> None:
+        table = read_trial_table(trials.path)
+        success = table["grasp.success"].astype(bool)
+        d2 = (table["sim.position_error_cm"] / STRICT_POSITION_CM) ** 2 + (
+            table["sim.angle_error_deg"] / STRICT_ANGLE_DEG
+        ) ** 2
+        S = np.where(success, np.exp(-d2 / margin), 0.0)
+        strict = table["sim.strict"].astype(bool)
+        y = np.where(success, np.where(strict, LABEL_SAME, LABEL_DIFFERENT), LABEL_UNSCORED)
+        with_scores(trials.path, out_dir, S, y)
+
+    return run_stage(
+        store,
+        stage="oracle-score",
+        kind="dataset",
+        name="trials",
+        inputs=[trials],
+        config={"margin": margin, "d": "position/1.0cm, angle/5deg"},
+        seed=None,
+        build=build,
+        log=_quiet,
+    ).version
+
+
+def run_rung(rung: str, root: Path, s: LadderSettings) -> dict:
+    """One rung in its own run root; returns its figures (and what it trained on)."""
+    torch.set_num_threads(1)
+    started = time.perf_counter()
+    store = RunStore(root)
+    extra: dict = {}
+    if rung in ("R4", "R5"):
+        extra = _online(rung, root, s)
+    else:
+        ssd, extra = _offline(rung, store, s)
+        eval_cfg = EvaluateConfig(trials_per_setup=s.eval_trials_per_setup, world=s.world)
+        _, figures = evaluate(store, ssd=ssd, seed=s.seed, config=eval_cfg, log=_quiet)
+        extra["figures"] = figures
+    figures = extra.pop("figures")
+    n = figures["trials"]
+    return {
+        "name": RUNG_NAMES[rung],
+        **{k: figures[k] for k in FIGURES},
+        "eval_trials": n,
+        "cond1_wilson95": wilson_interval(round(figures["cond1"] * n), n),
+        **extra,
+        "wall_s": round(time.perf_counter() - started, 1),
+    }
+
+
+def _offline(rung: str, store: RunStore, s: LadderSettings) -> tuple[VersionInfo, dict]:
+    baseline = rung == "R3"
+    ssd_cfg = PAPER.ssd if rung in ("R1", "R2") else dataclasses.replace(PAPER.ssd, rank_by="conf")
+    if rung == "R0":
+        oracle = SupervisedCheckConfig(train_scenes=s.scenes, n_obj=s.n_obj, world=s.world)
+        trials = collect_oracle_trials(store, seed=s.seed, config=oracle, log=_quiet).version
+    else:
+        trials = collect_random_trials(store, s)
+    extra: dict = {"trial_set": _describe(trials)}
+    if rung == "R1":
+        trials = true_scores(store, trials, PAPER.sn.margin)
+    elif rung == "R2":
+        trials = _sn_scores(store, trials, s)
+        extra["sn_ranking"] = _ranking(trials)
+    config = TrainSSDConfig(iterations=s.iterations, baseline=baseline, ssd=ssd_cfg)
+    ssd = train_ssd(store, seed=s.seed, config=config, trials=trials, log=_quiet).version
+    return ssd, extra
+
+
+def _sn_scores(store: RunStore, trials: VersionInfo, s: LadderSettings) -> VersionInfo:
+    """R2: pre-samples, the SN pre-trained and trained on the whole set, S and y of every trial.
+
+    One SN update of train_steps x scenes steps: the online loop's number of steps."""
+    pre = presample(
+        store,
+        seed=s.seed,
+        config=PresampleConfig(n_presamples=PAPER.n_presamples, world=s.world),
+        log=_quiet,
+    ).version
+    sn_cfg = dataclasses.replace(s.sn, train_steps=s.sn.train_steps * s.scenes)
+    _, scored = score(store, seed=s.seed, config=sn_cfg, trials=trials, presamples=pre, log=_quiet)
+    return scored.version
+
+
+def _online(rung: str, root: Path, s: LadderSettings) -> dict:
+    config = dataclasses.replace(
+        PAPER,
+        method="proposed" if rung == "R4" else "baseline",
+        n_env=s.scenes,
+        n_obj=s.n_obj,
+        ssd_iterations_per_scene=max(1, s.iterations // s.scenes),
+        eval_every=s.scenes,
+        eval_trials_per_setup=s.eval_trials_per_setup,
+        schedule="sequential",
+        world=s.world,
+        sn=s.sn,
+    )
+    state = run(root, config, seed=s.seed, log=_quiet)
+    scenes = [e for e in state.events if e["event"] == "collect"]
+    evals = [e for e in state.events if e["event"] == "eval"]
+    return {
+        "figures": evals[-1],
+        "trial_set": _describe(state.trials),
+        "ssd_share_per_scene": [round(e["ssd_share"], 3) for e in scenes],
+        "iterations": config.ssd_iterations_per_scene * config.n_env,
+    }
+
+
+def _describe(trials: VersionInfo) -> dict:
+    table = read_trial_table(trials.path)
+    success = table["grasp.success"].astype(bool)
+    return {
+        "version": trials.ref,
+        "content_hash": trials.content_hash,
+        "trials": len(success),
+        "successes": int(success.sum()),
+        "successes_within_1cm_5deg": int((success & table["sim.strict"].astype(bool)).sum()),
+    }
+
+
+def _ranking(trials: VersionInfo) -> dict:
+    """How S ranks the successes by their true error (Spearman; -1 = perfect)."""
+    from scipy.stats import spearmanr
+
+    table = read_trial_table(trials.path)
+    ok = table["grasp.success"].astype(bool)
+    S = table["grasp.score"][ok]
+    near = table["sim.angle_error_deg"][ok] <= 10.0
+    return {
+        "spearman_S_position_error": float(spearmanr(S, table["sim.position_error_cm"][ok])[0]),
+        "spearman_S_angle_error": float(spearmanr(S, table["sim.angle_error_deg"][ok])[0]),
+        "spearman_S_position_error_within_10deg": float(
+            spearmanr(S[near], table["sim.position_error_cm"][ok][near])[0]
+        ),
+        "n_successes": int(ok.sum()),
+    }
+
+
+def ladder(out: Path, s: LadderSettings, rungs=RUNGS, workers: int = 1) -> dict:
+    """Run the rungs (each in out/<rung>, reused when finished) and write the JSON record."""
+    started = time.perf_counter()
+    load_start = os.getloadavg()
+    if workers == 1:
+        results = {r: run_rung(r, out / r, s) for r in rungs}
+    else:  # rungs are independent runs: one process each, one torch thread per process
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            futures = {r: pool.submit(run_rung, r, out / r, s) for r in rungs}
+            results = {r: f.result() for r, f in futures.items()}
+    return {
+        "benchmark": "bench_ladder",
+        "rungs": results,
+        "settings": dataclasses.asdict(s) | {"workers": workers, "ssd": PAPER.ssd.to_dict()},
+        "machine": {
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            "python": platform.python_version(),
+            "torch": torch.__version__,
+            "siamgrasp": __version__,
+            "load_average_at_start": load_start,
+            "load_average_at_end": os.getloadavg(),
+        },
+        "wall_s": round(time.perf_counter() - started, 1),
+    }
+
+
+def table_markdown(record: dict) -> str:
+    """The ladder as a README table."""
+    lines = [
+        "| rung | what | cond. (1) [Wilson 95%] | cond. (2) | within 1 cm | within 5 deg "
+        "| median pos. error | median angle error |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for rung, r in record["rungs"].items():
+        low, high = r["cond1_wilson95"]
+        lines.append(
+            f"| {rung} | {r['name']} | {100 * r['cond1']:.0f}% [{100 * low:.0f}, {100 * high:.0f}] "
+            f"| {100 * r['cond2']:.0f}% | {100 * r['position_ok']:.0f}% "
+            f"| {100 * r['angle_ok']:.0f}% | {r['median_position_error_cm']:.2f} cm "
+            f"| {r['median_angle_error_deg']:.1f} deg |"
+        )
+    return "\n".join(lines)
+
+
+def _quiet(_line: str) -> None:
+    pass
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_ladder.json"))
+    parser.add_argument("--runs", type=Path, default=Path("benchmarks/results/ladder_runs"))
+    parser.add_argument("--scenes", type=int, default=LadderSettings.scenes)
+    parser.add_argument("--iterations", type=int, default=LadderSettings.iterations)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--rungs", default=",".join(RUNGS))
+    parser.add_argument("--optimum", default="center")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    settings = LadderSettings(
+        scenes=args.scenes,
+        iterations=args.iterations,
+        seed=args.seed,
+        world=WorldConfig(optimum=args.optimum),
+    )
+    record = ladder(args.runs, settings, args.rungs.split(","), args.workers)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
+    print(table_markdown(record))
+    print(f"wall {record['wall_s']} s -> {args.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,46 @@
+"""The ablation ladder's mechanics at a tiny size: every rung runs, shares its trial set, and
+reports the figures the README table needs."""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+from siamgrasp.models.siamese import SiameseConfig
+
+LADDER_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_ladder.py"
+
+
+def _ladder_module():
+    spec = importlib.util.spec_from_file_location("bench_ladder", LADDER_PATH)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["bench_ladder"] = module  # spawned workers import it by this name
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
+    bench = _ladder_module()
+    settings = bench.LadderSettings(
+        scenes=2,
+        n_obj=2,
+        iterations=4,
+        eval_trials_per_setup=1,
+        sn=SiameseConfig(pretrain_steps=3, train_steps=2, batch_pairs=8),
+    )
+    record = bench.ladder(tmp_path / "runs", settings, workers=1)
+    rungs = record["rungs"]
+    assert list(rungs) == list(bench.RUNGS)
+    for rung in rungs.values():
+        assert rung["eval_trials"] == 5  # 1..5 objects x 1 trial
+        assert 0.0 <= rung["cond1"] <= rung["cond2"] <= 1.0
+        low, high = rung["cond1_wilson95"]
+        assert 0.0 <= low <= rung["cond1"] <= high <= 1.0
+    # R1-R3 train on the same random trial set (one content hash), R0 on oracle grasps.
+    shared = {rungs[r]["trial_set"]["content_hash"] for r in ("R1", "R2", "R3")}
+    assert len(shared) == 1
+    assert rungs["R0"]["trial_set"]["content_hash"] not in shared
+    assert -1.0 <= rungs["R2"]["sn_ranking"]["spearman_S_position_error"] <= 1.0
+    assert len(rungs["R4"]["ssd_share_per_scene"]) == 2
+    assert rungs["R4"]["ssd_share_per_scene"][0] == 0.0  # no SSD exists for scene 0
+    table = bench.table_markdown(record)
+    assert table.count("\n") == 1 + len(bench.RUNGS)
