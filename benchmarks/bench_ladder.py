@@ -41,17 +41,18 @@ from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, with_sco
 from siamgrasp.datasets.records import LABEL_DIFFERENT, LABEL_SAME, LABEL_UNSCORED
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.pipeline.collect import CollectConfig, collect
+from siamgrasp.pipeline.compare import FIGURES
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
 from siamgrasp.pipeline.presample import PresampleConfig, presample
 from siamgrasp.pipeline.run import run
 from siamgrasp.pipeline.run_config import PAPER
 from siamgrasp.pipeline.score import score
 from siamgrasp.pipeline.stage import run_stage
-from siamgrasp.pipeline.statistics import wilson_interval
 from siamgrasp.pipeline.supervised_check import SupervisedCheckConfig, collect_oracle_trials
 from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
 from siamgrasp.sim import WorldConfig
 from siamgrasp.sim.world import STRICT_ANGLE_DEG, STRICT_POSITION_CM
+from siamgrasp.statistics import wilson_interval
 
 RUNGS = ("R0", "R1", "R2", "R3", "R4", "R5")
 RUNG_NAMES = {
@@ -62,14 +63,6 @@ RUNG_NAMES = {
     "R4": "online loop, proposed",
     "R5": "online loop, baseline",
 }
-FIGURES = (
-    "cond1",
-    "cond2",
-    "position_ok",
-    "angle_ok",
-    "median_position_error_cm",
-    "median_angle_error_deg",
-)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -260,8 +253,8 @@ def table_markdown(record: dict) -> str:
     """The ladder as a README table."""
     lines = [
         "| rung | what | cond. (1) [Wilson 95%] | cond. (2) | within 1 cm | within 5 deg "
-        "| median pos. error | median angle error |",
-        "|---|---|---|---|---|---|---|---|",
+        "| median pos. error | median angle error | cond. (1) as held |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for rung, r in record["rungs"].items():
         low, high = r["cond1_wilson95"]
@@ -269,9 +262,13 @@ def table_markdown(record: dict) -> str:
             f"| {rung} | {r['name']} | {100 * r['cond1']:.0f}% [{100 * low:.0f}, {100 * high:.0f}] "
             f"| {100 * r['cond2']:.0f}% | {100 * r['position_ok']:.0f}% "
             f"| {100 * r['angle_ok']:.0f}% | {r['median_position_error_cm']:.2f} cm "
-            f"| {r['median_angle_error_deg']:.1f} deg |"
+            f"| {r['median_angle_error_deg']:.1f} deg | {_percent(r.get('held_cond1'))} |"
         )
     return "\n".join(lines)
+
+
+def _percent(value: float | None) -> str:
+    return "n/a" if value is None else f"{100 * value:.0f}%"
 
 
 def _quiet(_line: str) -> None:

@@ -176,8 +176,8 @@ def _add_run(commands: argparse._SubParsersAction) -> None:
     sub.add_argument(
         "--preset",
         default="quick",
-        help="quick (a few minutes on 2 cores), paper (Algorithm 1's parameters) "
-        "or tiny (a smoke test)",
+        help="quick (a few minutes on 2 cores), medium (the smallest loop that measures the "
+        "method, ~10 minutes), paper (Algorithm 1's parameters) or tiny (a smoke test)",
     )
     sub.add_argument("--method", default="proposed", help="proposed or baseline (S = alpha = 1)")
     sub.add_argument(
@@ -197,7 +197,10 @@ def _add_compare(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--objects", default="cylinder", help="comma list, e.g. cylinder,pen")
     sub.add_argument("--optima", default="center", help="cylinder designs, e.g. center,left,right")
     sub.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 per method (default 5)")
-    sub.add_argument("--preset", default="quick", help="run preset: quick, paper or tiny")
+    sub.add_argument("--preset", default="quick", help="run preset: quick, medium, paper or tiny")
+    sub.add_argument(
+        "--workers", type=int, default=1, help="runs at once, one process and core each"
+    )
     sub.set_defaults(handler=_run_compare)
 
 
@@ -366,7 +369,13 @@ def _run_compare(args: argparse.Namespace) -> int:
     from siamgrasp.pipeline.run_config import preset
 
     designs = parse_designs(args.objects, args.optima)
-    summary = compare(args.root, preset(args.preset), designs=designs, seeds=range(args.seeds))
+    summary = compare(
+        args.root,
+        preset(args.preset),
+        designs=designs,
+        seeds=range(args.seeds),
+        workers=args.workers,
+    )
     print(json.dumps(summary, sort_keys=True))
     return 0
 

@@ -65,6 +65,8 @@ def trial_features(image_shape: tuple[int, int, int] = DEFAULT_IMAGE_SHAPE) -> d
         "sim.strict": _value("bool"),  # condition (1)
         "sim.object_index": _value("int64"),
         "sim.optimum_pose": _value("float32", _POSE_NAMES),
+        "sim.held_position_error_cm": _value("float32"),  # -1: nothing held
+        "sim.held_angle_error_deg": _value("float32"),  # -1: nothing held
     }
 
 
@@ -130,6 +132,8 @@ def trial_frame(record: TrialRecord) -> dict[str, np.ndarray]:
         "sim.strict": _flag(sim.strict if sim else False),
         "sim.object_index": _i64(sim.object_index if sim else -1),
         "sim.optimum_pose": np.asarray(sim.optimum_pose if sim else (0.0, 0.0, 0.0), np.float32),
+        "sim.held_position_error_cm": _f32(sim.held_position_error_cm if sim else -1.0),
+        "sim.held_angle_error_deg": _f32(sim.held_angle_error_deg if sim else -1.0),
     }
 
 
@@ -147,6 +151,8 @@ def trial_from_row(table: dict[str, np.ndarray], i: int, top: np.ndarray, side: 
             strict=bool(table["sim.strict"][i]),
             object_index=int(table["sim.object_index"][i]),
             optimum_pose=_floats(table["sim.optimum_pose"][i]),
+            held_position_error_cm=float(table["sim.held_position_error_cm"][i]),
+            held_angle_error_deg=float(table["sim.held_angle_error_deg"][i]),
         )
     return TrialRecord(
         scene_index=int(table["episode_index"][i]),
@@ -205,6 +211,8 @@ def stored_trial(record: TrialRecord, scene_index: int | None = None) -> TrialRe
             strict=bool(sim.strict),
             object_index=int(sim.object_index),
             optimum_pose=tuple(_r32(v) for v in sim.optimum_pose),
+            held_position_error_cm=_r32(sim.held_position_error_cm),
+            held_angle_error_deg=_r32(sim.held_angle_error_deg),
         )
     return TrialRecord(
         scene_index=record.scene_index if scene_index is None else scene_index,

@@ -14,6 +14,7 @@ line anywhere else (or a torn header in a non-empty file) is corruption: Dataset
 """
 
 import base64
+import dataclasses
 import hashlib
 import json
 import os
@@ -60,15 +61,7 @@ def _record_json(record: TrialRecord) -> dict[str, Any]:
         "source": int(record.source),
         "score": float(record.score),
         "label": int(record.label),
-        "sim": None
-        if sim is None
-        else {
-            "position_error_cm": float(sim.position_error_cm),
-            "angle_error_deg": float(sim.angle_error_deg),
-            "strict": bool(sim.strict),
-            "object_index": int(sim.object_index),
-            "optimum_pose": [float(v) for v in sim.optimum_pose],
-        },
+        "sim": None if sim is None else dataclasses.asdict(sim),
     }
 
 

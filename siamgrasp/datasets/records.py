@@ -32,6 +32,11 @@ class SimTruth:
     strict: bool  # condition (1): success within 5 deg and 1.0 cm of the optimum
     object_index: int  # index of the object grasped (or nearest when missed); -1 if none
     optimum_pose: tuple[float, float, float]  # (x, y, theta) of that object's optimum, table frame
+    # Condition (1) as held after the lift: where the pads hold the object (their closing line
+    # in the object's frame) against the designed point (cm), and the closing axis against the
+    # designed one in that frame (in-hand misalignment, deg). NOT_HELD when nothing was held.
+    held_position_error_cm: float = -1.0
+    held_angle_error_deg: float = -1.0
 
 
 @dataclass(frozen=True)

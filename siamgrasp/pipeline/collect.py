@@ -203,8 +203,15 @@ def trial_record(
             strict=bool(outcome.strict),
             object_index=int(outcome.object_index),
             optimum_pose=(float(optimum.x), float(optimum.y), float(optimum.theta)),
+            held_position_error_cm=_held(outcome.held_position_error_cm),
+            held_angle_error_deg=_held(outcome.held_angle_error_deg),
         ),
     )
+
+
+def _held(value: float) -> float:
+    """A robot's NaN (nothing held) as the dataset's finite filler -1."""
+    return -1.0 if not np.isfinite(value) else float(value)
 
 
 def _check_replay(journaled: TrialRecord, replayed: TrialRecord) -> None:

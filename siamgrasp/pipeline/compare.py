@@ -7,13 +7,18 @@ are gathered from the runs' evaluation events.
 
 import dataclasses
 import json
+import multiprocessing
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+import torch
+
+from siamgrasp.config_checks import positive
 from siamgrasp.pipeline.run import run
 from siamgrasp.pipeline.run_config import METHODS, RunConfig
-from siamgrasp.pipeline.statistics import t_interval, wilson_interval
 from siamgrasp.sim import WorldConfig
+from siamgrasp.statistics import t_interval, wilson_interval
 from siamgrasp.viz.figures import figure4
 from siamgrasp.viz.plot import save_png
 from siamgrasp.viz.report import table2_markdown
@@ -26,6 +31,7 @@ FIGURES = (
     "angle_ok",
     "median_position_error_cm",
     "median_angle_error_deg",
+    "held_cond1",
 )
 
 
@@ -36,27 +42,45 @@ def compare(
     designs: Sequence[tuple[str, str]],
     seeds: Sequence[int],
     methods: Sequence[str] = METHODS,
+    workers: int = 1,
     log: Callable[[str], None] = print,
 ) -> dict:
-    """Run every design x method x seed; write Table II, Fig. 4 and a JSON summary under root."""
-    events = []
+    """Run every design x method x seed; write Table II, Fig. 4 and a JSON summary under root.
+
+    `workers` > 1 runs that many runs at once in worker processes, each with the sequential
+    schedule (one core per run; the schedules give identical versions), so the figures are
+    the same as with one worker.
+    """
+    positive("compare", "workers", workers)
+    jobs = []
     for obj, optimum in designs:
         for method in methods:
             for seed in seeds:
                 config = dataclasses.replace(
                     base,
                     method=method,
+                    schedule=base.schedule if workers == 1 else "sequential",
                     world=dataclasses.replace(base.world, object=obj, optimum=optimum),
                 )
-                log(f"compare: {obj} ({optimum}), {method}, seed {seed}")
-                state = run(
-                    root / f"{obj}-{optimum}" / method / f"seed{seed}",
-                    config,
-                    seed=seed,
-                    log=lambda _line: None,
-                )
-                events.extend(state.events)
+                jobs.append((root / f"{obj}-{optimum}" / method / f"seed{seed}", config, seed))
+    events = []
+    if workers == 1:
+        for path, config, seed in jobs:
+            log(f"compare: {path.relative_to(root)}")
+            events.extend(_one_run(path, config, seed))
+    else:
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=context) as pool:
+            futures = [pool.submit(_one_run, *job) for job in jobs]
+            for (path, _, _), future in zip(jobs, futures, strict=True):
+                events.extend(future.result())  # in job order: the same events as one worker
+                log(f"compare: {path.relative_to(root)} done")
     return write_comparison(root, events)
+
+
+def _one_run(path: Path, config: RunConfig, seed: int) -> list[dict]:
+    torch.set_num_threads(1)
+    return run(path, config, seed=seed, log=lambda _line: None).events
 
 
 def write_comparison(root: Path, events: list[dict]) -> dict:

@@ -83,8 +83,8 @@ def evaluate(
     )
     figures = figures_of(result.version)
     log(
-        f"evaluate: condition (1) {figures['cond1']:.3f}, condition (2) {figures['cond2']:.3f} "
-        f"over {figures['trials']} trials"
+        f"evaluate: condition (1) {figures['cond1']:.3f} (as held {figures['held_cond1']:.3f}), "
+        f"condition (2) {figures['cond2']:.3f} over {figures['trials']} trials"
     )
     return result, figures
 
@@ -144,11 +144,18 @@ def condition_parts(table: dict, success: np.ndarray) -> dict:
     median errors: which half limits a detector."""
     position = table["sim.position_error_cm"]
     angle = table["sim.angle_error_deg"]
+    # As held after the lift (-1: nothing held): what the commanded errors turn into.
+    held = success & (table["sim.held_position_error_cm"] >= 0)
+    held_position_ok = held & (table["sim.held_position_error_cm"] <= STRICT_POSITION_CM)
+    held_angle_ok = held & (table["sim.held_angle_error_deg"] <= STRICT_ANGLE_DEG)
     return {
         "position_ok": float((success & (position <= STRICT_POSITION_CM)).mean()),
         "angle_ok": float((success & (angle <= STRICT_ANGLE_DEG)).mean()),
         "median_position_error_cm": float(np.median(position)),
         "median_angle_error_deg": float(np.median(angle)),
+        "held_cond1": float((held_position_ok & held_angle_ok).mean()),
+        "held_position_ok": float(held_position_ok.mean()),
+        "held_angle_ok": float(held_angle_ok.mean()),
     }
 
 

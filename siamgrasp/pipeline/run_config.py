@@ -70,6 +70,15 @@ QUICK = RunConfig(
     eval_trials_per_setup=4,
     sn=SiameseConfig(pretrain_steps=100, train_steps=30),
 )
+# The smallest loop on which the method's effect is measurable (issue 10), ~10 minutes a run
+# on one core: 20 scenes of 5 cylinders (100 picks), 2,000 SSD iterations (100 a scene),
+# 100 SN updates a scene, the paper's 100-trial evaluation after every 5 scenes.
+MEDIUM = RunConfig(
+    n_env=20,
+    ssd_iterations_per_scene=100,
+    eval_every=5,
+    sn=SiameseConfig(train_steps=100),
+)
 # The smallest loop that still runs every stage: for smoke tests and CI.
 TINY = RunConfig(
     n_presamples=6,
@@ -83,7 +92,7 @@ TINY = RunConfig(
     sn=SiameseConfig(input_size=32, pretrain_steps=5, train_steps=3, batch_pairs=8),
     ssd=SSDConfig(batch_size=4),
 )
-PRESETS = {"paper": PAPER, "quick": QUICK, "tiny": TINY}
+PRESETS = {"paper": PAPER, "medium": MEDIUM, "quick": QUICK, "tiny": TINY}
 
 
 def preset(name: str, **overrides: object) -> RunConfig:

@@ -56,6 +56,11 @@ class GraspOutcome:
     optimum: GraspPose
     # The picked object's tilt from level when camera 2 took its picture (deg; NaN if none).
     tilt_deg: float = float("nan")
+    # As held after the lift: the pads' closing line against the designed point, in the
+    # object's frame (cm), and the closing axis against the designed one there (deg); NaN if
+    # nothing was held. What condition (1) means physically, beside the commanded grasp.
+    held_position_error_cm: float = float("nan")
+    held_angle_error_deg: float = float("nan")
 
 
 @runtime_checkable

@@ -82,6 +82,7 @@ class PickingWorld:
         self._hand_d = np.array([dadr(j) for j in hand])
         self._act = {a: m.actuator(a).id for a in ("act_x", "act_y", "act_z", "act_yaw")}
         self._act_grip = m.actuator("act_grip").id
+        self._pad_geoms = (m.geom("pad_l").id, m.geom("pad_r").id)
         n = self.config.max_objects
         self._obj_body = [m.body(f"obj{i}").id for i in range(n)]
         self._obj_q = [qadr(f"obj{i}_free") for i in range(n)]
@@ -166,6 +167,7 @@ class PickingWorld:
         picked = self._nearest(held, optima, x, y) if success and held else -1
         side = self._render_side(picked) if success else None
         tilt = self._tilt_deg(picked) if picked >= 0 else float("nan")
+        held_errors = self._held_errors(picked) if picked >= 0 else (float("nan"),) * 2
         target = picked if picked >= 0 else self._nearest(self._active, optima, x, y)
         if success:
             for i in held:
@@ -175,7 +177,12 @@ class PickingWorld:
             self._run(p.release_steps, "release")
         self._park_hand()
         outcome = self._outcome(success, width, side, target, optima, GraspPose(x, y, theta))
-        return dataclasses.replace(outcome, tilt_deg=tilt)
+        return dataclasses.replace(
+            outcome,
+            tilt_deg=tilt,
+            held_position_error_cm=held_errors[0],
+            held_angle_error_deg=held_errors[1],
+        )
 
     # ----------------------------------------------------------------- scene set-up
     def _load(self, placements: list[Placement]) -> None:
@@ -278,6 +285,24 @@ class PickingWorld:
         """How far object i's long (x) axis points away from level (deg)."""
         x_axis_z = self.data.xmat[self._obj_body[i]][6]
         return math.degrees(math.asin(min(1.0, abs(float(x_axis_z)))))
+
+    def _held_errors(self, i: int) -> tuple[float, float]:
+        """(cm, deg): object i as the pads hold it, against its designed grasp.
+
+        The pads' closing line (through both pad centres) in the object's frame: its point
+        against the designed point in the object's x-y plane, and its direction against the
+        designed closing axis. A droop turns the object about that line, so neither moves.
+        """
+        left, right = (self.data.geom_xpos[g] for g in self._pad_geoms)
+        b = self._obj_body[i]
+        rot = self.data.xmat[b].reshape(3, 3)
+        mid = rot.T @ ((left + right) / 2.0 - self.data.xpos[b])
+        axis = rot.T @ (left - right)
+        d = self._design
+        position_cm = 100.0 * math.hypot(mid[0] - d.x, mid[1] - d.y)
+        design_axis = np.array([math.cos(d.axis_yaw), math.sin(d.axis_yaw), 0.0])
+        cosine = abs(float(axis @ design_axis)) / max(float(np.linalg.norm(axis)), 1e-12)
+        return position_cm, math.degrees(math.acos(min(1.0, cosine)))
 
     def _optimum_of(self, i: int) -> GraspPose:
         """Object i's designed optimum grasp in the table frame, from its current pose."""

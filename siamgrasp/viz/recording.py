@@ -271,7 +271,7 @@ def _log_eval(rec: rr.RecordingStream, event: dict, history: TrialHistory) -> No
     if isinstance(event.get("scene"), int):
         _set_scene_time(rec, event["scene"], history)
     method = str(event.get("method", "proposed"))
-    for condition in ("cond1", "cond2"):
+    for condition in ("cond1", "cond2", "held_cond1"):  # held_cond1: condition (1) as held
         if isinstance(event.get(condition), int | float):
             rec.log(f"metrics/{condition}/{method}", rr.Scalars(float(event[condition])))
 

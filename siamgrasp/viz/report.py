@@ -13,6 +13,7 @@ import numpy as np
 
 from siamgrasp import __version__
 from siamgrasp.datasets import RunStore, VersionInfo, read_side_images, read_top_images
+from siamgrasp.statistics import t_interval
 from siamgrasp.viz import plot
 from siamgrasp.viz.candidates import CandidatePredictor
 from siamgrasp.viz.eval_events import complete_events
@@ -176,24 +177,29 @@ def _object_label(event: dict, default: str) -> str:
 
 
 def _cell(values: list[float] | None) -> str:
+    """One run's rate, or the mean over seeds with its 95 % t interval and n."""
     if not values:
         return "n/a"
-    mean = f"{float(np.mean(values)):.1f}"
-    return mean if len(values) == 1 else f"{mean} (mean of {len(values)} seeds)"
+    if len(values) == 1:
+        return f"{values[0]:.1f}"
+    ci = t_interval(values)
+    return f"{ci['mean']:.1f} [{ci['low']:.1f}, {ci['high']:.1f}], n={ci['n']}"
 
 
 def table2_markdown(events: list[dict], default_object: str) -> str:
     """Table II: condition-(1) success (%) per object, baseline and proposed (plus cond. 2)."""
     cond1 = final_rates(events, "cond1", default_object)
     cond2 = final_rates(events, "cond2", default_object)
+    held = final_rates(events, "held_cond1", default_object)
     labels = sorted({label for label, _ in cond1} | {label for label, _ in cond2})
     lines = [
         "| Object | Baseline, cond. 1 (%) | Proposed, cond. 1 (%) "
-        "| Baseline, cond. 2 (%) | Proposed, cond. 2 (%) |",
-        "|---|---|---|---|---|",
+        "| Baseline, cond. 2 (%) | Proposed, cond. 2 (%) "
+        "| Baseline, cond. 1 as held (%) | Proposed, cond. 1 as held (%) |",
+        "|---|---|---|---|---|---|---|",
     ]
     for label in labels or [default_object]:
-        cells = [_cell(rates.get((label, m))) for rates in (cond1, cond2) for m in METHODS]
+        cells = [_cell(rates.get((label, m))) for rates in (cond1, cond2, held) for m in METHODS]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -276,9 +282,12 @@ def _fig6_section(history: TrialHistory, sn, presample_info, data: Fig6Data) -> 
 
 def _table2_section(events: list[dict], default_object: str) -> str:
     return (
-        "## Table II: success rate under condition (1)\n\n"
+        "## Table II: success rate (%) under condition (1), and condition (2) beside it\n\n"
         f"{table2_markdown(events, default_object)}\n\n"
-        "Each cell: the last evaluation of each seed, averaged over seeds. "
+        "Each cell: the last evaluation of each seed; over several seeds their mean, its 95 % "
+        "interval from the t distribution and the number of seeds n. Condition (1) is judged "
+        "on the commanded grasp (the detector's error, as the paper defines it); 'as held' "
+        "judges where the pads hold the object after the lift, from the simulator. "
         f"{_metrics_sources(events)}"
     )
 

@@ -170,3 +170,20 @@ def test_picking_world_is_a_grasping_robot(cylinder_world: PickingWorld) -> None
     assert isinstance(cylinder_world, GraspingRobot)
     x_min, x_max, y_min, y_max = cylinder_world.workspace
     assert x_min < 0 < x_max and y_min < 0 < y_max
+
+
+def test_as_held_errors_follow_the_hold(cylinder_world: PickingWorld) -> None:
+    """As held: the oracle grasp holds at the optimum, an off-centre one where it closed, and
+    the closing jaws turn a centred skew into line (the commanded angle error is not kept)."""
+    oracle = _grasp_first(cylinder_world, seed=3, n_objects=1, offset=0.0)
+    assert oracle.held_position_error_cm < 0.2 and oracle.held_angle_error_deg < 1.0
+    off = _grasp_first(cylinder_world, seed=3, n_objects=1, offset=0.03)
+    assert off.held_position_error_cm == pytest.approx(3.0, abs=0.3)
+    cylinder_world.reset(seed=3, n_objects=1)
+    best = cylinder_world.optimum_grasps()[0]
+    skewed = cylinder_world.grasp(best.x, best.y, best.theta + math.radians(20.0))
+    assert skewed.success and skewed.angle_error_deg == pytest.approx(20.0, abs=1e-6)
+    assert skewed.held_angle_error_deg < 10.0
+    cylinder_world.reset(seed=3, n_objects=1)
+    missed = cylinder_world.grasp(0.6, 0.6, 0.0)  # nothing there: nothing held
+    assert not missed.success and math.isnan(missed.held_position_error_cm)

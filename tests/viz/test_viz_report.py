@@ -63,7 +63,7 @@ def test_report_names_versions_and_seeds(report):
 def test_table2_has_the_final_rates_of_metrics(report):
     _, _, path = report
     rows = [line for line in path.read_text().splitlines() if line.startswith("| cylinder")]
-    assert rows == ["| cylinder | 84.5 | 94.5 | 97.0 | 98.0 |"]
+    assert rows == ["| cylinder | 84.5 | 94.5 | 97.0 | 98.0 | n/a | n/a |"]
 
 
 def test_table2_averages_seeds_and_says_na_when_absent():
@@ -82,10 +82,13 @@ def test_table2_averages_seeds_and_says_na_when_absent():
     ]
     lines = table2_markdown(events, "cylinder").splitlines()
     assert lines[2:] == [
-        "| cylinder | n/a | 85.0 (mean of 2 seeds) | n/a | n/a |",
-        "| pen | 50.0 | n/a | n/a | n/a |",
+        # mean 85, s = 7.07, t(0.975, 1) = 12.71: half-width 63.5
+        "| cylinder | n/a | 85.0 [21.5, 148.5], n=2 | n/a | n/a | n/a | n/a |",
+        "| pen | 50.0 | n/a | n/a | n/a | n/a | n/a |",
     ]
-    assert table2_markdown([], "ladle").splitlines()[2] == "| ladle | n/a | n/a | n/a | n/a |"
+    assert table2_markdown([], "ladle").splitlines()[2] == (
+        "| ladle | n/a | n/a | n/a | n/a | n/a | n/a |"
+    )
 
 
 def test_a_bare_run_still_reports_and_records(tmp_path):
@@ -93,7 +96,7 @@ def test_a_bare_run_still_reports_and_records(tmp_path):
     root = tmp_path / "run"
     fixture.build_bare_run(root)
     text = write_report(root, tmp_path / "out").read_text()
-    assert "| unknown object | n/a | n/a | n/a | n/a |" in text
+    assert "| unknown object | n/a | n/a | n/a | n/a | n/a | n/a |" in text
     assert "`metrics.jsonl` has no evaluation events." in text
     assert "embedded by none" in text
     for name in (FIG4, FIG6):

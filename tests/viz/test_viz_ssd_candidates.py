@@ -48,5 +48,5 @@ def test_report_names_the_checkpoint_and_fills_table2(run):
     report = write_report(root, root / "report").read_text()
     assert "trial 3 (scene 1), S=0.00, from trials@v2; candidates of ssd@v2" in report
     assert "trial 0 (scene 0), S=0.00, from trials@v1; no SSD candidates" in report
-    assert "| cylinder (left optimum) | n/a | 60.0 | n/a | 90.0 |" in report
+    assert "| cylinder (left optimum) | n/a | 60.0 | n/a | 90.0 | n/a | n/a |" in report
     assert "methods proposed, seeds 41." in report

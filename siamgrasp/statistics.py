@@ -9,7 +9,7 @@ evaluation), which stays inside [0, 1] and is sensible at 0 % and 100 %.
 import math
 
 import numpy as np
-from scipy.stats import norm, t
+from scipy.stats import binomtest, t
 
 CONFIDENCE = 0.95  # every interval the project reports
 
@@ -29,10 +29,5 @@ def wilson_interval(successes: int, trials: int, confidence: float = CONFIDENCE)
     """[low, high] of the Wilson score interval for `successes` out of `trials`."""
     if trials <= 0:
         return [0.0, 1.0]
-    z = float(norm.ppf(0.5 + confidence / 2))
-    p = successes / trials
-    centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
-    half = (
-        z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
-    )
-    return [max(0.0, centre - half), min(1.0, centre + half)]
+    ci = binomtest(int(successes), int(trials)).proportion_ci(confidence, method="wilson")
+    return [max(0.0, float(ci.low)), min(1.0, float(ci.high))]

@@ -1,0 +1,25 @@
+"""`compare`: runs in worker processes give the figures of one process; intervals and n."""
+
+import json
+
+from siamgrasp.pipeline.compare import compare
+from siamgrasp.pipeline.run_config import preset
+
+
+def test_compare_with_two_workers_matches_one(tmp_path) -> None:
+    base = preset("tiny", n_env=2)
+    designs = [("cylinder", "center")]
+    one = compare(tmp_path / "one", base, designs=designs, seeds=[0, 1], log=lambda _: None)
+    two = compare(
+        tmp_path / "two", base, designs=designs, seeds=[0, 1], workers=2, log=lambda _: None
+    )
+    assert one == two
+    entry = one["cylinder-center"]["proposed"]
+    assert entry["cond1"]["n"] == 2 and entry["cond1"]["t"] > 12.0  # t(0.975, 1) = 12.7
+    for run in entry["runs"]:
+        low, high = run["cond1_wilson95"]
+        assert 0.0 <= low <= run["cond1"] <= high <= 1.0
+        assert 0.0 <= run["held_cond1"] <= 1.0
+    saved = json.loads((tmp_path / "two" / "compare.json").read_text())
+    assert saved == json.loads(json.dumps(two))
+    assert "n=2" in (tmp_path / "two" / "table2.md").read_text()
