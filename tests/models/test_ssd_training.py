@@ -166,3 +166,16 @@ def test_optimizer_state_of_another_shape_is_refused(tmp_path) -> None:
     state[0] = {**state[0], "exp_avg": torch.zeros(3)}
     with pytest.raises(DatasetError, match="optimizer state"):
         SSDTrainer(build_ssd(TINY, seed=2), TINY, seed=0, optimizer_state=state)
+
+
+def test_bf16_training_is_deterministic_and_learns() -> None:
+    cfg = dataclasses.replace(TINY, train_precision="bf16")
+    samples = bar_set(0, 6, size=80)
+    weights = []
+    for _ in range(2):
+        model = build_ssd(cfg, seed=1)
+        history = train_ssd(model, samples, cfg, iterations=30, seed=9)
+        weights.append(model.state_dict())
+    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+    assert all(w.dtype == torch.float32 for w in weights[0].values() if w.is_floating_point())
+    assert history[-1]["loss"] < history[0]["loss"]

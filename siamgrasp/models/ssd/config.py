@@ -14,6 +14,7 @@ from typing import Any
 from siamgrasp.config_checks import in_range, non_negative, one_of, positive, require
 
 BACKBONES = ("small", "vgg16")
+PRECISIONS = ("fp32", "bf16")
 RANK_KEYS = ("s", "conf")
 # Fields that fix the weights' shapes or their meaning; the rest may change between
 # training and inference (thresholds, ranking, loss and optimiser settings).
@@ -97,6 +98,9 @@ class SSDConfig:
     nms_iou: float = 0.45  # post-processing: NMS IoU threshold on axis-aligned envelopes
     rank_by: str = "s"  # order of the candidates: "s" (Algorithm 1) or "conf"
     max_candidates: int = 5  # candidates per image: the most confident boxes after NMS
+    # Training arithmetic: "fp32", or "bf16" autocast of the network's forward pass (weights,
+    # loss and Adam stay fp32; ~2x faster where the CPU has AMX/AVX512-BF16, other weights).
+    train_precision: str = "fp32"
     lr: float = 1e-3  # Adam learning rate (Section IV-C names Adam; the rate is not given)
     weight_decay: float = 0.0  # Adam L2 weight decay
     batch_size: int = 16  # images per training iteration
@@ -106,6 +110,7 @@ class SSDConfig:
         owner = "SSDConfig"
         one_of(owner, "backbone", self.backbone, BACKBONES)
         one_of(owner, "rank_by", self.rank_by, RANK_KEYS)
+        one_of(owner, "train_precision", self.train_precision, PRECISIONS)
         for name, default in _DEFAULTS[self.backbone].items():
             if getattr(self, name) is None:  # resolve the backbone's default (frozen: setattr)
                 object.__setattr__(self, name, default)

@@ -17,7 +17,7 @@ from siamgrasp.models.ssd.augment import augment
 from siamgrasp.models.ssd.config import SSDConfig
 from siamgrasp.models.ssd.geometry import pixels_to_normalised, resize_matrix, transform_boxes
 from siamgrasp.models.ssd.loss import SSDTargets, ssd_loss
-from siamgrasp.models.ssd.network import GraspSSD, images_to_tensor, resize_image
+from siamgrasp.models.ssd.network import GraspSSD, SSDOutput, images_to_tensor, resize_image
 
 
 class GraspSample(NamedTuple):
@@ -93,7 +93,10 @@ class SSDTrainer:
         device = self.model.anchors.device
         targets = SSDTargets(*(t.to(device) for t in targets))
         self.model.train()
-        output = self.model(images.to(device))
+        bf16 = self.cfg.train_precision == "bf16"
+        with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
+            output = self.model(images.to(device))
+        output = SSDOutput(*(t.float() for t in output))  # the loss in fp32
         total, figures = ssd_loss(output, targets, self.model.anchors, self.cfg)
         if not torch.isfinite(total):
             raise TrainingDiverged(
