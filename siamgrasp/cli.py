@@ -19,9 +19,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        if getattr(args, "writes", False):
+            from siamgrasp.datasets.lock import writer_lock
+
+            with writer_lock(args.root, wait=not args.no_wait, log=_stderr):
+                return int(args.handler(args))
         return int(args.handler(args))
     except SiamgraspError as error:
         print(f"siamgrasp {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except OSError as error:  # not a directory, read-only, no space, file too large, ...
+        where = f": {error.filename}" if error.filename else ""
+        print(f"siamgrasp {args.command}: error: {error.strerror or error}{where}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(
@@ -29,6 +38,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 130
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -72,6 +85,12 @@ def _common(sub: argparse.ArgumentParser, *, seed: bool = True, world: bool = Tr
         action="store_true",
         help="rebuild even if an identical run already made a version",
     )
+    sub.add_argument(
+        "--no-wait",
+        action="store_true",
+        help="fail at once when another command is writing to the root (default: wait)",
+    )
+    sub.set_defaults(writes=True)  # holds the root's writer lock (datasets/lock.py)
 
 
 def _add_presample(commands: argparse._SubParsersAction) -> None:

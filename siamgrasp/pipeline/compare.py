@@ -15,6 +15,7 @@ from pathlib import Path
 import torch
 
 from siamgrasp.config_checks import positive
+from siamgrasp.datasets.lock import writer_lock
 from siamgrasp.pipeline.run import run
 from siamgrasp.pipeline.run_config import METHODS, RunConfig
 from siamgrasp.sim import WorldConfig
@@ -80,7 +81,8 @@ def compare(
 
 def _one_run(path: Path, config: RunConfig, seed: int) -> list[dict]:
     torch.set_num_threads(1)
-    return run(path, config, seed=seed, log=lambda _line: None).events
+    with writer_lock(path, log=lambda _line: None):
+        return run(path, config, seed=seed, log=lambda _line: None).events
 
 
 def write_comparison(root: Path, events: list[dict]) -> dict:
