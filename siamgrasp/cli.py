@@ -65,7 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _common(sub: argparse.ArgumentParser, *, seed: bool = True, world: bool = True) -> None:
+def _common(
+    sub: argparse.ArgumentParser, *, seed: bool = True, world: bool = True, redo: bool = True
+) -> None:
     sub.add_argument("--root", type=Path, required=True, help="run directory holding the versions")
     if seed:
         sub.add_argument("--seed", type=int, default=0, help="the stage's seed (default 0)")
@@ -80,11 +82,12 @@ def _common(sub: argparse.ArgumentParser, *, seed: bool = True, world: bool = Tr
             default="center",
             help="designed optimum: center, left or right for the cylinder",
         )
-    sub.add_argument(
-        "--redo",
-        action="store_true",
-        help="rebuild even if an identical run already made a version",
-    )
+    if redo:
+        sub.add_argument(
+            "--redo",
+            action="store_true",
+            help="rebuild even if an identical run already made a version",
+        )
     sub.add_argument(
         "--no-wait",
         action="store_true",
@@ -191,7 +194,7 @@ def _add_versions(commands: argparse._SubParsersAction) -> None:
 
 def _add_run(commands: argparse._SubParsersAction) -> None:
     sub = commands.add_parser("run", help="the main job: Algorithm 1's online loop end to end")
-    _common(sub)
+    _common(sub, redo=False)  # a run reuses its stages; rebuild one with that stage's --redo
     sub.add_argument(
         "--preset",
         default="quick",

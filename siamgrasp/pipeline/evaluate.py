@@ -11,7 +11,6 @@ Evaluation scenes are seeded from ("eval", n_objects, i); training scenes from (
 different derivations of the seed, so evaluation never replays a training scene.
 """
 
-import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from siamgrasp.config_checks import positive, require
-from siamgrasp.datasets import METRICS_FILE, RunStore, VersionInfo, read_trial_table, write_trials
+from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, write_trials
+from siamgrasp.datasets.metrics import append_events
 from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, TrialRecord
 from siamgrasp.pipeline.collect import task_text, trial_record
 from siamgrasp.pipeline.proposer import ssd_proposer
@@ -160,10 +160,8 @@ def condition_parts(table: dict, success: np.ndarray) -> dict:
 
 
 def append_metrics(store: RunStore, event: dict) -> None:
-    """One JSON line in the run's metrics log (for reports and the Rerun recording)."""
-    path = store.root / METRICS_FILE
-    with path.open("a") as handle:
-        handle.write(json.dumps(event, sort_keys=True) + "\n")
+    """One event in the run's metrics log (for reports and the Rerun recording)."""
+    append_events(store.root, [event])
 
 
 def _image_shape(world: WorldConfig) -> tuple[int, int, int]:

@@ -13,9 +13,7 @@ provenance key, so re-running a killed run reuses what was published and `collec
 its journal: the run continues where it stopped and ends with the same content hashes.
 """
 
-import json
 import multiprocessing
-import os
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -24,7 +22,8 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
-from siamgrasp.datasets import METRICS_FILE, RunStore, VersionInfo
+from siamgrasp.datasets import RunStore, VersionInfo
+from siamgrasp.datasets.metrics import append_events
 from siamgrasp.pipeline.collect import CollectConfig, collect, scene_summary
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
 from siamgrasp.pipeline.presample import PresampleConfig, presample
@@ -221,11 +220,9 @@ def _finish_training(
 
 
 def _write_metrics(store: RunStore, state: RunState) -> None:
-    """The run's metrics, rewritten whole (atomically) so a resumed run ends identical."""
-    path = store.root / METRICS_FILE
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text("".join(json.dumps(e, sort_keys=True) + "\n" for e in state.events))
-    os.replace(tmp, path)
+    """The run's events so far, appended where the log lacks them (a resumed run ends with
+    the same log as an uninterrupted one, and other writers' events stay)."""
+    append_events(store.root, state.events)
 
 
 class _Trainer:

@@ -1,0 +1,38 @@
+"""The run's metrics log `R/metrics.jsonl`: append-only, one JSON event per line, for every writer.
+
+`append_events` adds the events the file does not hold yet (compared line by line), so a
+resumed run that recomputes its events appends only the new ones and an `evaluate` event
+written by hand on the same root stays. A line cut short by a kill is dropped first.
+"""
+
+import json
+import os
+from pathlib import Path
+
+from siamgrasp.datasets.store import METRICS_FILE
+
+
+def event_line(event: dict) -> str:
+    return json.dumps(event, sort_keys=True)
+
+
+def append_events(root: Path, events: list[dict]) -> None:
+    """Append each event of `events` not already in the log, in order; fsync'd."""
+    path = Path(root) / METRICS_FILE
+    text = path.read_text() if path.exists() else ""
+    if text and not text.endswith("\n"):  # a kill mid-write: drop the partial line
+        text = text[: text.rfind("\n") + 1]
+        path.write_text(text)
+    present = set(text.splitlines())
+    new = []
+    for event in events:
+        line = event_line(event)
+        if line not in present:
+            new.append(line)
+            present.add(line)
+    if not new:
+        return
+    with path.open("a") as handle:
+        handle.write("".join(line + "\n" for line in new))
+        handle.flush()
+        os.fsync(handle.fileno())
