@@ -114,11 +114,26 @@ def summarise(events: list[dict]) -> dict:
             round(event["cond1"] * event["trials"]), event["trials"]
         )
         entry["runs"].append(run_figures)
+    shares = _ssd_shares(events)
+    for (obj, optimum, method, seed), per_scene in shares.items():
+        entry = summary.get(f"{obj}-{optimum}", {}).get(method)
+        for run_figures in entry["runs"] if entry else []:
+            if run_figures["seed"] == seed:
+                run_figures["ssd_share_per_scene"] = per_scene
     for methods in summary.values():
         for entry in methods.values():
             for condition in FIGURES:
                 entry[condition] = t_interval([r[condition] for r in entry["runs"]])
     return summary
+
+
+def _ssd_shares(events: list[dict]) -> dict[tuple, list[float]]:
+    """Per run, the share of each scene's trials that were SSD candidates (Algorithm 1)."""
+    shares: dict[tuple, dict[int, float]] = {}
+    for event in (e for e in events if e.get("event") == "collect" and "method" in e):
+        key = (event["object"], event["optimum"], event["method"], event["seed"])
+        shares.setdefault(key, {})[event["scene"]] = round(event["ssd_share"], 3)
+    return {key: [by_scene[s] for s in sorted(by_scene)] for key, by_scene in shares.items()}
 
 
 def parse_designs(objects: str, optima: str) -> list[tuple[str, str]]:

@@ -119,6 +119,7 @@ def _collect_scene(
     # Algorithm 1 tries the SSD's candidates first: the share of trials they make up per scene.
     state.events.append(
         {"event": "collect", "scene": n, "ssd": ssd.ref if ssd else None, "trials": trials.ref}
+        | _run_keys(config, seed)
         | scene_summary(trials, n)
     )
     if not config.baseline:
@@ -205,10 +206,7 @@ def _finish_training(
         state.events.append(
             {
                 "event": "eval",
-                "method": config.method,
-                "object": config.world.object,
-                "optimum": config.world.optimum,
-                "seed": seed,
+                **_run_keys(config, seed),
                 "scene": m,
                 "ssd_iterations": iterations,
                 "ssd": checkpoint.ref,
@@ -217,6 +215,16 @@ def _finish_training(
             }
         )
     _write_metrics(store, state)
+
+
+def _run_keys(config: RunConfig, seed: int) -> dict:
+    """What names the run an event came from, when runs are compared."""
+    return {
+        "method": config.method,
+        "object": config.world.object,
+        "optimum": config.world.optimum,
+        "seed": seed,
+    }
 
 
 def _write_metrics(store: RunStore, state: RunState) -> None:

@@ -183,3 +183,23 @@ def test_predict_restores_the_training_mode_and_checks_the_architecture() -> Non
     assert model.training
     with pytest.raises(ConfigError, match="another architecture"):
         predict(model, _golden_image(), dataclasses.replace(GOLDEN_CFG, width=8))
+
+
+def test_rotated_nms_keeps_another_angle_at_the_same_place() -> None:
+    from siamgrasp.models.ssd.postprocess import _nms
+
+    # Normalised (cx, cy, w, h, theta): two thin boxes at one centre at +-45 deg (the same
+    # axis-aligned envelope), a third nearly the first (suppressed by both), a fourth elsewhere.
+    boxes = torch.tensor(
+        [
+            [0.5, 0.5, 0.3, 0.06, math.radians(45.0)],
+            [0.5, 0.5, 0.3, 0.06, math.radians(-45.0)],
+            [0.51, 0.5, 0.3, 0.06, math.radians(47.0)],
+            [0.2, 0.2, 0.3, 0.06, 0.0],
+        ]
+    )
+    scores = torch.tensor([0.9, 0.8, 0.7, 0.6])
+    envelope = SSDConfig(nms_iou=0.45)
+    rotated = dataclasses.replace(envelope, nms="rotated")
+    assert _nms(boxes, scores, envelope).tolist() == [0, 3]
+    assert _nms(boxes, scores, rotated).tolist() == [0, 1, 3]

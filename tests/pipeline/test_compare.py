@@ -23,3 +23,6 @@ def test_compare_with_two_workers_matches_one(tmp_path) -> None:
     saved = json.loads((tmp_path / "two" / "compare.json").read_text())
     assert saved == json.loads(json.dumps(two))
     assert "n=2" in (tmp_path / "two" / "table2.md").read_text()
+    # Algorithm 1 exploits: the share of SSD candidates per scene is recorded for each run.
+    assert len(entry["runs"][0]["ssd_share_per_scene"]) == 2
+    assert entry["runs"][0]["ssd_share_per_scene"][0] == 0.0  # no SSD before scene 1

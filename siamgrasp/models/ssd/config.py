@@ -15,6 +15,7 @@ from siamgrasp.config_checks import in_range, non_negative, one_of, positive, re
 
 BACKBONES = ("small", "vgg16")
 PRECISIONS = ("fp32", "bf16")
+NMS_KINDS = ("envelope", "rotated")
 RANK_KEYS = ("s", "conf")
 # Fields that fix the weights' shapes or their meaning; the rest may change between
 # training and inference (thresholds, ranking, loss and optimiser settings).
@@ -95,7 +96,10 @@ class SSDConfig:
     # (the max_candidates most confident boxes after NMS, whatever their p(grasp)).
     conf_threshold: float = 0.0
     pre_nms_top_n: int = 200  # post-processing: highest-p(grasp) boxes passed to NMS
-    nms_iou: float = 0.45  # post-processing: NMS IoU threshold on axis-aligned envelopes
+    nms_iou: float = 0.45  # post-processing: NMS IoU threshold
+    # NMS overlap of "envelope" (the rotated boxes' axis-aligned envelopes) or "rotated" (the
+    # rotated boxes themselves: another angle at the same place survives as a candidate).
+    nms: str = "envelope"
     rank_by: str = "s"  # order of the candidates: "s" (Algorithm 1) or "conf"
     max_candidates: int = 5  # candidates per image: the most confident boxes after NMS
     # Training arithmetic: "fp32", or "bf16" autocast of the network's forward pass (weights,
@@ -111,6 +115,7 @@ class SSDConfig:
         one_of(owner, "backbone", self.backbone, BACKBONES)
         one_of(owner, "rank_by", self.rank_by, RANK_KEYS)
         one_of(owner, "train_precision", self.train_precision, PRECISIONS)
+        one_of(owner, "nms", self.nms, NMS_KINDS)
         for name, default in _DEFAULTS[self.backbone].items():
             if getattr(self, name) is None:  # resolve the backbone's default (frozen: setattr)
                 object.__setattr__(self, name, default)

@@ -14,8 +14,10 @@ boxes, so on background boxes it is meaningless.
 Converting pixel boxes to table poses is the world's camera model's job (pipeline/).
 """
 
+import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import torch
 from torchvision.ops import nms
@@ -91,7 +93,7 @@ def _detect_one(
     # Highest p(grasp) first; stable sort keeps anchor order on ties (deterministic).
     order = torch.sort(p_grasp[keep], descending=True, stable=True).indices[: cfg.pre_nms_top_n]
     keep = keep[order]
-    kept = nms(rotated_envelope_xyxy(boxes[keep]), p_grasp[keep], cfg.nms_iou)
+    kept = _nms(boxes[keep], p_grasp[keep], cfg)
     keep = keep[kept][:top_k]  # nms returns the survivors by decreasing p(grasp)
     if cfg.rank_by == "s":
         keep = keep[torch.sort(s[keep], descending=True, stable=True).indices]
@@ -100,6 +102,24 @@ def _detect_one(
         conf=p_grasp[keep].cpu().double().numpy(),
         s=s[keep].cpu().double().numpy(),
     )
+
+
+def _nms(boxes: torch.Tensor, scores: torch.Tensor, cfg: SSDConfig) -> torch.Tensor:
+    """Indices of the boxes NMS keeps, by decreasing score."""
+    if cfg.nms == "envelope":
+        return nms(rotated_envelope_xyxy(boxes), scores, cfg.nms_iou)
+    # OpenCV's rotated IoU, in input pixels (its angle sign convention is the same for every
+    # box, so overlaps are unaffected by it); ties keep the anchor order (stable sort first).
+    side = float(cfg.input_size)
+    rects = [
+        ((float(b[0]) * side, float(b[1]) * side), (float(b[2]) * side, float(b[3]) * side),
+         math.degrees(float(b[4])))
+        for b in boxes.cpu().double()
+    ]  # fmt: skip
+    kept = cv2.dnn.NMSBoxesRotated(rects, scores.cpu().tolist(), 0.0, cfg.nms_iou)
+    kept = np.asarray(kept, dtype=np.int64).reshape(-1)
+    order = torch.from_numpy(kept)
+    return order[torch.sort(scores[order], descending=True, stable=True).indices]
 
 
 def _input_to_original(input_size: int, image_size: tuple[int, int]) -> np.ndarray:
