@@ -159,8 +159,8 @@ class SiameseNet(nn.Module):
             nn.Tanh(),  # Section III-B: entries in [-1, 1]
         )
         init_weights(self, torch.Generator().manual_seed(seed))
-        # NHWC convs: the 5x5 convs over 3 and 20 channels run ~1.7x faster than in NCHW on
-        # oneDNN (benchmarks/results/bench_siamese.json); the weights' values are the same.
+        # NHWC convs: oneDNN runs the 5x5 convs over 3 and 20 channels faster than in NCHW
+        # (README, "Where a paper-size run's time goes"); the network is the same.
         self.to(memory_format=torch.channels_last)
 
     def embed(self, x: torch.Tensor) -> torch.Tensor:
