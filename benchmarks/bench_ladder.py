@@ -11,10 +11,12 @@ random-policy trial set (the same `collect` stage in every rung's root: the same
 - R2: the random trials, S from the SNs trained on them (the method's score, offline).
 - R3: the random trials, S = alpha = 1 (the baseline's loss).
 - R4 / R5: the online loop (Algorithm 1, the SSD proposing its own trials), proposed /
-  baseline, with the same number of scenes and the budget spread over them.
+  baseline: the `medium` preset, whose 2,000 iterations are the ladder's budget (its 20 scenes
+  collect fewer trials than the offline set: the loop chooses its own).
 
-Candidates are ordered by s where S varies (R1, R2, R4) and by p(grasp) where S is constant
-(R0, R3, R5: the baseline's rule, `TrainSSDConfig.detector_config`).
+Every rung orders the candidates by p(grasp) (SSDConfig's default). `--online-root` puts the
+R4 / R5 runs where `siamgrasp compare --preset medium` keeps its seed runs
+(<root>/cylinder-<optimum>/<method>/seed<k>), so a later compare reuses them.
 
     .venv/bin/python benchmarks/bench_ladder.py [--scenes 50] [--iterations 2000] [--workers 2]
 """
@@ -38,6 +40,7 @@ import torch
 
 from siamgrasp import __version__
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, with_scores
+from siamgrasp.datasets.lock import writer_lock
 from siamgrasp.datasets.records import LABEL_DIFFERENT, LABEL_SAME, LABEL_UNSCORED
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.pipeline.collect import CollectConfig, collect
@@ -45,7 +48,7 @@ from siamgrasp.pipeline.compare import FIGURES
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
 from siamgrasp.pipeline.presample import PresampleConfig, presample
 from siamgrasp.pipeline.run import run
-from siamgrasp.pipeline.run_config import PAPER
+from siamgrasp.pipeline.run_config import MEDIUM, PAPER, RunConfig
 from siamgrasp.pipeline.score import score
 from siamgrasp.pipeline.stage import run_stage
 from siamgrasp.pipeline.supervised_check import SupervisedCheckConfig, collect_oracle_trials
@@ -71,7 +74,8 @@ class LadderSettings:
     n_obj: int = 5  # objects per scene (paper: N_obj 5)
     iterations: int = 2000  # SSD training iterations of every rung
     eval_trials_per_setup: int = 20  # 1..5 objects x this (paper: 20, 100 trials)
-    sn: SiameseConfig = PAPER.sn  # the SNs (R2, R4); train_steps are its updates per scene
+    sn: SiameseConfig = MEDIUM.sn  # the SNs (R2, R4); train_steps are its updates per scene
+    online_scenes: int = MEDIUM.n_env  # scenes of the online rungs R4 / R5
     seed: int = 0
     world: WorldConfig = dataclasses.field(default_factory=WorldConfig)
 
@@ -109,14 +113,14 @@ def true_scores(store: RunStore, trials: VersionInfo, margin: float) -> VersionI
     ).version
 
 
-def run_rung(rung: str, root: Path, s: LadderSettings) -> dict:
+def run_rung(rung: str, root: Path, s: LadderSettings, online_root: Path | None = None) -> dict:
     """One rung in its own run root; returns its figures (and what it trained on)."""
     torch.set_num_threads(1)
     started = time.perf_counter()
     store = RunStore(root)
     extra: dict = {}
     if rung in ("R4", "R5"):
-        extra = _online(rung, root, s)
+        extra = _online(rung, _online_path(rung, root, s, online_root), s)
     else:
         ssd, extra = _offline(rung, store, s)
         eval_cfg = EvaluateConfig(trials_per_setup=s.eval_trials_per_setup, world=s.world)
@@ -136,7 +140,6 @@ def run_rung(rung: str, root: Path, s: LadderSettings) -> dict:
 
 def _offline(rung: str, store: RunStore, s: LadderSettings) -> tuple[VersionInfo, dict]:
     baseline = rung == "R3"
-    ssd_cfg = PAPER.ssd if rung in ("R1", "R2") else dataclasses.replace(PAPER.ssd, rank_by="conf")
     if rung == "R0":
         oracle = SupervisedCheckConfig(train_scenes=s.scenes, n_obj=s.n_obj, world=s.world)
         trials = collect_oracle_trials(store, seed=s.seed, config=oracle, log=_quiet).version
@@ -148,7 +151,7 @@ def _offline(rung: str, store: RunStore, s: LadderSettings) -> tuple[VersionInfo
     elif rung == "R2":
         trials = _sn_scores(store, trials, s)
         extra["sn_ranking"] = _ranking(trials)
-    config = TrainSSDConfig(iterations=s.iterations, baseline=baseline, ssd=ssd_cfg)
+    config = TrainSSDConfig(iterations=s.iterations, baseline=baseline, ssd=PAPER.ssd)
     ssd = train_ssd(store, seed=s.seed, config=config, trials=trials, log=_quiet).version
     return ssd, extra
 
@@ -168,20 +171,32 @@ def _sn_scores(store: RunStore, trials: VersionInfo, s: LadderSettings) -> Versi
     return scored.version
 
 
-def _online(rung: str, root: Path, s: LadderSettings) -> dict:
-    config = dataclasses.replace(
-        PAPER,
+def online_config(rung: str, s: LadderSettings) -> RunConfig:
+    """R4 / R5: the medium preset's loop with the ladder's budget, world and evaluation."""
+    return dataclasses.replace(
+        MEDIUM,
         method="proposed" if rung == "R4" else "baseline",
-        n_env=s.scenes,
+        n_env=s.online_scenes,
         n_obj=s.n_obj,
-        ssd_iterations_per_scene=max(1, s.iterations // s.scenes),
-        eval_every=s.scenes,
+        ssd_iterations_per_scene=max(1, s.iterations // s.online_scenes),
         eval_trials_per_setup=s.eval_trials_per_setup,
         schedule="sequential",
         world=s.world,
         sn=s.sn,
     )
-    state = run(root, config, seed=s.seed, log=_quiet)
+
+
+def _online_path(rung: str, root: Path, s: LadderSettings, online_root: Path | None) -> Path:
+    if online_root is None:
+        return root
+    method = online_config(rung, s).method
+    return online_root / f"{s.world.object}-{s.world.optimum}" / method / f"seed{s.seed}"
+
+
+def _online(rung: str, root: Path, s: LadderSettings) -> dict:
+    config = online_config(rung, s)
+    with writer_lock(root, log=_quiet):
+        state = run(root, config, seed=s.seed, log=_quiet)
     scenes = [e for e in state.events if e["event"] == "collect"]
     evals = [e for e in state.events if e["event"] == "eval"]
     return {
@@ -222,20 +237,27 @@ def _ranking(trials: VersionInfo) -> dict:
     }
 
 
-def ladder(out: Path, s: LadderSettings, rungs=RUNGS, workers: int = 1) -> dict:
+def ladder(
+    out: Path,
+    s: LadderSettings,
+    rungs=RUNGS,
+    workers: int = 1,
+    online_root: Path | None = None,
+) -> dict:
     """Run the rungs (each in out/<rung>, reused when finished) and write the JSON record."""
     started = time.perf_counter()
     load_start = os.getloadavg()
     if workers == 1:
-        results = {r: run_rung(r, out / r, s) for r in rungs}
+        results = {r: run_rung(r, out / r, s, online_root) for r in rungs}
     else:  # rungs are independent runs: one process each, one torch thread per process
         with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            futures = {r: pool.submit(run_rung, r, out / r, s) for r in rungs}
+            futures = {r: pool.submit(run_rung, r, out / r, s, online_root) for r in rungs}
             results = {r: f.result() for r, f in futures.items()}
     return {
         "benchmark": "bench_ladder",
         "rungs": results,
-        "settings": dataclasses.asdict(s) | {"workers": workers, "ssd": PAPER.ssd.to_dict()},
+        "settings": dataclasses.asdict(s)
+        | {"workers": workers, "ssd": PAPER.ssd.to_dict(), "online_root": str(online_root)},
         "machine": {
             "platform": platform.platform(),
             "cpus": os.cpu_count(),
@@ -285,6 +307,7 @@ def main() -> None:
     parser.add_argument("--rungs", default=",".join(RUNGS))
     parser.add_argument("--optimum", default="center")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--online-root", type=Path, default=None)
     args = parser.parse_args()
     settings = LadderSettings(
         scenes=args.scenes,
@@ -292,7 +315,7 @@ def main() -> None:
         seed=args.seed,
         world=WorldConfig(optimum=args.optimum),
     )
-    record = ladder(args.runs, settings, args.rungs.split(","), args.workers)
+    record = ladder(args.runs, settings, args.rungs.split(","), args.workers, args.online_root)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
     print(table_markdown(record))

@@ -44,8 +44,8 @@ class TrainSSDConfig:
     def detector_config(self) -> SSDConfig:
         """The SSD config with Eq. 1-2's feedback switched by the method.
 
-        The baseline's candidates are ordered by p(grasp): with S = 1 for every success its s
-        head is taught no order, so p(grasp) is the only score the baseline learns.
+        The baseline's candidates are always ordered by p(grasp): with S = 1 for every success
+        its s head is taught no order.
         """
         if not self.baseline:
             return dataclasses.replace(self.ssd, potential_alpha=True, use_score_weight=True)

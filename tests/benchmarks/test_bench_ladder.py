@@ -22,12 +22,15 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
     bench = _ladder_module()
     settings = bench.LadderSettings(
         scenes=2,
+        online_scenes=2,
         n_obj=2,
         iterations=4,
         eval_trials_per_setup=1,
         sn=SiameseConfig(pretrain_steps=3, train_steps=2, batch_pairs=8),
     )
-    record = bench.ladder(tmp_path / "runs", settings, workers=1)
+    online = tmp_path / "compare"
+    record = bench.ladder(tmp_path / "runs", settings, workers=1, online_root=online)
+    assert (online / "cylinder-center" / "proposed" / "seed0" / "metrics.jsonl").is_file()
     rungs = record["rungs"]
     assert list(rungs) == list(bench.RUNGS)
     for rung in rungs.values():

@@ -44,10 +44,10 @@ GOLDEN_RAW = {
     "s_logit": [-0.001791, 0.002869, -0.011233, -6.6e-05],
 }  # fmt: skip
 GOLDEN_CANDIDATES = [  # box (cx, cy, w, h, theta) in the 150x150 image, conf, s
-    # the 3 most confident boxes after NMS, in order of s
+    # the 3 most confident boxes after NMS, by p(grasp) (the default order)
     ([140.19846, 83.78594, 21.13695, 21.13566, -1.09767], 0.509777, 0.506228),
-    ([93.22042, 55.72923, 17.32446, 51.80720, 0.71746], 0.509041, 0.503254),
     ([140.20593, 102.59069, 21.19874, 21.12097, -1.53498], 0.509405, 0.496826),
+    ([93.22042, 55.72923, 17.32446, 51.80720, 0.71746], 0.509041, 0.503254),
 ]
 
 
@@ -119,6 +119,7 @@ def test_detect_decodes_suppresses_and_ranks_by_s() -> None:
         aspect_ratios=((2.0,), ()),
         conf_threshold=0.2,
         nms_iou=0.3,
+        rank_by="s",
     )
     anchors = default_boxes(cfg)  # anchor 0: (0.125, 0.125, 0.2, 0.2); 1: same centre, 0.316
     a = anchors.shape[0]
@@ -139,9 +140,9 @@ def test_detect_decodes_suppresses_and_ranks_by_s() -> None:
     assert dets.boxes[1] == pytest.approx([37.0, 37.0, 60.0, 60.0, 0.3], abs=1e-4)
     assert dets.s.tolist() == pytest.approx([1 / (1 + math.exp(-2.0)), 0.5])
     assert dets.conf.tolist() == pytest.approx([1 / (1 + math.exp(-1.0)), 1 / (1 + math.exp(-3.0))])
-    # Only the top_k most confident boxes are candidates: s orders them, it does not pick
-    # a less confident box from outside them.
-    assert detect(output, anchors, cfg, (300, 300), top_k=1)[0].conf.tolist() == pytest.approx(
+    # A candidate pool of the most confident box: s orders only the pool.
+    pooled = dataclasses.replace(cfg, candidate_pool=1)
+    assert detect(output, anchors, pooled, (300, 300))[0].conf.tolist() == pytest.approx(
         [1 / (1 + math.exp(-3.0))]
     )
     by_conf = detect(output, anchors, dataclasses.replace(cfg, rank_by="conf"), (300, 300))[0]

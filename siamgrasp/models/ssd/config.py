@@ -100,7 +100,11 @@ class SSDConfig:
     # NMS overlap of "envelope" (the rotated boxes' axis-aligned envelopes) or "rotated" (the
     # rotated boxes themselves: another angle at the same place survives as a candidate).
     nms: str = "envelope"
-    rank_by: str = "s"  # order of the candidates: "s" (Algorithm 1) or "conf"
+    # Order of the candidates: "conf" (p(grasp), which Eq. 1's S-weighted positives make the
+    # optimality score) or "s" (Algorithm 1's literal rule: measured worse here, README).
+    rank_by: str = "conf"
+    # The most confident NMS survivors that rank_by orders (None: all of them).
+    candidate_pool: int | None = None
     max_candidates: int = 5  # candidates per image: the most confident boxes after NMS
     # Training arithmetic: "fp32", or "bf16" autocast of the network's forward pass (weights,
     # loss and Adam stay fp32; ~2x faster where the CPU has AMX/AVX512-BF16, other weights).
@@ -156,6 +160,8 @@ class SSDConfig:
         positive(owner, "pre_nms_top_n", self.pre_nms_top_n)
         in_range(owner, "nms_iou", self.nms_iou, 0.0, 1.0)
         positive(owner, "max_candidates", self.max_candidates)
+        if self.candidate_pool is not None:
+            positive(owner, "candidate_pool", self.candidate_pool)
         positive(owner, "lr", self.lr)
         non_negative(owner, "weight_decay", self.weight_decay)
         require(

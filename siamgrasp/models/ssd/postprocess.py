@@ -1,16 +1,16 @@
 """Post-processing: raw SSD outputs -> ranked grasp candidates in original-image pixels.
 
 Per image: decode loc and theta, softmax conf, keep boxes with p(grasp) >= conf_threshold
-(at most pre_nms_top_n of them), NMS on their axis-aligned envelopes (torchvision.ops.nms,
-scored by p(grasp)), keep the `top_k` most confident survivors (the candidates d_pred), and
-order those by predicted s (Algorithm 1 tries candidates in order of s; `rank_by="conf"` keeps
-the p(grasp) order).
+(at most pre_nms_top_n of them), NMS (torchvision.ops.nms on the rotated boxes' axis-aligned
+envelopes, or OpenCV's rotated NMS), keep the `candidate_pool` most confident survivors (all by
+default), order them by `rank_by` (p(grasp) by default, or the predicted s) and return the
+first `top_k`: Algorithm 1's candidates d_pred.
 
-Why the candidates are the most confident boxes and not those above an absolute threshold:
-with one positive box per trial among several equally graspable places, p(grasp) of a good
-box stays far below 0.5 for thousands of iterations, so a threshold silently turns Algorithm 1
-into random collection. Why s does not pick among every box: the s head learns only at matched
-boxes, so on background boxes it is meaningless.
+Why no absolute threshold by default: with one positive box per trial among several equally
+graspable places, p(grasp) of a good box stays far below 0.5 for thousands of iterations, so a
+threshold silently turns Algorithm 1 into random collection. Why p(grasp) orders them: Eq. 1
+weights every positive term by S, so p(grasp) itself grows where S is high; the s head,
+taught only at matched boxes, ranked worse (measured on the same checkpoints, README).
 Converting pixel boxes to table poses is the world's camera model's job (pipeline/).
 """
 
@@ -94,9 +94,10 @@ def _detect_one(
     order = torch.sort(p_grasp[keep], descending=True, stable=True).indices[: cfg.pre_nms_top_n]
     keep = keep[order]
     kept = _nms(boxes[keep], p_grasp[keep], cfg)
-    keep = keep[kept][:top_k]  # nms returns the survivors by decreasing p(grasp)
+    keep = keep[kept][: cfg.candidate_pool]  # nms returns them by decreasing p(grasp)
     if cfg.rank_by == "s":
         keep = keep[torch.sort(s[keep], descending=True, stable=True).indices]
+    keep = keep[:top_k]
     return Detections(
         boxes=_to_pixels(boxes[keep].cpu().double().numpy(), cfg.input_size, to_original),
         conf=p_grasp[keep].cpu().double().numpy(),

@@ -1,0 +1,80 @@
+"""The measurements of issue 10 as one queue on N worker processes (one core each).
+
+Jobs, most important first: the online rungs R4 / R5 of the ladder (which are the medium
+compare's seed-0 runs), the other medium seed runs of the centre design, the left / right
+designs, then the offline rungs. Every job is a resumable, deterministic run; afterwards
+`bench_ladder.py` and `siamgrasp compare` (reusing every finished stage) write the records.
+
+    .venv/bin/python benchmarks/issue10_queue.py --workers 2
+"""
+
+import argparse
+import dataclasses
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+from bench_ladder import LadderSettings, run_rung
+
+from siamgrasp.pipeline.compare import _one_run
+from siamgrasp.pipeline.run_config import MEDIUM
+from siamgrasp.sim import WorldConfig
+
+RESULTS = Path(__file__).parent / "results"
+
+
+def compare_job(root: Path, optimum: str, method: str, seed: int) -> dict:
+    config = dataclasses.replace(
+        MEDIUM,
+        method=method,
+        schedule="sequential",
+        world=WorldConfig(object="cylinder", optimum=optimum),
+    )
+    started = time.perf_counter()
+    _one_run(root / f"cylinder-{optimum}" / method / f"seed{seed}", config, seed)
+    return {"wall_s": round(time.perf_counter() - started, 1)}
+
+
+def ladder_job(rung: str, runs: Path, online_root: Path) -> dict:
+    started = time.perf_counter()
+    run_rung(rung, runs / rung, LadderSettings(), online_root)
+    return {"wall_s": round(time.perf_counter() - started, 1)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    centre = RESULTS / "compare_medium" / "center"
+    sides = RESULTS / "compare_medium" / "left_right"
+    runs = RESULTS / "ladder_runs"
+    jobs = [("ladder", r, runs, centre) for r in ("R4", "R5")]
+    jobs += [("compare", centre, "center", m, s) for s in (1, 2) for m in ("proposed", "baseline")]
+    jobs += [
+        ("compare", sides, o, m, 0) for o in ("left", "right") for m in ("proposed", "baseline")
+    ]
+    jobs += [("ladder", r, runs, centre) for r in ("R0", "R1", "R2", "R3")]
+    jobs += [
+        ("compare", sides, o, m, 1) for o in ("left", "right") for m in ("proposed", "baseline")
+    ]
+    timings = {}
+    with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
+        futures = {
+            job: pool.submit(ladder_job if job[0] == "ladder" else compare_job, *job[1:])
+            for job in jobs
+        }
+        for job, future in futures.items():
+            timings[" ".join(str(p) for p in job)] = future.result()
+            print(job, timings[" ".join(str(p) for p in job)], flush=True)
+    (RESULTS / "issue10_queue_timings.json").write_text(json.dumps(timings, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
