@@ -2,7 +2,8 @@
 
 Jobs, most important first: the online rungs R4 / R5 of the ladder (which are the medium
 compare's seed-0 runs), the other medium seed runs of the centre design, the left / right
-designs, then the offline rungs. Every job is a resumable, deterministic run; afterwards
+designs, a random policy of +-10 deg instead of +-45 deg (an ablation of d_rand's angle spread),
+then the offline rungs. Every job is a resumable, deterministic run; afterwards
 `bench_ladder.py` and `siamgrasp compare` (reusing every finished stage) write the records.
 
     .venv/bin/python benchmarks/issue10_queue.py --workers 2
@@ -24,19 +25,24 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 from bench_ladder import LadderSettings, run_rung
 
 from siamgrasp.pipeline.compare import _one_run
+from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.run_config import MEDIUM
 from siamgrasp.sim import WorldConfig
 
 RESULTS = Path(__file__).parent / "results"
 
 
-def compare_job(root: Path, optimum: str, method: str, seed: int) -> dict:
+def compare_job(
+    root: Path, optimum: str, method: str, seed: int, spread_deg: float | None = None
+) -> dict:
     config = dataclasses.replace(
         MEDIUM,
         method=method,
         schedule="sequential",
         world=WorldConfig(object="cylinder", optimum=optimum),
     )
+    if spread_deg is not None:  # the random policy's angle spread (d_rand), an ablation
+        config = dataclasses.replace(config, policy=RandomPolicyConfig(angle_spread_deg=spread_deg))
     started = time.perf_counter()
     _one_run(root / f"cylinder-{optimum}" / method / f"seed{seed}", config, seed)
     return {"wall_s": round(time.perf_counter() - started, 1)}
@@ -60,10 +66,9 @@ def main() -> None:
     jobs += [
         ("compare", sides, o, m, 0) for o in ("left", "right") for m in ("proposed", "baseline")
     ]
+    spread = RESULTS / "compare_medium" / "spread10"
+    jobs += [("compare", spread, "center", m, 0, 10.0) for m in ("proposed", "baseline")]
     jobs += [("ladder", r, runs, centre) for r in ("R0", "R1", "R2", "R3")]
-    jobs += [
-        ("compare", sides, o, m, 1) for o in ("left", "right") for m in ("proposed", "baseline")
-    ]
     timings = {}
     with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
         futures = {

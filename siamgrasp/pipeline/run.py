@@ -112,6 +112,7 @@ def _collect_scene(
         n_trial=config.n_trial,
         max_attempts=config.max_attempts,
         world=config.world,
+        policy=config.policy,
     )
     trials = state.timed(
         collect(store, episodes=1, seed=seed, config=cfg, base=state.trials, ssd=ssd, log=log)

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from siamgrasp.config_checks import one_of, positive, require
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.models.ssd import SSDConfig
+from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.sim import WorldConfig
 
 METHODS = ("proposed", "baseline")
@@ -31,6 +32,7 @@ class RunConfig:
     # dependencies, computed in one process (for debugging); both give identical versions.
     schedule: str = "pipelined"
     world: WorldConfig = field(default_factory=WorldConfig)  # the robot cell and its optimum
+    policy: RandomPolicyConfig = field(default_factory=RandomPolicyConfig)  # d_rand of Alg. 1
     sn: SiameseConfig = field(default_factory=SiameseConfig)  # Siamese networks (Table I)
     ssd: SSDConfig = field(default_factory=SSDConfig)  # the grasp detector (Table I)
 
