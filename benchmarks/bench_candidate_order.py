@@ -1,0 +1,91 @@
+"""How the candidate order changes what a trained SSD picks: p(grasp) against s.
+
+Evaluates one run's latest SSD checkpoint (the paper's protocol, 1..5 objects) under several
+post-processing rules, everything else equal, and writes
+benchmarks/results/bench_candidate_order.json.
+
+    .venv/bin/python benchmarks/bench_candidate_order.py --root RUN [--trials-per-setup 20]
+"""
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+import numpy as np
+
+from siamgrasp.datasets import RunStore
+from siamgrasp.pipeline import proposer
+from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluation_trials
+from siamgrasp.sim.world import STRICT_ANGLE_DEG, STRICT_POSITION_CM
+
+RULES = {
+    "p(grasp) order (default)": {"rank_by": "conf"},
+    "s order among the 5 most confident": {"rank_by": "s", "candidate_pool": 5},
+    "s order among p(grasp) >= 0.01 (SSD's own detection threshold)": {
+        "rank_by": "s",
+        "conf_threshold": 0.01,
+    },
+}
+
+
+def evaluate_rule(root: Path, overrides: dict, trials_per_setup: int) -> dict:
+    store = RunStore(root)
+    checkpoint = store.latest("ssd", kind="checkpoint")
+    load = proposer.load_ssd
+
+    def load_with_rule(path):
+        model, cfg = load(path)
+        return model, dataclasses.replace(cfg, **overrides)
+
+    proposer.load_ssd = load_with_rule
+    try:
+        setups = evaluation_trials(checkpoint, 0, EvaluateConfig(trials_per_setup=trials_per_setup))
+    finally:
+        proposer.load_ssd = load
+    trials = [t for setup in setups for t in setup]
+    success = np.array([t.success for t in trials])
+    position = np.array([t.sim.position_error_cm for t in trials])
+    angle = np.array([t.sim.angle_error_deg for t in trials])
+    return {
+        "checkpoint": checkpoint.ref,
+        "trials": len(trials),
+        "cond1": float(np.mean([t.sim.strict for t in trials])),
+        "cond2": float(success.mean()),
+        "position_ok": float((success & (position <= STRICT_POSITION_CM)).mean()),
+        "angle_ok": float((success & (angle <= STRICT_ANGLE_DEG)).mean()),
+        "median_position_error_cm": float(np.median(position)),
+        "median_angle_error_deg": float(np.median(angle)),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--root", type=Path, required=True)
+    parser.add_argument("--trials-per-setup", type=int, default=20)
+    parser.add_argument(
+        "--out", type=Path, default=Path("benchmarks/results/bench_candidate_order.json")
+    )
+    args = parser.parse_args()
+    record = {
+        "benchmark": "bench_candidate_order",
+        "run_root": str(args.root),
+        "rules": {
+            name: {"overrides": o} | evaluate_rule(args.root, o, args.trials_per_setup)
+            for name, o in RULES.items()
+        },
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+    }
+    args.out.write_text(json.dumps(record, indent=2) + "\n")
+    for name, figures in record["rules"].items():
+        print(f"{name}: {figures}")
+
+
+if __name__ == "__main__":
+    main()
