@@ -2,8 +2,8 @@
 
 Jobs, most important first: the online rungs R4 / R5 of the ladder (which are the medium
 compare's seed-0 runs), the other medium seed runs of the centre design, the left / right
-designs, a random policy of +-10 deg instead of +-45 deg (an ablation of d_rand's angle spread),
-then the offline rungs. Every job is a resumable, deterministic run; afterwards
+designs, the offline rungs, then a random policy of +-10 deg instead of +-45 deg (an ablation
+of d_rand's angle spread). Every job is a resumable, deterministic run; afterwards
 `bench_ladder.py` and `siamgrasp compare` (reusing every finished stage) write the records.
 
     .venv/bin/python benchmarks/issue10_queue.py --workers 2
@@ -66,9 +66,9 @@ def main() -> None:
     jobs += [
         ("compare", sides, o, m, 0) for o in ("left", "right") for m in ("proposed", "baseline")
     ]
+    jobs += [("ladder", r, runs, centre) for r in ("R0", "R1", "R2", "R3")]
     spread = RESULTS / "compare_medium" / "spread10"
     jobs += [("compare", spread, "center", m, 0, 10.0) for m in ("proposed", "baseline")]
-    jobs += [("ladder", r, runs, centre) for r in ("R0", "R1", "R2", "R3")]
     timings = {}
     with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
         futures = {
