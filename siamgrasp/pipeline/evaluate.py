@@ -21,6 +21,7 @@ from siamgrasp.config_checks import positive, require
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, write_trials
 from siamgrasp.datasets.metrics import append_events
 from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, TrialRecord
+from siamgrasp.errors import PhysicsFault
 from siamgrasp.pipeline.collect import task_text, trial_record
 from siamgrasp.pipeline.proposer import ssd_proposer
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig, random_grasp
@@ -30,6 +31,7 @@ from siamgrasp.sim import PickingWorld, WorldConfig
 from siamgrasp.sim.world import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 
 EVAL = "eval"
+MAX_REDRAWS = 3  # scenes drawn again when a trial's physics faults
 
 
 @dataclass(frozen=True)
@@ -93,27 +95,38 @@ def evaluation_trials(
     ssd: VersionInfo, seed: int, config: EvaluateConfig
 ) -> list[list[TrialRecord]]:
     world = PickingWorld(config.world)
-    # The top detected box by s; with none detected, the SSD's most confident box.
+    # The SSD's first candidate; with none (only with a threshold), its most confident box.
     propose = ssd_proposer(ssd, world.camera, fallback_to_best=True)
     setups = []
     for n_objects in range(1, config.max_objects + 1):
-        setup = []
-        for i in range(config.trials_per_setup):
-            world.reset(seed=derive_seed(seed, "eval", n_objects, i), n_objects=n_objects)
-            top = world.observe().top
-            candidates = propose(top)
-            if candidates:
-                pose, source = candidates[0], SOURCE_SSD
-            else:  # the detector returned no box at all: Algorithm 1's random pose
-                rng = rng_for(seed, "eval-policy", n_objects, i)
-                pose = random_grasp(top, world.camera, world.workspace, rng, config.policy)
-                source = SOURCE_RANDOM
-            outcome = world.grasp(pose.x, pose.y, pose.theta)
-            setup.append(
-                trial_record(n_objects - 1, i, top, pose, outcome, n_objects, source, world)
-            )
+        setup = [
+            _evaluation_trial(world, propose, seed, n_objects, i, config)
+            for i in range(config.trials_per_setup)
+        ]
         setups.append(setup)
     return setups
+
+
+def _evaluation_trial(world, propose, seed: int, n_objects: int, i: int, config) -> TrialRecord:
+    """Trial i of a setup. A physics fault is never a trial result: the scene is drawn again
+    from a derived seed (deterministically), at most MAX_REDRAWS times."""
+    for redraw in range(MAX_REDRAWS + 1):
+        scene = ("eval", n_objects, i) + ((redraw,) if redraw else ())
+        world.reset(seed=derive_seed(seed, *scene), n_objects=n_objects)
+        top = world.observe().top
+        candidates = propose(top)
+        if candidates:
+            pose, source = candidates[0], SOURCE_SSD
+        else:  # the detector returned no box at all: Algorithm 1's random pose
+            rng = rng_for(seed, "eval-policy", n_objects, i)
+            pose = random_grasp(top, world.camera, world.workspace, rng, config.policy)
+            source = SOURCE_RANDOM
+        try:
+            outcome = world.grasp(pose.x, pose.y, pose.theta)
+        except PhysicsFault:
+            continue
+        return trial_record(n_objects - 1, i, top, pose, outcome, n_objects, source, world)
+    raise PhysicsFault(f"evaluation trial {n_objects}/{i}: {MAX_REDRAWS + 1} scenes faulted")
 
 
 def figures_of(version: VersionInfo) -> dict:
