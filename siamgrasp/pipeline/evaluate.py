@@ -23,7 +23,7 @@ from siamgrasp.datasets.metrics import append_events
 from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, TrialRecord
 from siamgrasp.errors import PhysicsFault
 from siamgrasp.pipeline.collect import task_text, trial_record
-from siamgrasp.pipeline.proposer import ssd_proposer
+from siamgrasp.pipeline.proposer import Proposer, ssd_proposer
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig, random_grasp
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
@@ -107,7 +107,14 @@ def evaluation_trials(
     return setups
 
 
-def _evaluation_trial(world, propose, seed: int, n_objects: int, i: int, config) -> TrialRecord:
+def _evaluation_trial(
+    world: PickingWorld,
+    propose: Proposer,
+    seed: int,
+    n_objects: int,
+    i: int,
+    config: EvaluateConfig,
+) -> TrialRecord:
     """Trial i of a setup. A physics fault is never a trial result: the scene is drawn again
     from a derived seed (deterministically), at most MAX_REDRAWS times."""
     for redraw in range(MAX_REDRAWS + 1):
