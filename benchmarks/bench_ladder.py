@@ -49,7 +49,7 @@ from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
 from siamgrasp.pipeline.presample import PresampleConfig, presample
 from siamgrasp.pipeline.run import run
 from siamgrasp.pipeline.run_config import MEDIUM, PAPER, RunConfig
-from siamgrasp.pipeline.score import train_sn, write_scores
+from siamgrasp.pipeline.score import score
 from siamgrasp.pipeline.stage import run_stage
 from siamgrasp.pipeline.supervised_check import SupervisedCheckConfig, collect_oracle_trials
 from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
@@ -167,28 +167,16 @@ def _sn_scores(store: RunStore, trials: VersionInfo, s: LadderSettings) -> Versi
         log=_quiet,
     ).version
     sn_cfg = dataclasses.replace(s.sn, train_steps=s.sn.train_steps * s.scenes)
-    # train_sn from the pre-trained SN (previous=None), not `score`, which would continue the
-    # root's latest SN on a re-run instead of reusing this rung's.
-    sn = train_sn(
+    _, scored = score(
         store,
         seed=s.seed,
         config=sn_cfg,
         trials=trials,
         presamples=pre,
-        previous=None,
-        redo=False,
+        continue_latest=False,  # a re-run reuses this rung's SN, not a newer one
         log=_quiet,
-    ).version
-    return write_scores(
-        store,
-        trials=trials,
-        presamples=pre,
-        sn=sn,
-        only_unscored=True,
-        stage="score",
-        redo=False,
-        log=_quiet,
-    ).version
+    )
+    return scored.version
 
 
 def online_config(rung: str, s: LadderSettings) -> RunConfig:

@@ -68,12 +68,16 @@ def score(
     trials: VersionInfo | None = None,
     presamples: VersionInfo | None = None,
     redo: bool = False,
+    continue_latest: bool = True,
     log: Callable[[str], None] = print,
 ) -> tuple[StageResult, StageResult]:
-    """Train/update the SN, then give S and y to the trials that have none yet."""
+    """Train/update the SN, then give S and y to the trials that have none yet.
+
+    `continue_latest=False` starts from the pre-trained SN instead of the root's latest one,
+    so that re-running the same call reuses its versions."""
     trials = trials or require_latest(store, TRIALS, "collect")
     presamples = presamples or require_latest(store, PRESAMPLES, "presample")
-    previous = store.latest(SN, kind="checkpoint")
+    previous = store.latest(SN, kind="checkpoint") if continue_latest else None
     # The checkpoint's provenance holds the config it was trained with: no need to load it.
     if previous is not None and previous.config != config.to_dict():
         previous = None  # a different SN design starts afresh from the pre-samples
