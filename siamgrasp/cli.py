@@ -1,5 +1,9 @@
 """The `siamgrasp` console command: a thin shell around the stages.
 
+Each command has its own options (the root, the seed, the versions it reads) and, generated
+from its config dataclass (`cli_config.py`), one option per config field: `--n_obj 3`,
+`--world.optimum left`, `--ssd.batch_size 8`. `run` and `compare` start from a preset.
+
 Every user-facing error is a `SiamgraspError`; it is printed on one line and the command exits
 with status 2, leaving no half-written version behind (stages publish atomically).
 """
@@ -10,15 +14,34 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from siamgrasp.errors import DatasetError, SiamgraspError
+from siamgrasp.errors import ConfigError, DatasetError, SiamgraspError
 
 Handler = Callable[[argparse.Namespace], int]
+PRESET_NAMES = ("quick", "medium", "paper", "tiny")  # run_config.PRESETS, without importing sim
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
     try:
+        args, rest = parser.parse_known_args(argv)
+    except SystemExit as done:  # argparse has printed the usage error (2) or help (0)
+        return int(done.code or 0)
+    try:
+        base = args.config_base(args) if getattr(args, "config_base", None) else None
+        if base is None and rest:
+            raise ConfigError(f"unrecognized arguments: {' '.join(rest)}")
+        if getattr(args, "help", False):
+            return _print_help(args.subparser, base)
+        _required(args, "root")
+        if base is not None:
+            from siamgrasp.cli_config import parse_config
+
+            args.config = parse_config(type(base), rest, base=base)
+            if args.print_config:
+                import draccus
+
+                draccus.dump(args.config, sys.stdout)
+                return 0
         if getattr(args, "writes", False):
             from siamgrasp.datasets.lock import writer_lock
 
@@ -44,6 +67,19 @@ def _stderr(line: str) -> None:
     print(line, file=sys.stderr)
 
 
+def _print_help(sub: argparse.ArgumentParser, base: object | None) -> int:
+    print(sub.format_help())
+    if base is not None:
+        from siamgrasp.cli_config import config_help
+
+        print(
+            f"options of {type(base).__name__}, one per field (defaults shown are the "
+            "dataclass's; --print-config shows the values a command line resolves to):"
+        )
+        print(config_help(base, sub.prog))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="siamgrasp",
@@ -65,23 +101,47 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _common(
-    sub: argparse.ArgumentParser, *, seed: bool = True, world: bool = True, redo: bool = True
-) -> None:
-    sub.add_argument("--root", type=Path, required=True, help="run directory holding the versions")
+def _config_command(
+    commands: argparse._SubParsersAction, name: str, help: str, base: Callable
+) -> argparse.ArgumentParser:
+    """A command whose config fields are options too; `base(args)` is the config they override."""
+    sub = commands.add_parser(
+        name,
+        help=help,
+        add_help=False,
+        allow_abbrev=False,
+        epilog="Every field of the command's config is an option as well: see --help.",
+    )
+    sub.add_argument("-h", "--help", action="store_true", help="show the options and exit")
+    sub.add_argument(
+        "--print-config",
+        action="store_true",
+        help="print the config the options resolve to (YAML, usable as --config_path) and exit",
+    )
+    sub.set_defaults(config_base=base, subparser=sub)
+    return sub
+
+
+def _device_option(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument(
+        "--device",
+        default="auto",
+        choices=("auto", "cpu", "cuda"),  # models.device.DEVICES, without importing torch
+        help="where the networks run: auto (cuda when available; default), cpu or cuda",
+    )
+
+
+def _device(args: argparse.Namespace) -> str:
+    from siamgrasp.models.device import resolve_device
+
+    return resolve_device(args.device)
+
+
+def _common(sub: argparse.ArgumentParser, *, seed: bool = True, redo: bool = True) -> None:
+    # Not required by argparse, so that --help works alone; `main` checks it.
+    sub.add_argument("--root", type=Path, help="run directory holding the versions (required)")
     if seed:
         sub.add_argument("--seed", type=int, default=0, help="the stage's seed (default 0)")
-    if world:
-        sub.add_argument(
-            "--object",
-            default="cylinder",
-            help="cylinder, pen, scissors, ladle or rice_paddle (default cylinder)",
-        )
-        sub.add_argument(
-            "--optimum",
-            default="center",
-            help="designed optimum: center, left or right for the cylinder",
-        )
     if redo:
         sub.add_argument(
             "--redo",
@@ -97,34 +157,19 @@ def _common(
 
 
 def _add_presample(commands: argparse._SubParsersAction) -> None:
-    sub = commands.add_parser(
-        "presample", help="make the pre-samples of the optimum (Alg. 1, l. 1)"
+    sub = _config_command(
+        commands, "presample", "make the pre-samples of the optimum (Alg. 1, l. 1)", _presample
     )
     _common(sub)
-    sub.add_argument("--n-presamples", type=int, default=30, help="|d'| (default 30)")
     sub.set_defaults(handler=_run_presample)
 
 
 def _add_collect(commands: argparse._SubParsersAction) -> None:
-    sub = commands.add_parser(
-        "collect", help="run scenes of Algorithm 1 and append a trials version"
+    sub = _config_command(
+        commands, "collect", "run scenes of Algorithm 1 and append a trials version", _collect
     )
     _common(sub)
-    sub.add_argument("--episodes", type=int, required=True, help="scenes to collect")
-    sub.add_argument("--n-obj", type=int, default=5, help="N_obj: objects per scene (default 5)")
-    sub.add_argument(
-        "--n-trial",
-        type=int,
-        default=5,
-        help="N_trial: candidates tried before random poses (default 5)",
-    )
-    sub.add_argument("--max-attempts", type=int, default=40, help="grasp attempts per scene cap")
-    sub.add_argument(
-        "--angle-spread-deg",
-        type=float,
-        default=None,
-        help="random grasps: angle spread around the blob's cross axis (deg)",
-    )
+    sub.add_argument("--episodes", type=int, help="scenes to collect (required)")
     sub.add_argument(
         "--input",
         default=None,
@@ -136,52 +181,54 @@ def _add_collect(commands: argparse._SubParsersAction) -> None:
         default=None,
         help="SSD checkpoint proposing candidates, e.g. ssd@2 (default: random poses)",
     )
+    _device_option(sub)
     sub.set_defaults(handler=_run_collect)
 
 
 def _add_score(commands: argparse._SubParsersAction) -> None:
-    sub = commands.add_parser(
-        "score", help="train/update the SN and give S and y to the unscored trials"
+    sub = _config_command(
+        commands, "score", "train/update the SN and give S and y to the unscored trials", _sn
     )
-    _common(sub, world=False)
+    _common(sub)
     sub.add_argument("--input", default=None, help="trials version to score (default: latest)")
-    # None: SiameseConfig's own default (one place for every default).
-    sub.add_argument("--input-size", type=int, default=None, help="SN input side in pixels")
-    sub.add_argument("--pretrain-steps", type=int, default=None, help="SN pre-training steps")
-    sub.add_argument("--train-steps", type=int, default=None, help="SN steps on trials")
-    sub.add_argument("--norm", default=None, help="Eq. 6 norm: exp, minmax or clip")
-    sub.add_argument("--lr", type=float, default=None, help="Adam step size of the SN")
+    _device_option(sub)
     sub.set_defaults(handler=_run_score)
 
 
 def _add_rescore(commands: argparse._SubParsersAction) -> None:
     sub = commands.add_parser("rescore", help="recompute S and y of every trial (Alg. 1, l. 20)")
-    _common(sub, seed=False, world=False)
+    _common(sub, seed=False)
     sub.add_argument("--input", default=None, help="trials version to rescore (default: latest)")
     sub.add_argument("--sn", default=None, help="SN checkpoint, e.g. sn@2 (default: latest)")
+    _device_option(sub)
     sub.set_defaults(handler=_run_rescore)
 
 
 def _add_train_ssd(commands: argparse._SubParsersAction) -> None:
-    sub = commands.add_parser("train-ssd", help="train the SSD on a trials version (Eq. 1-2)")
-    _common(sub, world=False)
-    sub.add_argument("--iterations", type=int, default=200, help="SSD training iterations")
-    sub.add_argument("--baseline", action="store_true", help="alpha_k = 1 and S = 1 (Sec. V-A)")
+    sub = _config_command(
+        commands, "train-ssd", "train the SSD on a trials version (Eq. 1-2)", _train_ssd
+    )
+    _common(sub)
     sub.add_argument("--input", default=None, help="trials version (default: the latest)")
     sub.add_argument(
         "--continue-from",
         default=None,
         help="SSD checkpoint to continue training, e.g. ssd@1 (default: fresh)",
     )
-    sub.add_argument("--backbone", default="small", help="small (CPU) or vgg16 (SSD300, GPU)")
+    _device_option(sub)
     sub.set_defaults(handler=_run_train_ssd)
 
 
 def _add_evaluate(commands: argparse._SubParsersAction) -> None:
-    sub = commands.add_parser("evaluate", help="the paper's test protocol for an SSD checkpoint")
+    sub = _config_command(
+        commands, "evaluate", "the paper's test protocol for an SSD checkpoint", _evaluate
+    )
     _common(sub)
     sub.add_argument("--ssd", default=None, help="SSD checkpoint (default: the latest)")
-    sub.add_argument("--trials-per-setup", type=int, default=20, help="trials per object count")
+    sub.add_argument(
+        "--workers", type=int, default=1, help="processes sharing the trials (same results)"
+    )
+    _device_option(sub)
     sub.set_defaults(handler=_run_evaluate)
 
 
@@ -193,18 +240,11 @@ def _add_versions(commands: argparse._SubParsersAction) -> None:
 
 
 def _add_run(commands: argparse._SubParsersAction) -> None:
-    sub = commands.add_parser("run", help="the main job: Algorithm 1's online loop end to end")
+    sub = _config_command(
+        commands, "run", "the main job: Algorithm 1's online loop end to end", _preset
+    )
     _common(sub, redo=False)  # a run reuses its stages; rebuild one with that stage's --redo
-    sub.add_argument(
-        "--preset",
-        default="quick",
-        help="quick (a few minutes on 2 cores), medium (the smallest loop that measures the "
-        "method, ~10 minutes), paper (Algorithm 1's parameters) or tiny (a smoke test)",
-    )
-    sub.add_argument("--method", default="proposed", help="proposed or baseline (S = alpha = 1)")
-    sub.add_argument(
-        "--schedule", default=None, help="pipelined (training in a second process) or sequential"
-    )
+    _preset_option(sub)
     sub.add_argument(
         "--live",
         action="store_true",
@@ -214,16 +254,29 @@ def _add_run(commands: argparse._SubParsersAction) -> None:
 
 
 def _add_compare(commands: argparse._SubParsersAction) -> None:
-    sub = commands.add_parser("compare", help="proposed vs baseline over objects and seeds")
-    sub.add_argument("--root", type=Path, required=True, help="folder for the runs and figures")
+    sub = _config_command(
+        commands, "compare", "proposed vs baseline over objects and seeds", _preset
+    )
+    sub.add_argument("--root", type=Path, help="folder for the runs and figures (required)")
+    _preset_option(sub)
     sub.add_argument("--objects", default="cylinder", help="comma list, e.g. cylinder,pen")
     sub.add_argument("--optima", default="center", help="cylinder designs, e.g. center,left,right")
     sub.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 per method (default 5)")
-    sub.add_argument("--preset", default="quick", help="run preset: quick, medium, paper or tiny")
     sub.add_argument(
         "--workers", type=int, default=1, help="runs at once, one process and core each"
     )
     sub.set_defaults(handler=_run_compare)
+
+
+def _preset_option(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument(
+        "--preset",
+        default="quick",
+        choices=PRESET_NAMES,
+        help="the RunConfig the options override: quick (a few minutes on 2 cores), medium "
+        "(the smallest loop that measures the method, ~10 minutes), paper (Algorithm 1's "
+        "parameters) or tiny (a smoke test); default quick",
+    )
 
 
 def _add_viz(commands: argparse._SubParsersAction) -> None:
@@ -243,39 +296,63 @@ def _add_report(commands: argparse._SubParsersAction) -> None:
     sub.set_defaults(handler=_run_report)
 
 
-def _given(args: argparse.Namespace, names: Sequence[str]) -> dict:
-    """The options the user gave (not None), as config keyword arguments."""
-    return {name: getattr(args, name) for name in names if getattr(args, name) is not None}
+# The config each command's generated options override (imported late: sim imports mujoco).
+def _presample(args: argparse.Namespace):
+    from siamgrasp.pipeline.presample import PresampleConfig
+
+    return PresampleConfig()
 
 
-def _world_config(args: argparse.Namespace):
-    from siamgrasp.sim import WorldConfig
+def _collect(args: argparse.Namespace):
+    from siamgrasp.pipeline.collect import CollectConfig
 
-    return WorldConfig(object=args.object, optimum=args.optimum)
+    return CollectConfig()
+
+
+def _sn(args: argparse.Namespace):
+    from siamgrasp.models.siamese import SiameseConfig
+
+    return SiameseConfig()
+
+
+def _train_ssd(args: argparse.Namespace):
+    from siamgrasp.pipeline.train_ssd import TrainSSDConfig
+
+    return TrainSSDConfig()
+
+
+def _evaluate(args: argparse.Namespace):
+    from siamgrasp.pipeline.evaluate import EvaluateConfig
+
+    return EvaluateConfig()
+
+
+def _preset(args: argparse.Namespace):
+    from siamgrasp.pipeline.run_config import preset
+
+    return preset(args.preset)
+
+
+def _required(args: argparse.Namespace, *names: str) -> None:
+    missing = [f"--{n.replace('_', '-')}" for n in names if getattr(args, n) is None]
+    if missing:
+        raise ConfigError(f"the following arguments are required: {', '.join(missing)}")
 
 
 def _run_presample(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
-    from siamgrasp.pipeline.presample import PresampleConfig, presample
+    from siamgrasp.pipeline.presample import presample
 
-    config = PresampleConfig(n_presamples=args.n_presamples, world=_world_config(args))
-    presample(RunStore(args.root), seed=args.seed, config=config, redo=args.redo)
+    presample(RunStore(args.root), seed=args.seed, config=args.config, redo=args.redo)
     return 0
 
 
 def _run_collect(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
-    from siamgrasp.pipeline.collect import TRIALS, CollectConfig, collect
-    from siamgrasp.pipeline.random_policy import RandomPolicyConfig
+    from siamgrasp.pipeline.collect import TRIALS, collect
 
+    _required(args, "episodes")
     store = RunStore(args.root)
-    config = CollectConfig(
-        n_obj=args.n_obj,
-        n_trial=args.n_trial,
-        max_attempts=args.max_attempts,
-        world=_world_config(args),
-        policy=RandomPolicyConfig(**_given(args, ("angle_spread_deg",))),
-    )
     if args.fresh:
         base = None
     else:
@@ -285,24 +362,29 @@ def _run_collect(args: argparse.Namespace) -> int:
         store,
         episodes=args.episodes,
         seed=args.seed,
-        config=config,
+        config=args.config,
         base=base,
         ssd=ssd,
         redo=args.redo,
+        device=_device(args),
     )
     return 0
 
 
 def _run_score(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
-    from siamgrasp.models.siamese import SiameseConfig
     from siamgrasp.pipeline.score import score
 
     store = RunStore(args.root)
-    names = ("input_size", "pretrain_steps", "train_steps", "norm", "lr")
-    config = SiameseConfig(**_given(args, names))
     trials = store.resolve(args.input) if args.input else None
-    score(store, seed=args.seed, config=config, trials=trials, redo=args.redo)
+    score(
+        store,
+        seed=args.seed,
+        config=args.config,
+        trials=trials,
+        redo=args.redo,
+        device=_device(args),
+    )
     return 0
 
 
@@ -313,33 +395,32 @@ def _run_rescore(args: argparse.Namespace) -> int:
     store = RunStore(args.root)
     trials = store.resolve(args.input) if args.input else None
     sn = store.resolve(args.sn, kind="checkpoint") if args.sn else None
-    rescore(store, trials=trials, sn=sn, redo=args.redo)
+    rescore(store, trials=trials, sn=sn, redo=args.redo, device=_device(args))
     return 0
 
 
 def _run_train_ssd(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
-    from siamgrasp.models.ssd import SSDConfig
-    from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
+    from siamgrasp.pipeline.train_ssd import train_ssd
 
     store = RunStore(args.root)
-    size = 300 if args.backbone == "vgg16" else 128
-    config = TrainSSDConfig(
-        iterations=args.iterations,
-        baseline=args.baseline,
-        ssd=SSDConfig(backbone=args.backbone, input_size=size),
-    )
     trials = store.resolve(args.input) if args.input else None
     previous = store.resolve(args.continue_from, kind="checkpoint") if args.continue_from else None
     train_ssd(
-        store, seed=args.seed, config=config, trials=trials, previous=previous, redo=args.redo
+        store,
+        seed=args.seed,
+        config=args.config,
+        trials=trials,
+        previous=previous,
+        redo=args.redo,
+        device=_device(args),
     )
     return 0
 
 
 def _run_evaluate(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
-    from siamgrasp.pipeline.evaluate import EvaluateConfig, append_metrics, evaluate
+    from siamgrasp.pipeline.evaluate import append_metrics, eval_event, evaluate
     from siamgrasp.pipeline.score import require_latest
     from siamgrasp.pipeline.train_ssd import SSD
 
@@ -349,20 +430,18 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         if args.ssd
         else require_latest(store, SSD, "train-ssd", kind="checkpoint")
     )
-    config = EvaluateConfig(trials_per_setup=args.trials_per_setup, world=_world_config(args))
-    result, figures = evaluate(store, ssd=ssd, seed=args.seed, config=config, redo=args.redo)
+    result, figures = evaluate(
+        store,
+        ssd=ssd,
+        seed=args.seed,
+        config=args.config,
+        redo=args.redo,
+        device=_device(args),
+        workers=args.workers,
+    )
     if not result.reused:
         append_metrics(
-            store,
-            {
-                "event": "eval",
-                "ssd": ssd.ref,
-                "eval": result.version.ref,
-                "seed": args.seed,
-                "object": args.object,
-                "optimum": args.optimum,
-                **figures,
-            },
+            store, eval_event(ssd, result.version, args.seed, args.config.world, figures)
         )
     print(json.dumps(figures, sort_keys=True))
     return 0
@@ -388,13 +467,19 @@ def _run_versions(args: argparse.Namespace) -> int:
 
 def _run_compare(args: argparse.Namespace) -> int:
     from siamgrasp.pipeline.compare import compare, parse_designs
-    from siamgrasp.pipeline.run_config import preset
 
-    designs = parse_designs(args.objects, args.optima)
+    _required(args, "root")
+    base = _preset(args)
+    if (args.config.method, args.config.world.object, args.config.world.optimum) != (
+        base.method,
+        base.world.object,
+        base.world.optimum,
+    ):
+        raise ConfigError("compare sets method and world per run: use --objects and --optima")
     summary = compare(
         args.root,
-        preset(args.preset),
-        designs=designs,
+        args.config,
+        designs=parse_designs(args.objects, args.optima),
         seeds=range(args.seeds),
         workers=args.workers,
     )
@@ -419,12 +504,8 @@ def _run_report(args: argparse.Namespace) -> int:
 
 def _run_main(args: argparse.Namespace) -> int:
     from siamgrasp.pipeline.main_job import main_job
-    from siamgrasp.pipeline.run_config import preset
 
-    overrides = {"method": args.method, "world": _world_config(args)}
-    if args.schedule:
-        overrides["schedule"] = args.schedule
-    main_job(args.root, preset(args.preset, **overrides), seed=args.seed, live=args.live)
+    main_job(args.root, args.config, seed=args.seed, live=args.live)
     return 0
 
 

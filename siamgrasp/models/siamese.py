@@ -267,8 +267,10 @@ def save_siamese(
     return save_checkpoint(directory, net.state_dict(), cfg.to_dict(), payload)
 
 
-def load_siamese(directory: str | Path) -> tuple[SiameseNet, SiameseConfig, TeachingSignal]:
-    """Read a checkpoint of `save_siamese`: `(net in eval mode, cfg, teaching)`.
+def load_siamese(
+    directory: str | Path, device: str = "cpu"
+) -> tuple[SiameseNet, SiameseConfig, TeachingSignal]:
+    """Read a checkpoint of `save_siamese`: `(net in eval mode on device, cfg, teaching)`.
 
     Raises `DatasetError` (one line) when files are missing or malformed, the checkpoint is
     not an SN's, or the weights do not fit the stored config.
@@ -284,4 +286,4 @@ def load_siamese(directory: str | Path) -> tuple[SiameseNet, SiameseConfig, Teac
     net = SiameseNet(cfg)
     check_state_dict_shapes(net.state_dict(), state_dict, str(directory))
     net.load_state_dict(state_dict, strict=True)
-    return net.eval(), cfg, teaching
+    return net.to(device).eval(), cfg, teaching

@@ -104,7 +104,7 @@ def embed_images(net: SiameseNet, images: np.ndarray, cfg: SiameseConfig) -> np.
     chunks = [np.zeros((0, cfg.embedding_dim))]
     for start in range(0, len(images), cfg.score_batch_size):
         batch = to_input(images[start : start + cfg.score_batch_size], cfg.input_size)
-        chunks.append(net.embed(batch).double().numpy())
+        chunks.append(net.embed(batch.to(_device(net))).double().cpu().numpy())
     return np.concatenate(chunks)
 
 
@@ -132,15 +132,18 @@ def _fit(
 ) -> list[dict[str, float]]:
     """The optimisation loop shared by both phases: Adam on Eq. 3-5."""
     optimiser = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    # Batches and augmentation are drawn on the CPU from one generator, then moved: the same
+    # draws on every device.
     generator = torch.Generator().manual_seed(seed)
+    device = _device(net)
     net.train()
     history: list[dict[str, float]] = []
     for step in range(steps):
         first, second, y = draw(step)
-        x1 = augment(inputs[first], cfg, generator)  # (B, 3, S, S)
-        x2 = augment(inputs[second], cfg, generator)
+        x1 = augment(inputs[first], cfg, generator).to(device)  # (B, 3, S, S)
+        x2 = augment(inputs[second], cfg, generator).to(device)
         f1, f2 = net(x1, x2)  # (B, E) each
-        total, terms = contrastive_loss(f1, f2, torch.from_numpy(y), cfg.margin)
+        total, terms = contrastive_loss(f1, f2, torch.from_numpy(y).to(device), cfg.margin)
         if not math.isfinite(terms["loss"]):
             raise TrainingDiverged(f"SN loss became {terms['loss']} at step {step}")
         optimiser.zero_grad(set_to_none=True)
@@ -150,6 +153,10 @@ def _fit(
     _check_finite_weights(net, steps)
     net.eval()
     return history
+
+
+def _device(net: SiameseNet) -> torch.device:
+    return next(net.parameters()).device
 
 
 class _PairLabeller:

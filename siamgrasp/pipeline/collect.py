@@ -17,6 +17,7 @@ from siamgrasp.config_checks import positive, require
 from siamgrasp.datasets import RunStore, TrialJournal, VersionInfo, read_trial_table, write_trials
 from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, SimTruth, TrialRecord
 from siamgrasp.errors import DatasetError, PhysicsFault
+from siamgrasp.models.device import device_facts
 from siamgrasp.pipeline.proposer import Proposer, ssd_proposer
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig, random_grasp
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
@@ -59,12 +60,15 @@ def collect(
     base: VersionInfo | None = None,
     ssd: VersionInfo | None = None,
     redo: bool = False,
+    device: str = "cpu",
     log: Callable[[str], None] = print,
 ) -> StageResult:
-    """Run `episodes` scenes and publish base's trials followed by the new ones as a new version."""
+    """Run `episodes` scenes and publish base's trials followed by the new ones as a new version.
+
+    `device` runs the SSD proposing candidates (recorded in provenance unless the CPU)."""
     positive("collect", "episodes", episodes)
     inputs = [v for v in (base, ssd) if v is not None]
-    cfg = {"episodes": episodes, **config_dict(config)}
+    cfg = {"episodes": episodes, **config_dict(config), **device_facts(device)}
     first_scene = _episode_count(base)
     journal = TrialJournal(
         store.root / "journal" / f"collect-{provenance_key('collect', inputs, cfg, seed)[:16]}"
@@ -72,7 +76,7 @@ def collect(
 
     def build(out_dir: Path) -> None:
         world = PickingWorld(config.world)
-        proposer = ssd_proposer(ssd, world.camera) if ssd is not None else None
+        proposer = ssd_proposer(ssd, world.camera, device=device) if ssd is not None else None
         scenes = []
         journaled = _group_by_scene(journal.records())
         for scene_index in range(first_scene, first_scene + episodes):

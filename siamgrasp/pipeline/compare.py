@@ -12,12 +12,11 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-import torch
-
 from siamgrasp.config_checks import positive
 from siamgrasp.datasets.lock import writer_lock
 from siamgrasp.pipeline.run import run
 from siamgrasp.pipeline.run_config import METHODS, RunConfig
+from siamgrasp.pipeline.threads import pin_process_threads
 from siamgrasp.sim import WorldConfig
 from siamgrasp.statistics import t_interval, wilson_interval
 from siamgrasp.viz.figures import figure4
@@ -80,7 +79,7 @@ def compare(
 
 
 def _one_run(path: Path, config: RunConfig, seed: int) -> list[dict]:
-    torch.set_num_threads(1)
+    pin_process_threads()
     with writer_lock(path, log=lambda _line: None):
         return run(path, config, seed=seed, log=lambda _line: None).events
 

@@ -11,7 +11,9 @@ Evaluation scenes are seeded from ("eval", n_objects, i); training scenes from (
 different derivations of the seed, so evaluation never replays a training scene.
 """
 
+import multiprocessing
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,11 +24,13 @@ from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, write_tr
 from siamgrasp.datasets.metrics import append_events
 from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, TrialRecord
 from siamgrasp.errors import PhysicsFault
+from siamgrasp.models.device import device_facts
 from siamgrasp.pipeline.collect import task_text, trial_record
 from siamgrasp.pipeline.proposer import Proposer, ssd_proposer
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig, random_grasp
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
+from siamgrasp.pipeline.threads import pin_process_threads
 from siamgrasp.sim import PickingWorld, WorldConfig
 from siamgrasp.sim.world import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 
@@ -57,12 +61,18 @@ def evaluate(
     seed: int,
     config: EvaluateConfig,
     redo: bool = False,
+    device: str = "cpu",
+    workers: int = 1,
     log: Callable[[str], None] = print,
 ) -> tuple[StageResult, dict]:
-    """Run the protocol; returns the published eval version and its figures."""
+    """Run the protocol; returns the published eval version and its figures.
+
+    `workers` processes share the trials (identical results, so not in provenance); `device`
+    runs the SSD (in provenance unless the CPU)."""
+    positive("evaluate", "workers", workers)
 
     def build(out_dir: Path) -> None:
-        setups = evaluation_trials(ssd, seed, config)
+        setups = evaluation_trials(ssd, seed, config, device=device, workers=workers)
         write_trials(
             out_dir,
             setups,
@@ -77,7 +87,7 @@ def evaluate(
         kind="dataset",
         name=EVAL,
         inputs=[ssd],
-        config=config_dict(config),
+        config=config_dict(config) | device_facts(device),
         seed=seed,
         build=build,
         redo=redo,
@@ -92,19 +102,41 @@ def evaluate(
 
 
 def evaluation_trials(
-    ssd: VersionInfo, seed: int, config: EvaluateConfig
+    ssd: VersionInfo, seed: int, config: EvaluateConfig, device: str = "cpu", workers: int = 1
 ) -> list[list[TrialRecord]]:
+    """Every trial of the protocol, per setup of 1..max_objects objects.
+
+    Each trial is its own seeded scene, so `workers` spawned processes, each with its own
+    world and detector, produce exactly the trials of one process, in the same order."""
+    keys = [
+        (n, i) for n in range(1, config.max_objects + 1) for i in range(config.trials_per_setup)
+    ]
+    if workers == 1:
+        records = _trials_of(ssd, seed, config, device, keys)
+    else:
+        chunks = [keys[w::workers] for w in range(workers)]  # interleaved: setups differ in cost
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=context) as pool:
+            parts = [pool.submit(_trials_of, ssd, seed, config, device, c) for c in chunks]
+            by_key = {
+                key: record
+                for chunk, part in zip(chunks, parts, strict=True)
+                for key, record in zip(chunk, part.result(), strict=True)
+            }
+        records = [by_key[k] for k in keys]
+    per_setup = config.trials_per_setup
+    return [records[s : s + per_setup] for s in range(0, len(records), per_setup)]
+
+
+def _trials_of(
+    ssd: VersionInfo, seed: int, config: EvaluateConfig, device: str, keys: list[tuple[int, int]]
+) -> list[TrialRecord]:
+    """The trials `keys` ((n_objects, i) pairs) in one process: one world, one detector."""
+    pin_process_threads()
     world = PickingWorld(config.world)
     # The SSD's first candidate; with none (only with a threshold), its most confident box.
-    propose = ssd_proposer(ssd, world.camera, fallback_to_best=True)
-    setups = []
-    for n_objects in range(1, config.max_objects + 1):
-        setup = [
-            _evaluation_trial(world, propose, seed, n_objects, i, config)
-            for i in range(config.trials_per_setup)
-        ]
-        setups.append(setup)
-    return setups
+    propose = ssd_proposer(ssd, world.camera, fallback_to_best=True, device=device)
+    return [_evaluation_trial(world, propose, seed, n, i, config) for n, i in keys]
 
 
 def _evaluation_trial(
@@ -176,6 +208,29 @@ def condition_parts(table: dict, success: np.ndarray) -> dict:
         "held_cond1": float((held_position_ok & held_angle_ok).mean()),
         "held_position_ok": float(held_position_ok.mean()),
         "held_angle_ok": float(held_angle_ok.mean()),
+    }
+
+
+def eval_event(
+    ssd: VersionInfo,
+    evaluation: VersionInfo,
+    seed: int,
+    world: WorldConfig,
+    figures: dict,
+    **run_facts: object,
+) -> dict:
+    """The one schema of an "eval" event in metrics.jsonl: the checkpoint and evaluation
+    versions, the seed and design, the figures, and what a run knows besides (method, scene,
+    ssd_iterations; `viz.eval_events` fills those from provenance when they are missing)."""
+    return {
+        "event": "eval",
+        "ssd": ssd.ref,
+        "eval": evaluation.ref,
+        "seed": seed,
+        "object": world.object,
+        "optimum": world.optimum,
+        **run_facts,
+        **figures,
     }
 
 

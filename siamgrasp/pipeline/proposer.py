@@ -18,6 +18,7 @@ def ssd_proposer(
     camera: TopCamera,
     conf_threshold: float | None = None,
     fallback_to_best: bool = False,
+    device: str = "cpu",
 ) -> Proposer:
     """Camera-1 image -> grasp poses through the world's one pixel <-> table mapping.
 
@@ -27,7 +28,7 @@ def ssd_proposer(
     with no candidate (possible only with a threshold) gets the single most confident box (the
     test phase always tries the SSD's own best guess).
     """
-    model, cfg = load_ssd(checkpoint.path)
+    model, cfg = load_ssd(checkpoint.path, device)
     if conf_threshold is not None:
         cfg = dataclasses.replace(cfg, conf_threshold=conf_threshold)
     most_confident = dataclasses.replace(cfg, conf_threshold=0.0, rank_by="conf")

@@ -13,23 +13,25 @@ provenance key, so re-running a killed run reuses what was published and `collec
 its journal: the run continues where it stopped and ends with the same content hashes.
 """
 
+import dataclasses
 import multiprocessing
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import torch
 from tqdm import tqdm
 
 from siamgrasp.datasets import RunStore, VersionInfo
 from siamgrasp.datasets.metrics import append_events
+from siamgrasp.models.device import resolve_device
 from siamgrasp.pipeline.collect import CollectConfig, collect, scene_summary
-from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
+from siamgrasp.pipeline.evaluate import EvaluateConfig, eval_event, evaluate
 from siamgrasp.pipeline.presample import PresampleConfig, presample
 from siamgrasp.pipeline.run_config import RunConfig
 from siamgrasp.pipeline.score import train_sn, write_scores
 from siamgrasp.pipeline.stage import StageResult
+from siamgrasp.pipeline.threads import pin_process_threads
 from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
 
 
@@ -62,7 +64,8 @@ def run(
 
     `on_scene(state)` is called after every scene (e.g. to refresh a live Rerun viewer).
     """
-    torch.set_num_threads(1)  # bit-identical training needs a fixed thread count
+    pin_process_threads()
+    config = dataclasses.replace(config, device=resolve_device(config.device))
     store = RunStore(root)
     state = RunState(
         presamples=presample(
@@ -115,7 +118,16 @@ def _collect_scene(
         policy=config.policy,
     )
     trials = state.timed(
-        collect(store, episodes=1, seed=seed, config=cfg, base=state.trials, ssd=ssd, log=log)
+        collect(
+            store,
+            episodes=1,
+            seed=seed,
+            config=cfg,
+            base=state.trials,
+            ssd=ssd,
+            device=config.device,
+            log=log,
+        )
     )
     # Algorithm 1 tries the SSD's candidates first: the share of trials they make up per scene.
     state.events.append(
@@ -133,6 +145,7 @@ def _collect_scene(
                 presamples=state.presamples,
                 previous=state.sn,
                 redo=False,
+                device=config.device,
                 log=log,
             )
         )
@@ -145,6 +158,7 @@ def _collect_scene(
                 only_unscored=False,
                 stage="rescore",
                 redo=False,
+                device=config.device,
                 log=log,
             )
         )
@@ -157,7 +171,7 @@ def _ssd_job(store: RunStore, config: RunConfig, state: RunState, seed: int) -> 
     train = TrainSSDConfig(
         iterations=config.ssd_iterations_per_scene, baseline=config.baseline, ssd=config.ssd
     )
-    return _SSDJob(store.root, train, state.trials, previous, seed)
+    return _SSDJob(store.root, train, state.trials, previous, seed, config.device)
 
 
 @dataclass(frozen=True)
@@ -167,15 +181,17 @@ class _SSDJob:
     trials: VersionInfo
     previous: VersionInfo | None
     seed: int
+    device: str
 
     def __call__(self) -> StageResult:
-        torch.set_num_threads(1)
+        pin_process_threads()
         return train_ssd(
             RunStore(self.root),
             seed=self.seed,
             config=self.config,
             trials=self.trials,
             previous=self.previous,
+            device=self.device,
             log=print,
         )
 
@@ -202,18 +218,19 @@ def _finish_training(
             max_objects=config.world.max_objects,
             world=config.world,
         )
-        result, figures = evaluate(store, ssd=checkpoint, seed=seed, config=eval_cfg, log=log)
+        result, figures = evaluate(
+            store,
+            ssd=checkpoint,
+            seed=seed,
+            config=eval_cfg,
+            device=config.device,
+            workers=config.eval_workers,
+            log=log,
+        )
         state.timed(result)
+        facts = {"method": config.method, "scene": m, "ssd_iterations": iterations}
         state.events.append(
-            {
-                "event": "eval",
-                **_run_keys(config, seed),
-                "scene": m,
-                "ssd_iterations": iterations,
-                "ssd": checkpoint.ref,
-                "eval": result.version.ref,
-                **figures,
-            }
+            eval_event(checkpoint, result.version, seed, config.world, figures, **facts)
         )
     _write_metrics(store, state)
 

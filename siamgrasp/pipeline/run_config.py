@@ -4,6 +4,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 from siamgrasp.config_checks import one_of, positive, require
+from siamgrasp.models.device import DEVICES
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.models.ssd import SSDConfig
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
@@ -31,6 +32,10 @@ class RunConfig:
     # process trains on scene n-1 (parallel and deterministic); "sequential": the same
     # dependencies, computed in one process (for debugging); both give identical versions.
     schedule: str = "pipelined"
+    # Where the SNs and the SSD train and run: "auto" (cuda when torch sees one), "cpu" or
+    # "cuda". The CPU is the reference: hashes differ between devices (models/device.py).
+    device: str = "auto"
+    eval_workers: int = 1  # processes sharing each evaluation's trials (identical results)
     world: WorldConfig = field(default_factory=WorldConfig)  # the robot cell and its optimum
     policy: RandomPolicyConfig = field(default_factory=RandomPolicyConfig)  # d_rand of Alg. 1
     sn: SiameseConfig = field(default_factory=SiameseConfig)  # Siamese networks (Table I)
@@ -40,6 +45,7 @@ class RunConfig:
         owner = "RunConfig"
         one_of(owner, "method", self.method, METHODS)
         one_of(owner, "schedule", self.schedule, SCHEDULES)
+        one_of(owner, "device", self.device, DEVICES)
         for name in (
             "n_presamples",
             "n_env",
@@ -49,8 +55,13 @@ class RunConfig:
             "ssd_iterations_per_scene",
             "eval_every",
             "eval_trials_per_setup",
+            "eval_workers",
         ):
             positive(owner, name, getattr(self, name))
+        require(
+            self.ssd.potential_alpha and self.ssd.use_score_weight,
+            "ssd.potential_alpha and ssd.use_score_weight follow the method: set method instead",
+        )
         require(
             self.n_obj <= self.world.max_objects,
             f"{owner}.n_obj must be <= {self.world.max_objects}, got {self.n_obj}",

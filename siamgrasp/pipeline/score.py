@@ -23,6 +23,7 @@ from siamgrasp.datasets import (
 )
 from siamgrasp.datasets.records import LABEL_UNSCORED
 from siamgrasp.errors import DatasetError
+from siamgrasp.models.device import device_facts
 from siamgrasp.models.siamese import SiameseConfig, SiameseNet, load_siamese, save_siamese
 from siamgrasp.models.sn_training import pretrain, score_images, train_on_trials
 from siamgrasp.models.teaching import TeachingSignal, calibrate
@@ -69,14 +70,17 @@ def score(
     presamples: VersionInfo | None = None,
     redo: bool = False,
     continue_latest: bool = True,
+    device: str = "cpu",
     log: Callable[[str], None] = print,
 ) -> tuple[StageResult, StageResult]:
     """Train/update the SN, then give S and y to the trials that have none yet.
 
     `continue_latest=False` starts from the pre-trained SN instead of the root's latest one,
-    so that re-running the same call reuses its versions."""
+    so that re-running the same call reuses its versions. Trials whose S is not finite are
+    refused before anything is published (the checkpoint and the scores come together)."""
     trials = trials or require_latest(store, TRIALS, "collect")
     presamples = presamples or require_latest(store, PRESAMPLES, "presample")
+    require_finite_scores(trials)
     previous = store.latest(SN, kind="checkpoint") if continue_latest else None
     # The checkpoint's provenance holds the config it was trained with: no need to load it.
     if previous is not None and previous.config != config.to_dict():
@@ -89,6 +93,7 @@ def score(
         presamples=presamples,
         previous=previous,
         redo=redo,
+        device=device,
         log=log,
     )
     scored = write_scores(
@@ -99,6 +104,7 @@ def score(
         only_unscored=True,
         stage="score",
         redo=redo,
+        device=device,
         log=log,
     )
     return sn, scored
@@ -111,6 +117,7 @@ def rescore(
     sn: VersionInfo | None = None,
     presamples: VersionInfo | None = None,
     redo: bool = False,
+    device: str = "cpu",
     log: Callable[[str], None] = print,
 ) -> StageResult:
     """Algorithm 1, line 20: S and y of every trial again, with the current SN."""
@@ -125,8 +132,16 @@ def rescore(
         only_unscored=False,
         stage="rescore",
         redo=redo,
+        device=device,
         log=log,
     )
+
+
+def require_finite_scores(trials: VersionInfo) -> None:
+    score = read_trial_table(trials.path)["grasp.score"]
+    if not np.all(np.isfinite(score)):
+        bad = int((~np.isfinite(score)).sum())
+        raise DatasetError(f"{trials.ref} has {bad} trials whose S is not finite")
 
 
 def train_sn(
@@ -139,6 +154,7 @@ def train_sn(
     previous: VersionInfo | None,
     redo: bool,
     log: Callable[[str], None],
+    device: str = "cpu",
 ) -> StageResult:
     """Pre-train (first time) or update the SN and publish it as an `sn` checkpoint version."""
     inputs = [v for v in (presamples, trials, previous) if v is not None]
@@ -147,9 +163,9 @@ def train_sn(
     def build(out_dir: Path) -> None:
         pre = load_presample_set(presamples)
         if previous is None:
-            net, teaching = _pretrained(pre, config, seed, log)
+            net, teaching = _pretrained(pre, config, seed, device, log)
         else:
-            net, _, teaching = load_siamese(previous.path)
+            net, _, teaching = load_siamese(previous.path, device)
         sides = successful_side_images(trials.path)
         if len(sides):
             net.train()
@@ -170,7 +186,7 @@ def train_sn(
         kind="checkpoint",
         name=SN,
         inputs=inputs,
-        config=config.to_dict(),
+        config=config.to_dict() | device_facts(device),
         seed=seed,
         build=build,
         redo=redo,
@@ -179,7 +195,7 @@ def train_sn(
 
 
 def _pretrained(
-    pre: PresampleSet, config: SiameseConfig, seed: int, log: Callable[[str], None]
+    pre: PresampleSet, config: SiameseConfig, seed: int, device: str, log: Callable[[str], None]
 ) -> tuple[SiameseNet, TeachingSignal]:
     """Algorithm 1, line 1: calibrate the teaching signal and pre-train on the pre-samples."""
     teaching = calibrate(pre.images[pre.optimal], pre.images[~pre.optimal], config.pixel_threshold)
@@ -187,7 +203,8 @@ def _pretrained(
         f"score: teaching signal count threshold {teaching.count_threshold:.0f} px "
         f"(balanced accuracy {teaching.balanced_accuracy:.2f} on the pre-samples)"
     )
-    net = SiameseNet(config, seed=derive_seed(seed, "sn-init"))
+    # Initialised on the CPU from its seed, then moved: the same start on every device.
+    net = SiameseNet(config, seed=derive_seed(seed, "sn-init")).to(device)
     net.train()
     pretrain(net, pre.images, pre.optimal, config, derive_seed(seed, "sn-pretrain"))
     return net, teaching
@@ -209,12 +226,13 @@ def write_scores(
     stage: str,
     redo: bool,
     log: Callable[[str], None],
+    device: str = "cpu",
 ) -> StageResult:
     """A trials version with S (Eq. 6) and y of the successful trials; failures keep S=0, y=-1."""
 
     @torch_threads()
     def build(out_dir: Path) -> None:
-        net, config, teaching = load_siamese(sn.path)
+        net, config, teaching = load_siamese(sn.path, device)
         pre = load_presample_set(presamples)
         table = read_trial_table(trials.path)
         S = table["grasp.score"].astype(np.float64).copy()
@@ -237,7 +255,7 @@ def write_scores(
         kind="dataset",
         name=TRIALS,
         inputs=[trials, presamples, sn],
-        config={"only_unscored": only_unscored},
+        config={"only_unscored": only_unscored} | device_facts(device),
         seed=None,
         build=build,
         redo=redo,

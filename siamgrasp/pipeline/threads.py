@@ -17,3 +17,8 @@ def torch_threads(count: int = STAGE_THREADS) -> Iterator[None]:
         yield
     finally:
         torch.set_num_threads(before)
+
+
+def pin_process_threads() -> None:
+    """At the start of a process that trains or scores (a run, a spawned worker)."""
+    torch.set_num_threads(STAGE_THREADS)

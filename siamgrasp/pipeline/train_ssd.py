@@ -13,10 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from siamgrasp.config_checks import positive
+from siamgrasp.config_checks import positive, require
 from siamgrasp.datasets import RunStore, VersionInfo, read_top_images, read_trial_table
 from siamgrasp.datasets.records import LABEL_UNSCORED
 from siamgrasp.errors import DatasetError
+from siamgrasp.models.device import device_facts
 from siamgrasp.models.ssd import GraspSample, GraspSSD, SSDConfig, SSDTrainer, build_ssd
 from siamgrasp.models.ssd.checkpoint import load_optimizer_state, load_ssd_with_extra, save_ssd
 from siamgrasp.pipeline.collect import TRIALS
@@ -40,6 +41,12 @@ class TrainSSDConfig:
     def __post_init__(self) -> None:
         positive("TrainSSDConfig", "iterations", self.iterations)
         positive("TrainSSDConfig", "torch_threads", self.torch_threads)
+        # The method decides Eq. 1-2's switches (detector_config): set `baseline`, not these.
+        require(
+            self.ssd.potential_alpha and self.ssd.use_score_weight,
+            "ssd.potential_alpha and ssd.use_score_weight follow the method: set baseline "
+            "(train-ssd) or method (run) instead",
+        )
 
     def detector_config(self) -> SSDConfig:
         """The SSD config with Eq. 1-2's feedback switched by the method.
@@ -83,6 +90,7 @@ def train_ssd(
     trials: VersionInfo | None = None,
     previous: VersionInfo | None = None,
     redo: bool = False,
+    device: str = "cpu",
     log: Callable[[str], None] = print,
 ) -> StageResult:
     """Train on `trials` (default: the latest trials version) and publish an `ssd` checkpoint.
@@ -99,7 +107,7 @@ def train_ssd(
     def build(out_dir: Path) -> None:
         samples = training_samples(trials, config.baseline)
         with torch_threads(config.torch_threads):
-            model, done = _starting_model(previous, cfg, seed)
+            model, done = _starting_model(previous, cfg, seed, device)
             state = load_optimizer_state(previous.path) if previous is not None else None
             trainer = SSDTrainer(model, cfg, derive_seed(seed, "ssd-train", done), state)
             history = trainer.train(samples, config.iterations)
@@ -122,7 +130,7 @@ def train_ssd(
         kind="checkpoint",
         name=SSD,
         inputs=inputs,
-        config=config_dict(config),
+        config=config_dict(config) | device_facts(device),
         seed=seed,
         build=build,
         redo=redo,
@@ -131,12 +139,13 @@ def train_ssd(
 
 
 def _starting_model(
-    previous: VersionInfo | None, cfg: SSDConfig, seed: int
+    previous: VersionInfo | None, cfg: SSDConfig, seed: int, device: str
 ) -> tuple[GraspSSD, int]:
     """(model, iterations already trained): the previous checkpoint, or a fresh seeded one."""
     if previous is None:
-        return build_ssd(cfg, seed=derive_seed(seed, "ssd-init")), 0
-    model, old_cfg, extra = load_ssd_with_extra(previous.path)
+        # Initialised on the CPU from its seed, then moved: the same start on every device.
+        return build_ssd(cfg, seed=derive_seed(seed, "ssd-init")).to(device), 0
+    model, old_cfg, extra = load_ssd_with_extra(previous.path, device)
     if not cfg.same_architecture(old_cfg):
         raise DatasetError(f"{previous.ref} has another SSD architecture than the one requested")
     model.train()

@@ -14,7 +14,7 @@ import pytest
 from siamgrasp.cli import main
 from siamgrasp.datasets import RunStore, TrialJournal, content_hash, read_trials
 
-COLLECT = ["collect", "--episodes", "2", "--n-obj", "2", "--max-attempts", "12"]
+COLLECT = ["collect", "--episodes", "2", "--n_obj", "2", "--max_attempts", "12"]
 
 
 def cli(*args: str) -> int:
@@ -80,7 +80,7 @@ def test_collect_appends_to_the_latest_version(collected: Path, tmp_path: Path, 
     root = tmp_path / "append"
     assert cli(*COLLECT, "--root", str(root), "--seed", "3") == 0
     assert (
-        cli("collect", "--episodes", "1", "--n-obj", "1", "--root", str(root), "--seed", "5") == 0
+        cli("collect", "--episodes", "1", "--n_obj", "1", "--root", str(root), "--seed", "5") == 0
     )
     listed = versions_json(root, capsys)
     assert [(v["name"], v["version"]) for v in listed] == [("trials", 1), ("trials", 2)]
@@ -93,7 +93,7 @@ def test_collect_appends_to_the_latest_version(collected: Path, tmp_path: Path, 
 
 
 def test_sigkill_mid_collection_then_rerun_loses_nothing(tmp_path: Path) -> None:
-    args = ["collect", "--episodes", "3", "--n-obj", "3", "--max-attempts", "15", "--seed", "8"]
+    args = ["collect", "--episodes", "3", "--n_obj", "3", "--max_attempts", "15", "--seed", "8"]
     killed, clean = tmp_path / "killed", tmp_path / "clean"
     child = subprocess.Popen(
         [sys.executable, "-m", "siamgrasp.cli", *args, "--root", str(killed)],
@@ -153,8 +153,8 @@ def test_truncated_base_parquet_names_the_file(tmp_path: Path, capsys) -> None:
 @pytest.mark.parametrize(
     ("flags", "message"),
     [
-        (["--n-obj", "0"], "n_obj"),
-        (["--object", "teapot"], "teapot"),
+        (["--n_obj", "0"], "n_obj"),
+        (["--world.object", "teapot"], "teapot"),
         (["--episodes", "0"], "episodes"),
     ],
 )
@@ -169,7 +169,7 @@ def test_bad_config_is_a_one_line_error(tmp_path: Path, capsys, flags, message) 
 def test_presample_stage_makes_labelled_side_images(tmp_path: Path) -> None:
     from siamgrasp.datasets import read_presamples
 
-    assert cli("presample", "--root", str(tmp_path), "--seed", "0", "--n-presamples", "6") == 0
+    assert cli("presample", "--root", str(tmp_path), "--seed", "0", "--n_presamples", "6") == 0
     records = read_presamples(RunStore(tmp_path).latest("presamples").path)
     assert [r.optimal for r in records] == [True] * 3 + [False] * 3
     assert all(abs(r.offset_cm) < 1.0 for r in records[:3])

@@ -45,7 +45,7 @@ def cli(*args: str | Path) -> int:
 
 
 def presample_and_collect(root: Path, optimum: str) -> None:
-    assert cli("presample", "--root", root, "--seed", 0, "--optimum", optimum) == 0
+    assert cli("presample", "--root", root, "--seed", 0, "--world.optimum", optimum) == 0
     world = WorldConfig(optimum=optimum)
     config = CollectConfig(
         world=world, policy=RandomPolicyConfig(angle_spread_deg=ANGLE_SPREAD_DEG)
@@ -54,15 +54,8 @@ def presample_and_collect(root: Path, optimum: str) -> None:
 
 
 def score_cli(root: Path) -> int:
-    """`siamgrasp score` with SiameseConfig's defaults (spelled out: the CLI has its own)."""
-    default = SiameseConfig()
-    return cli(
-        "score", "--root", root, "--seed", SCORE_SEED,
-        "--input-size", default.input_size,
-        "--pretrain-steps", default.pretrain_steps,
-        "--train-steps", default.train_steps,
-        "--norm", default.norm,
-    )  # fmt: skip
+    """`siamgrasp score` with SiameseConfig's defaults (the CLI's options are its fields)."""
+    return cli("score", "--root", root, "--seed", SCORE_SEED)
 
 
 def scored_run(root: Path, optimum: str) -> Path:
@@ -192,7 +185,7 @@ def test_score_before_presample_is_a_one_line_error(
 
     assert "run `siamgrasp collect` first" in one_line_error("score", "--root", tmp_path)
     assert "run `siamgrasp collect` first" in one_line_error("rescore", "--root", tmp_path)
-    tiny = ("--episodes", "1", "--n-obj", "1", "--max-attempts", "2")
+    tiny = ("--episodes", "1", "--n_obj", "1", "--max_attempts", "2")
     assert cli("collect", "--root", tmp_path, *tiny) == 0
     before = [v.ref for v in RunStore(tmp_path).versions()]
     assert "run `siamgrasp presample` first" in one_line_error("score", "--root", tmp_path)

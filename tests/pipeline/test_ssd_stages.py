@@ -18,8 +18,8 @@ from siamgrasp.pipeline.proposer import ssd_proposer
 from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
 from siamgrasp.sim import PickingWorld, WorldConfig
 
-COLLECT = ["collect", "--episodes", "2", "--n-obj", "2", "--max-attempts", "10"]
-TRAIN = ["train-ssd", "--baseline", "--iterations", "3"]
+COLLECT = ["collect", "--episodes", "2", "--n_obj", "2", "--max_attempts", "10"]
+TRAIN = ["train-ssd", "--baseline", "true", "--iterations", "3"]
 
 
 def cli(*args: str | Path) -> int:
@@ -113,7 +113,7 @@ def test_proposed_mode_refuses_unscored_trials(trained: Path, capsys) -> None:
 def test_missing_checkpoint_refs_are_one_line_errors(trained: Path, capsys) -> None:
     before = version_refs(trained)
     commands = [
-        ["evaluate", "--ssd", "ssd@9", "--trials-per-setup", "1"],
+        ["evaluate", "--ssd", "ssd@9", "--trials_per_setup", "1"],
         [*TRAIN, "--continue-from", "ssd@9"],
         [*COLLECT, "--ssd", "ssd@9"],
     ]
@@ -132,7 +132,7 @@ def test_evaluate_reports_and_publishes_the_protocol(trained: Path, tmp_path: Pa
     shutil.copytree(trained, root)
     capsys.readouterr()
     assert cli("evaluate", "--root", root, "--ssd", "ssd@1", "--seed", "7",
-               "--trials-per-setup", "2") == 0  # fmt: skip
+               "--trials_per_setup", "2") == 0  # fmt: skip
     figures = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert figures["trials"] == 10
     assert sorted(figures["per_setup"]) == ["1", "2", "3", "4", "5"]
@@ -160,6 +160,18 @@ def test_evaluate_reports_and_publishes_the_protocol(trained: Path, tmp_path: Pa
     assert metrics[-1]["eval"] == version.ref and metrics[-1]["cond1"] == figures["cond1"]
 
 
+def test_evaluation_workers_give_the_trials_of_one_process(trained: Path, tmp_path: Path):
+    """Each trial is its own seeded scene: 2 worker processes publish the same eval version."""
+    hashes = []
+    for workers in (1, 2):
+        root = tmp_path / f"workers{workers}"
+        shutil.copytree(trained, root)
+        assert cli("evaluate", "--root", root, "--ssd", "ssd@1", "--seed", "7",
+                   "--trials_per_setup", "2", "--workers", workers) == 0  # fmt: skip
+        hashes.append(RunStore(root).latest("eval").content_hash)
+    assert hashes[0] == hashes[1]
+
+
 def test_collect_with_an_ssd_tries_its_candidates_first(trained: Path, tmp_path: Path) -> None:
     root = tmp_path / "ssd-collect"
     shutil.copytree(trained, root)
@@ -168,7 +180,7 @@ def test_collect_with_an_ssd_tries_its_candidates_first(trained: Path, tmp_path:
     config = TrainSSDConfig(iterations=2, baseline=True, ssd=SSDConfig(conf_threshold=0.0))
     ssd = train_ssd(store, seed=5, config=config, trials=store.resolve("trials@1"), log=print)
     ref = ssd.version.ref.replace("@v", "@")
-    assert cli("collect", "--episodes", "1", "--n-obj", "2", "--n-trial", "2", "--max-attempts",
+    assert cli("collect", "--episodes", "1", "--n_obj", "2", "--n_trial", "2", "--max_attempts",
                "4", "--fresh", "--ssd", ref, "--root", root, "--seed", "9") == 0  # fmt: skip
     version = store.latest("trials")
     assert any(i["name"] == "ssd" for i in version.inputs)

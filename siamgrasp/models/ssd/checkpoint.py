@@ -67,13 +67,17 @@ def load_optimizer_state(directory: str | Path) -> dict[int, dict[str, torch.Ten
     return state
 
 
-def load_ssd(directory: str | Path) -> tuple[GraspSSD, SSDConfig]:
-    """Rebuild the model of a `save_ssd` checkpoint (eval mode, CPU) and its config."""
-    model, cfg, _ = load_ssd_with_extra(directory)
+def load_ssd(directory: str | Path, device: str = "cpu") -> tuple[GraspSSD, SSDConfig]:
+    """Rebuild the model of a `save_ssd` checkpoint (eval mode, on `device`) and its config.
+
+    Checkpoints hold CPU tensors, so one made on either device loads on either."""
+    model, cfg, _ = load_ssd_with_extra(directory, device)
     return model, cfg
 
 
-def load_ssd_with_extra(directory: str | Path) -> tuple[GraspSSD, SSDConfig, dict[str, Any]]:
+def load_ssd_with_extra(
+    directory: str | Path, device: str = "cpu"
+) -> tuple[GraspSSD, SSDConfig, dict[str, Any]]:
     """As `load_ssd`, plus the checkpoint's `extra` dict."""
     state_dict, config, extra = load_checkpoint(directory)
     if config.get("model") != MODEL_KIND or not isinstance(config.get("ssd"), dict):
@@ -85,5 +89,5 @@ def load_ssd_with_extra(directory: str | Path) -> tuple[GraspSSD, SSDConfig, dic
     model = GraspSSD(cfg)
     check_state_dict_shapes(model.state_dict(), state_dict, str(directory))
     model.load_state_dict(state_dict)
-    model.eval()
+    model.to(device).eval()
     return model, cfg, extra

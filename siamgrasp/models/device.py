@@ -1,0 +1,43 @@
+"""Where the networks run: "cpu", "cuda", or "auto" (cuda when this machine has it).
+
+The CPU is the reference device: every recorded hash was made there, bit-reproducibly for a
+torch thread count. CUDA runs with torch's deterministic algorithms (repeatable on one card and
+software stack), but its float sums differ from the CPU's, so weights, S and therefore every
+later version's hash differ between devices; the stages record a non-CPU device in their
+provenance so that the two are never mixed up.
+"""
+
+import os
+
+import torch
+
+from siamgrasp.config_checks import one_of
+from siamgrasp.errors import ConfigError
+
+DEVICES = ("auto", "cpu", "cuda")
+REFERENCE_DEVICE = "cpu"
+
+
+def resolve_device(name: str) -> str:
+    """ "cpu" or "cuda" for a DEVICES name; ConfigError when cuda is asked for and absent."""
+    one_of("device", "device", name, DEVICES)
+    if name == "auto":
+        name = "cuda" if torch.cuda.is_available() else REFERENCE_DEVICE
+    if name == "cuda":
+        if not torch.cuda.is_available():
+            raise ConfigError("device cuda was asked for, but torch sees no CUDA device here")
+        _deterministic_cuda()
+    return name
+
+
+def device_facts(device: str) -> dict[str, str]:
+    """What a stage adds to its provenance config: nothing on the reference device (so CPU
+    keys are those of every earlier record), the device otherwise."""
+    return {} if device == REFERENCE_DEVICE else {"device": device}
+
+
+def _deterministic_cuda() -> None:
+    # cuBLAS needs a fixed workspace for deterministic matmuls (set before its first call).
+    os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
+    torch.use_deterministic_algorithms(True, warn_only=True)
+    torch.backends.cudnn.benchmark = False

@@ -1,0 +1,68 @@
+"""The generated command-line options: every config field, over a preset, one-line errors."""
+
+import draccus
+import pytest
+
+from siamgrasp.cli import main
+from siamgrasp.cli_config import parse_config
+from siamgrasp.errors import ConfigError
+from siamgrasp.pipeline.collect import CollectConfig
+from siamgrasp.pipeline.run_config import MEDIUM, PRESETS, RunConfig
+
+
+def test_options_override_the_preset_and_keep_the_rest():
+    args = ["--n_env", "10", "--ssd.batch_size", "8", "--world.optimum", "left"]
+    config = parse_config(RunConfig, args, base=MEDIUM)
+    assert (config.n_env, config.ssd.batch_size, config.world.optimum) == (10, 8, "left")
+    assert config.ssd_iterations_per_scene == MEDIUM.ssd_iterations_per_scene
+    assert config.sn.train_steps == MEDIUM.sn.train_steps  # a nested preset value stays
+    assert config.ssd.lr == MEDIUM.ssd.lr
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_a_preset_with_no_options_is_itself(name):
+    # Provenance keys are built from configs: the round trip must not change one.
+    assert parse_config(RunConfig, [], base=PRESETS[name]) == PRESETS[name]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--n_obj", "abc"], "n_obj"),
+        (["--n_obj", "0"], "CollectConfig.n_obj must be > 0"),
+        (["--world.object", "teapot"], "teapot"),
+        (["--policy.angle_spread_deg", "nan"], "angle_spread_deg"),
+        (["--no_such_field", "1"], "unrecognized"),
+    ],
+)
+def test_bad_values_are_one_line_config_errors(args, message):
+    with pytest.raises(ConfigError, match=message) as caught:
+        parse_config(CollectConfig, args)
+    assert "\n" not in str(caught.value)
+
+
+def test_print_config_is_a_config_file_for_the_same_run(tmp_path, capsys):
+    argv = ["run", "--root", str(tmp_path), "--preset", "medium", "--n_env", "7"]
+    assert main([*argv, "--print-config"]) == 0
+    printed = tmp_path / "config.yaml"
+    printed.write_text(capsys.readouterr().out)
+    with printed.open() as stream:
+        loaded = draccus.load(RunConfig, stream)
+    assert loaded == parse_config(RunConfig, ["--n_env", "7"], base=MEDIUM)
+    assert not (tmp_path / "runs").exists() and list(tmp_path.iterdir()) == [printed]
+
+
+def test_help_lists_every_field_with_its_comment(capsys):
+    assert main(["run", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "--ssd.augment.max_rotation_deg" in out and "--world.physics.timestep" in out
+    assert "N_env: scenes of the online loop" in out
+
+
+def test_the_method_is_set_in_one_place(tmp_path, capsys):
+    argv = ["run", "--root", str(tmp_path), "--ssd.potential_alpha", "false"]
+    assert main(argv) == 2
+    assert "set method instead" in capsys.readouterr().err
+    argv = ["compare", "--root", str(tmp_path), "--method", "baseline"]
+    assert main(argv) == 2
+    assert "--objects and --optima" in capsys.readouterr().err
