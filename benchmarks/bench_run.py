@@ -1,9 +1,14 @@
 """Benchmark of the online loop (Algorithm 1): wall time, time per stage, rates, memory.
 
 Runs the `quick` preset twice in the same process tree — `sequential` (the baseline) and
-`pipelined` — in fresh run directories, and checks they produce the same versions. The
-`paper` preset (about an hour or more on 2 cores) runs only with `--paper`; otherwise its
-wall time is estimated from the per-unit costs measured here, and marked as an estimate.
+`pipelined` — in fresh run directories, and checks they produce the same versions. With
+`--paper` it also runs the `paper` preset end to end (about an hour on 2 cores) and records
+`paper: {wall_s, measured, seconds_by_stage, ssd_floor_s, ratio}`: `ssd_floor_s` is the
+paper's 10,000 SSD iterations times one bare SSD training step (forward, backward, Adam on
+one fixed batch, the stage's thread count) timed in the same run, and `ratio = wall_s /
+ssd_floor_s` says how close the loop comes to the one cost it cannot avoid. `sn_step` is
+the SN training step against its own floor: its FLOPs (torch's FlopCounterMode) over this
+core's fp32 GEMM rate.
 
     .venv/bin/python benchmarks/bench_run.py [--out benchmarks/results/bench_run.json] [--paper]
 """
@@ -21,10 +26,20 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
+import numpy as np
+import torch
+from torch.utils.flop_counter import FlopCounterMode
+
 from siamgrasp import __version__
 from siamgrasp.datasets import RunStore, read_trial_table
+from siamgrasp.models.contrastive import contrastive_loss
+from siamgrasp.models.siamese import SiameseNet
+from siamgrasp.models.ssd import build_ssd
+from siamgrasp.models.ssd.training import GraspSample, SSDTrainer, prepare_samples
 from siamgrasp.pipeline.run import run
 from siamgrasp.pipeline.run_config import PAPER, preset
+from siamgrasp.pipeline.threads import STAGE_THREADS
+from siamgrasp.pipeline.train_ssd import TrainSSDConfig
 
 
 def measure(config, seed: int, root: Path) -> dict:
@@ -71,22 +86,88 @@ def peak_memory_mb() -> dict:
     return {"main_process_mb": round(own, 1), "largest_child_mb": round(children, 1)}
 
 
-def paper_estimate(quick: dict, quick_config) -> dict:
-    """Paper-preset wall time from the quick run's per-unit costs (an estimate, not a run)."""
-    per_trial = quick["seconds_by_stage"].get("collect", 0.0) / max(quick["trials"], 1)
-    per_iteration = 1.0 / max(quick["ssd_iterations_per_s"], 1e-9)
-    evals = quick["seconds_by_stage"].get("evaluate", 0.0)
-    n_evals = -(-quick_config.n_env // quick_config.eval_every)
-    per_eval_trial = evals / max(n_evals * 5 * quick_config.eval_trials_per_setup, 1)
-    trials = PAPER.n_env * PAPER.n_obj * 1.5  # ~1.5 attempts per object, as measured in quick
-    sequential = (
-        trials * per_trial
-        + PAPER.n_env * PAPER.ssd_iterations_per_scene * per_iteration
-        + PAPER.n_env * 100 * per_eval_trial
-    )
+def ssd_step_s(config, steps: int = 30) -> float:
+    """Median seconds of one bare SSD training step on one fixed batch (no data pipeline)."""
+    torch.set_num_threads(STAGE_THREADS)
+    cfg = TrainSSDConfig(ssd=config.ssd).detector_config()
+    model = build_ssd(cfg, seed=0)
+    rng = np.random.default_rng(0)
+    side = config.world.image_size
+    samples = [
+        GraspSample(
+            rng.integers(0, 255, (side, side, 3), dtype=np.uint8),
+            np.array([side / 2, side / 2, 40.0, 12.0, 0.3]),
+            0.5,
+            5,
+        )
+        for _ in range(cfg.batch_size)
+    ]
+    trainer = SSDTrainer(model, cfg, seed=0)
+    batch = trainer.draw_batch(prepare_samples(samples, cfg.input_size))
+    times = []
+    for _ in range(steps + 5):
+        started = time.perf_counter()
+        trainer.step(batch)
+        times.append(time.perf_counter() - started)
+    return float(np.median(times[5:]))
+
+
+def sn_step(config, steps: int = 50) -> dict:
+    """The SN training step (batch_pairs pairs at input_size) against its compute floor."""
+    torch.set_num_threads(STAGE_THREADS)
+    cfg = config.sn
+    net = SiameseNet(cfg, seed=0)
+    optimiser = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    x = torch.rand(2 * cfg.batch_pairs, 3, cfg.input_size, cfg.input_size)
+    y = torch.from_numpy((np.arange(cfg.batch_pairs) % 2).astype(np.float32))
+
+    def step() -> None:
+        f1, f2 = net(x[: cfg.batch_pairs], x[cfg.batch_pairs :])
+        total, _ = contrastive_loss(f1, f2, y, cfg.margin)
+        optimiser.zero_grad(set_to_none=True)
+        total.backward()
+        optimiser.step()
+
+    with FlopCounterMode(display=False) as counter:
+        step()
+    times = []
+    for _ in range(steps + 5):
+        started = time.perf_counter()
+        step()
+        times.append(time.perf_counter() - started)
+    step_s = float(np.median(times[5:]))
+    gemm = gemm_flops_per_s()
+    flops = counter.get_total_flops()
     return {
-        "status": "estimated from the quick run's per-unit costs, not run",
-        "sequential_estimate_s": round(sequential),
+        "step_ms": round(1000 * step_s, 2),
+        "gflop_per_step": round(flops / 1e9, 3),
+        "gemm_gflop_per_s": round(gemm / 1e9, 1),
+        "floor_ms": round(1000 * flops / gemm, 2),
+        "settings": {"batch_pairs": cfg.batch_pairs, "input_size": cfg.input_size},
+    }
+
+
+def gemm_flops_per_s(n: int = 512, repeats: int = 20) -> float:
+    """This core's fp32 matrix-multiply rate: the best a dense network can do here."""
+    a, b = torch.rand(n, n), torch.rand(n, n)
+    for _ in range(3):
+        a @ b
+    started = time.perf_counter()
+    for _ in range(repeats):
+        a @ b
+    return 2 * n**3 * repeats / (time.perf_counter() - started)
+
+
+def paper_measured(seed: int, root: Path, floor_step_s: float) -> dict:
+    figures = measure(PAPER, seed, root)
+    iterations = PAPER.n_env * PAPER.ssd_iterations_per_scene
+    floor = floor_step_s * iterations
+    return {
+        **figures,
+        "measured": True,
+        "ssd_step_s": round(floor_step_s, 4),
+        "ssd_floor_s": round(floor, 1),
+        "ratio": round(figures["wall_s"] / floor, 3),
     }
 
 
@@ -115,10 +196,10 @@ def main() -> None:
             "pipelined_speedup": round(sequential["wall_s"] / pipelined["wall_s"], 3),
             "same_versions": sequential["final_hashes"] == pipelined["final_hashes"],
         }
+        results["sn_step"] = sn_step(PAPER)
         if args.paper:
-            results["paper"] = measure(PAPER, args.seed, Path(tmp) / "paper")
-        else:
-            results["paper"] = paper_estimate(sequential, preset("quick"))
+            floor_step = ssd_step_s(PAPER)
+            results["paper"] = paper_measured(args.seed, Path(tmp) / "paper", floor_step)
     results["peak_memory"] = peak_memory_mb()
     results["machine"]["load_average_at_end"] = os.getloadavg()
     args.out.parent.mkdir(parents=True, exist_ok=True)

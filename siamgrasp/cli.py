@@ -349,26 +349,31 @@ def _run_presample(args: argparse.Namespace) -> int:
 
 def _run_collect(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
-    from siamgrasp.pipeline.collect import TRIALS, collect
+    from siamgrasp.pipeline.collect import TRIALS, collect, rerun_of
 
     _required(args, "episodes")
     store = RunStore(args.root)
+    ssd = store.resolve(args.ssd, kind="checkpoint") if args.ssd else None
+    call = {"episodes": args.episodes, "seed": args.seed, "config": args.config, "ssd": ssd}
+    call["device"] = _device(args)
     if args.fresh:
         base = None
-    else:
-        base = store.resolve(args.input) if args.input else store.latest(TRIALS)
-    ssd = store.resolve(args.ssd, kind="checkpoint") if args.ssd else None
-    collect(
-        store,
-        episodes=args.episodes,
-        seed=args.seed,
-        config=args.config,
-        base=base,
-        ssd=ssd,
-        redo=args.redo,
-        device=_device(args),
-    )
+    elif args.input:
+        base = store.resolve(args.input)
+    else:  # appends to the latest version, unless that is this very command's output
+        base = store.latest(TRIALS)
+        if rerun_of(base, **call):
+            if not args.redo:
+                print(f"collect: {base.ref} is this command's output already; nothing to do")
+                return 0
+            base = _trials_input(store, base)  # --redo rebuilds that output from its base
+    collect(store, base=base, redo=args.redo, **call)
     return 0
+
+
+def _trials_input(store, version):
+    refs = [i for i in version.inputs if i["name"] == "trials"]
+    return store.get("trials", int(refs[0]["version"])) if refs else None
 
 
 def _run_score(args: argparse.Namespace) -> int:

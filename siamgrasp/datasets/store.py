@@ -112,6 +112,11 @@ def provenance_key(
     return hashlib.sha256(_canonical(record).encode()).hexdigest()
 
 
+def record_hash(record: dict[str, Any]) -> str:
+    """sha256 of a provenance record (without its own `record_hash`)."""
+    return "sha256:" + hashlib.sha256(_canonical(record).encode()).hexdigest()
+
+
 def _check_kind(kind: str) -> str:
     if kind not in KIND_DIRS:
         raise DatasetError(f"unknown artifact kind {kind!r} (expected 'dataset' or 'checkpoint')")
@@ -235,6 +240,28 @@ class RunStore:
             return latest
         return self.get(name, int(match.group("version")), kind)
 
+    def verify(self, info: VersionInfo) -> None:
+        """DatasetError unless `info`'s files and provenance are as published.
+
+        Checks the record's own hash (an edited provenance.json) and the files' bytes against
+        the files hash recorded at publish (changed or corrupted data). Versions published
+        before those were recorded are checked by their content hash instead (slower)."""
+        record_path = info.path / PROVENANCE
+        record = json.loads(record_path.read_text())
+        stored = record.pop("record_hash", None)
+        if stored is not None and stored != record_hash(record):
+            raise DatasetError(f"{info.ref}: {record_path} was edited after it was published")
+        expected = record.get("files_hash")
+        if expected is not None:
+            found = files_hash(info.path)
+        else:
+            expected = record["content_hash"]
+            found = content_hash(info.path) if info.kind == "dataset" else files_hash(info.path)
+        if found != expected:
+            raise DatasetError(
+                f"{info.ref}: its files changed after it was published ({info.path})"
+            )
+
     def find(self, name: str, provenance_key: str, kind: str | None = None) -> VersionInfo | None:
         """The latest version of `name` made with this provenance key, if any (for reuse)."""
         matches = [v for v in self.versions(name, kind) if v.provenance_key == provenance_key]
@@ -315,13 +342,15 @@ class RunStore:
             raise DatasetError(f"{tmp} is not a staging directory of {self.root}")
         content = content_hash(tmp) if kind == "dataset" else files_hash(tmp)
         record = self._provenance_record(kind, name, provenance, content)
+        record["files_hash"] = files_hash(tmp)  # what `verify` checks cheaply on every read
         parent = self._kind_dir(kind) / name
         parent.mkdir(parents=True, exist_ok=True)
         existing = [v for v, _ in self._version_dirs_in(parent)]
         version = (max(existing) if existing else 0) + 1
         for _ in range(1000):
             target = parent / f"v{version:04d}"
-            self._write_provenance(tmp, {**record, "version": version})
+            numbered = {**record, "version": version}
+            self._write_provenance(tmp, {**numbered, "record_hash": record_hash(numbered)})
             if self._try_rename(tmp, target):
                 fsync_dir(parent)
                 return self._load(kind, name, version, target)

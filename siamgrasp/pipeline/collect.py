@@ -14,7 +14,14 @@ from pathlib import Path
 import numpy as np
 
 from siamgrasp.config_checks import positive, require
-from siamgrasp.datasets import RunStore, TrialJournal, VersionInfo, read_trial_table, write_trials
+from siamgrasp.datasets import (
+    RunStore,
+    TrialJournal,
+    VersionInfo,
+    input_ref,
+    read_trial_table,
+    write_trials,
+)
 from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, SimTruth, TrialRecord
 from siamgrasp.errors import DatasetError, PhysicsFault
 from siamgrasp.models.device import device_facts
@@ -68,7 +75,7 @@ def collect(
     `device` runs the SSD proposing candidates (recorded in provenance unless the CPU)."""
     positive("collect", "episodes", episodes)
     inputs = [v for v in (base, ssd) if v is not None]
-    cfg = {"episodes": episodes, **config_dict(config), **device_facts(device)}
+    cfg = _stage_config(episodes, config, device)
     first_scene = _episode_count(base)
     journal = TrialJournal(
         store.root / "journal" / f"collect-{provenance_key('collect', inputs, cfg, seed)[:16]}"
@@ -105,6 +112,33 @@ def collect(
     )
     journal.remove()  # the published version now holds every journaled trial
     return result
+
+
+def _stage_config(episodes: int, config: CollectConfig, device: str) -> dict:
+    return {"episodes": episodes, **config_dict(config), **device_facts(device)}
+
+
+def rerun_of(
+    latest: VersionInfo | None,
+    *,
+    episodes: int,
+    seed: int,
+    config: CollectConfig,
+    ssd: VersionInfo | None = None,
+    device: str = "cpu",
+) -> bool:
+    """Whether `latest` is what this very collect call published (it appends to the latest
+    version): then running it again is a no-op, whether a crash came before or after its
+    publish. Its config, seed and SSD are in the version's provenance."""
+    if latest is None or latest.stage != "collect":
+        return False
+    ssd_inputs = [i for i in latest.inputs if i["name"] != TRIALS]
+    wanted = [input_ref(ssd)] if ssd is not None else []
+    return (
+        latest.seed == seed
+        and latest.config == config_dict(_stage_config(episodes, config, device))
+        and ssd_inputs == wanted
+    )
 
 
 def _collect_scene(

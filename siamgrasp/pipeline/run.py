@@ -25,9 +25,9 @@ from tqdm import tqdm
 from siamgrasp.datasets import RunStore, VersionInfo
 from siamgrasp.datasets.metrics import append_events
 from siamgrasp.models.device import resolve_device
-from siamgrasp.pipeline.collect import CollectConfig, collect, scene_summary
-from siamgrasp.pipeline.evaluate import EvaluateConfig, eval_event, evaluate
-from siamgrasp.pipeline.presample import PresampleConfig, presample
+from siamgrasp.pipeline.collect import collect, scene_summary
+from siamgrasp.pipeline.evaluate import eval_event, evaluate
+from siamgrasp.pipeline.presample import presample
 from siamgrasp.pipeline.run_config import RunConfig
 from siamgrasp.pipeline.score import train_sn, write_scores
 from siamgrasp.pipeline.stage import StageResult
@@ -72,7 +72,7 @@ def run(
             store,
             seed=seed,
             log=log,
-            config=PresampleConfig(n_presamples=config.n_presamples, world=config.world),
+            config=config.presample_config(),
         ).version
     )
     scenes = tqdm(range(config.n_env), desc=f"run ({config.method})", unit="scene")
@@ -110,13 +110,7 @@ def _collect_scene(
 ) -> None:
     """Lines 4-20 for scene n: trials with C[n-2], then (proposed) the SN's scores."""
     ssd = state.checkpoints[n - 2] if n >= 2 else None
-    cfg = CollectConfig(
-        n_obj=config.n_obj,
-        n_trial=config.n_trial,
-        max_attempts=config.max_attempts,
-        world=config.world,
-        policy=config.policy,
-    )
+    cfg = config.collect_config()
     trials = state.timed(
         collect(
             store,
@@ -168,9 +162,7 @@ def _collect_scene(
 def _ssd_job(store: RunStore, config: RunConfig, state: RunState, seed: int) -> "_SSDJob":
     """C[m] = train-ssd(C[m-1], the trials so far): runnable here or in the trainer process."""
     previous = state.checkpoints[-1] if state.checkpoints else None
-    train = TrainSSDConfig(
-        iterations=config.ssd_iterations_per_scene, baseline=config.baseline, ssd=config.ssd
-    )
+    train = config.train_ssd_config()
     return _SSDJob(store.root, train, state.trials, previous, seed, config.device)
 
 
@@ -213,11 +205,7 @@ def _finish_training(
         }
     )
     if (m + 1) % config.eval_every == 0 or m + 1 == config.n_env:
-        eval_cfg = EvaluateConfig(
-            trials_per_setup=config.eval_trials_per_setup,
-            max_objects=config.world.max_objects,
-            world=config.world,
-        )
+        eval_cfg = config.evaluate_config()
         result, figures = evaluate(
             store,
             ssd=checkpoint,

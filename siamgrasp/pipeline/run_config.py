@@ -7,7 +7,11 @@ from siamgrasp.config_checks import one_of, positive, require
 from siamgrasp.models.device import DEVICES
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.models.ssd import SSDConfig
+from siamgrasp.pipeline.collect import CollectConfig
+from siamgrasp.pipeline.evaluate import EvaluateConfig
+from siamgrasp.pipeline.presample import PresampleConfig
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
+from siamgrasp.pipeline.train_ssd import TrainSSDConfig
 from siamgrasp.sim import WorldConfig
 
 METHODS = ("proposed", "baseline")
@@ -70,6 +74,32 @@ class RunConfig:
     @property
     def baseline(self) -> bool:
         return self.method == "baseline"
+
+    # The stage configs of one run, derived here and nowhere else.
+    def presample_config(self) -> PresampleConfig:
+        return PresampleConfig(n_presamples=self.n_presamples, world=self.world)
+
+    def collect_config(self) -> CollectConfig:
+        return CollectConfig(
+            n_obj=self.n_obj,
+            n_trial=self.n_trial,
+            max_attempts=self.max_attempts,
+            world=self.world,
+            policy=self.policy,
+        )
+
+    def train_ssd_config(self) -> TrainSSDConfig:
+        """One scene's SSD training; the method decides Eq. 1-2's feedback (`baseline`)."""
+        return TrainSSDConfig(
+            iterations=self.ssd_iterations_per_scene, baseline=self.baseline, ssd=self.ssd
+        )
+
+    def evaluate_config(self) -> EvaluateConfig:
+        return EvaluateConfig(
+            trials_per_setup=self.eval_trials_per_setup,
+            max_objects=self.world.max_objects,
+            world=self.world,
+        )
 
 
 PAPER = RunConfig()  # Algorithm 1's parameters: 30 pre-samples, N_env 50, N_trial 5, N_obj 5

@@ -46,7 +46,12 @@ def run_stage(
     redo: bool = False,
     log: Callable[[str], None] = print,
 ) -> StageResult:
-    """Build `name` from `inputs` into a new version unless an identical run already exists."""
+    """Build `name` from `inputs` into a new version unless an identical run already exists.
+
+    Every input is verified first (its files and provenance as published), so that nothing is
+    built on, or reused for, a version changed after the fact."""
+    for version in inputs:
+        store.verify(version)
     key = provenance_key(stage, inputs, config, seed)
     existing = store.find(name, key)
     if existing is not None and not redo:

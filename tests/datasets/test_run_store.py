@@ -156,3 +156,46 @@ def test_a_corrupt_provenance_record_is_a_one_line_error(store: RunStore) -> Non
     with pytest.raises(DatasetError) as error:
         store.versions()
     assert str(record) in str(error.value) and "\n" not in str(error.value)
+
+
+def _edit(path: Path, change) -> None:
+    path.chmod(0o644)
+    path.write_bytes(change(path.read_bytes()))
+
+
+def test_verify_passes_a_version_as_published(store: RunStore) -> None:
+    version = publish_trials(store, seed=1)
+    store.verify(version)
+    record = json.loads((version.path / "provenance.json").read_text())
+    assert record["files_hash"] == files_hash(version.path)
+
+
+def test_verify_finds_an_edited_provenance_record(store: RunStore) -> None:
+    version = publish_trials(store, seed=1)
+    record = version.path / "provenance.json"
+    fake = "sha256:" + "0" * 64
+    _edit(record, lambda text: text.replace(version.content_hash.encode(), fake.encode()))
+    with pytest.raises(DatasetError, match="edited after it was published"):
+        store.verify(store.latest("trials"))
+
+
+def test_verify_finds_changed_data(store: RunStore) -> None:
+    version = publish_trials(store, seed=1)
+    data = sorted((version.path / "data").rglob("*.parquet"))[0]
+    _edit(data, lambda blob: blob[:-1] + bytes([blob[-1] ^ 1]))
+    with pytest.raises(DatasetError, match="files changed after it was published"):
+        store.verify(version)
+
+
+def test_verify_checks_an_older_record_by_its_content_hash(store: RunStore) -> None:
+    # Records published before files_hash / record_hash existed: the content hash decides.
+    version = publish_trials(store, seed=1)
+    record = version.path / "provenance.json"
+    old = json.loads(record.read_text())
+    del old["files_hash"], old["record_hash"]
+    _edit(record, lambda _: json.dumps(old).encode())
+    store.verify(version)
+    old["content_hash"] = "sha256:" + "1" * 64
+    _edit(record, lambda _: json.dumps(old).encode())
+    with pytest.raises(DatasetError, match="files changed"):
+        store.verify(store.latest("trials"))

@@ -180,3 +180,19 @@ def test_presample_stage_makes_labelled_side_images(tmp_path: Path) -> None:
 def test_versions_of_a_missing_run_directory_is_an_error(tmp_path: Path, capsys) -> None:
     assert cli("versions", "--root", str(tmp_path / "nowhere")) == 2
     assert "no run directory" in capsys.readouterr().err
+
+
+def test_rerunning_a_completed_collect_is_a_no_op(tmp_path: Path, capsys) -> None:
+    """A crash just after the publish looks like success to nobody: the re-run must not
+    append a second set of scenes (issue 13)."""
+    args = [*COLLECT, "--root", str(tmp_path), "--seed", "3"]
+    assert cli(*args) == 0
+    first = RunStore(tmp_path).latest("trials")
+    capsys.readouterr()
+    assert cli(*args) == 0
+    assert "nothing to do" in capsys.readouterr().out
+    assert [v.ref for v in RunStore(tmp_path).versions()] == [first.ref]
+    assert cli(*args, "--redo") == 0  # rebuilt from the same base: the same content
+    assert RunStore(tmp_path).latest("trials").content_hash == first.content_hash
+    assert cli(*args[:-1], "4") == 0  # another seed appends
+    assert len(read_trials(RunStore(tmp_path).latest("trials").path)) > len(read_trials(first.path))

@@ -1,0 +1,129 @@
+"""Does the SN's input size limit how well S resolves the optimum off centre? (issue 10)
+
+For the cylinder's centre, left and right designs: pre-samples, then random-policy trials at
+the loop's own angle spread (RandomPolicyConfig's default), then the `score` stage from the
+pre-trained SN at several `SiameseConfig.input_size` values, all on the same trials (one
+content hash per design). Per size: Spearman of S against the position error and ROC AUC of
+"within 1 cm" over the successful trials, the mean S per band of position error, and the
+score stage's wall time. The input size is the one setting that changes between rows.
+
+    .venv/bin/python benchmarks/bench_sn_resolution.py [--sizes 32,64] [--scenes 30]
+"""
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+from siamgrasp.datasets import RunStore, read_trial_table
+from siamgrasp.models.grasp_score import ranking_figures
+from siamgrasp.models.siamese import SiameseConfig
+from siamgrasp.pipeline.collect import CollectConfig, collect
+from siamgrasp.pipeline.presample import PresampleConfig, presample
+from siamgrasp.pipeline.score import score
+from siamgrasp.pipeline.threads import pin_process_threads
+from siamgrasp.sim import WorldConfig
+
+BANDS_CM = ((0.0, 1.0), (1.0, 2.0), (2.0, 4.0), (4.0, 100.0))
+SEEDS = {"presample": 0, "collect": 1, "score": 0}
+
+
+def design_figures(root: Path, design: str, sizes: list[int], scenes: int) -> dict:
+    store = RunStore(root)
+    quiet = lambda _line: None  # noqa: E731
+    world = WorldConfig(optimum=design)
+    presample(store, seed=SEEDS["presample"], config=PresampleConfig(world=world), log=quiet)
+    trials = collect(
+        store,
+        episodes=scenes,
+        seed=SEEDS["collect"],
+        config=CollectConfig(world=world),
+        log=quiet,
+    ).version
+    out = {"trials": trials.ref, "trials_content_hash": trials.content_hash}
+    for size in sizes:
+        config = dataclasses.replace(SiameseConfig(), input_size=size)
+        started = time.perf_counter()
+        _, scored = score(
+            store,
+            seed=SEEDS["score"],
+            config=config,
+            trials=trials,
+            continue_latest=False,
+            log=quiet,
+        )
+        out[f"input_size_{size}"] = {
+            **s_figures(scored.version.path),
+            "score_stage_s": round(time.perf_counter() - started, 1),
+        }
+    return out
+
+
+def s_figures(trials: Path) -> dict:
+    table = read_trial_table(trials)
+    ok = table["grasp.success"].astype(bool)
+    S = table["grasp.score"][ok].astype(np.float64)
+    error = table["sim.position_error_cm"][ok].astype(np.float64)
+    bands = {}
+    for low, high in BANDS_CM:
+        inside = (error >= low) & (error < high)
+        bands[f"{low:g}-{high:g} cm"] = {
+            "n": int(inside.sum()),
+            "mean_S": float(S[inside].mean()) if inside.any() else None,
+        }
+    return {
+        "n_successes": int(ok.sum()),
+        **ranking_figures(S, error, error < 1.0),
+        "mean_S_by_position_error": bands,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", default="32,64")
+    parser.add_argument("--scenes", type=int, default=30)
+    parser.add_argument("--designs", default="center,left,right")
+    parser.add_argument(
+        "--out", type=Path, default=Path("benchmarks/results/bench_sn_resolution.json")
+    )
+    args = parser.parse_args()
+    pin_process_threads()
+    sizes = [int(s) for s in args.sizes.split(",")]
+    record = {
+        "machine": {
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            "load_average_at_start": os.getloadavg(),
+        },
+        "settings": {
+            "scenes": args.scenes,
+            "objects_per_scene": CollectConfig().n_obj,
+            "policy_angle_spread_deg": CollectConfig().policy.angle_spread_deg,
+            "sn": SiameseConfig().to_dict(),
+            "sizes": sizes,
+            "seeds": SEEDS,
+        },
+        "designs": {},
+    }
+    with tempfile.TemporaryDirectory(prefix="bench-sn-resolution-") as work:
+        for design in args.designs.split(","):
+            record["designs"][design] = design_figures(
+                Path(work) / design, design, sizes, args.scenes
+            )
+            print(design, json.dumps(record["designs"][design], indent=1), flush=True)
+    record["machine"]["load_average_at_end"] = os.getloadavg()
+    args.out.write_text(json.dumps(record, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
