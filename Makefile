@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 	@PY=$$(scripts/find_python.sh) || exit 1; \
 	  [ -x $(VENV)/bin/python ] || $$PY -m venv $(VENV)
 	$(VENV)/bin/python -m pip install --quiet --upgrade pip
-	$(VENV)/bin/python -m pip install --quiet -e '.[dev]'
+	$(VENV)/bin/python -m pip install --quiet -e '.[dev,ray]'
 	@touch $(STAMP)
 
 run: $(STAMP)

@@ -24,7 +24,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 from bench_ladder import LadderSettings, run_rung
 
-from siamgrasp.pipeline.compare import _one_run
+from siamgrasp.pipeline.executors import run_job
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.run_config import MEDIUM
 from siamgrasp.sim import WorldConfig
@@ -44,7 +44,7 @@ def compare_job(
     if spread_deg is not None:  # the random policy's angle spread (d_rand), an ablation
         config = dataclasses.replace(config, policy=RandomPolicyConfig(angle_spread_deg=spread_deg))
     started = time.perf_counter()
-    _one_run(root / f"cylinder-{optimum}" / method / f"seed{seed}", config, seed)
+    run_job(root / f"cylinder-{optimum}" / method / f"seed{seed}", config, seed)
     return {"wall_s": round(time.perf_counter() - started, 1)}
 
 

@@ -265,6 +265,17 @@ def _add_compare(commands: argparse._SubParsersAction) -> None:
     sub.add_argument(
         "--workers", type=int, default=1, help="runs at once, one process and core each"
     )
+    sub.add_argument(
+        "--executor",
+        default="local",
+        choices=("local", "ray"),  # pipeline.executors.EXECUTORS, without importing it
+        help="local: worker processes here (default); ray: one Ray task per run",
+    )
+    sub.add_argument(
+        "--ray-address",
+        default=None,
+        help="Ray cluster to join (default: start a local one of --workers CPUs)",
+    )
     sub.set_defaults(handler=_run_compare)
 
 
@@ -487,6 +498,8 @@ def _run_compare(args: argparse.Namespace) -> int:
         designs=parse_designs(args.objects, args.optima),
         seeds=range(args.seeds),
         workers=args.workers,
+        executor=args.executor,
+        ray_address=args.ray_address,
     )
     print(json.dumps(summary, sort_keys=True))
     return 0

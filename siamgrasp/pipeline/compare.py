@@ -7,16 +7,13 @@ are gathered from the runs' evaluation events.
 
 import dataclasses
 import json
-import multiprocessing
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from siamgrasp.config_checks import positive
-from siamgrasp.datasets.lock import writer_lock
-from siamgrasp.pipeline.run import run
+from tqdm import tqdm
+
+from siamgrasp.pipeline.executors import run_jobs
 from siamgrasp.pipeline.run_config import METHODS, RunConfig
-from siamgrasp.pipeline.threads import pin_process_threads
 from siamgrasp.sim import WorldConfig
 from siamgrasp.statistics import t_interval, wilson_interval
 from siamgrasp.viz.figures import figure4
@@ -43,15 +40,20 @@ def compare(
     seeds: Sequence[int],
     methods: Sequence[str] = METHODS,
     workers: int = 1,
+    executor: str = "local",
+    ray_address: str | None = None,
     log: Callable[[str], None] = print,
 ) -> dict:
     """Run every design x method x seed; write Table II, Fig. 4 and a JSON summary under root.
 
-    `workers` > 1 runs that many runs at once in worker processes, each with the sequential
-    schedule (one core per run; the schedules give identical versions), so the figures are
-    the same as with one worker.
+    The runs go to `executor` (`executors.py`): "local" runs `workers` at once in worker
+    processes, "ray" submits each as a Ray task (to the cluster at `ray_address`, else a local
+    one of `workers` CPUs). With more than one run at a time each run uses the sequential
+    schedule (one core per run; the schedules give identical versions). Finished runs are
+    found by their provenance and resumed runs end as uninterrupted ones, so the figures are
+    the same for every executor and worker count.
     """
-    positive("compare", "workers", workers)
+    parallel = workers > 1 or executor != "local"
     jobs = []
     for obj, optimum in designs:
         for method in methods:
@@ -59,29 +61,29 @@ def compare(
                 config = dataclasses.replace(
                     base,
                     method=method,
-                    schedule=base.schedule if workers == 1 else "sequential",
+                    schedule="sequential" if parallel else base.schedule,
                     world=dataclasses.replace(base.world, object=obj, optimum=optimum),
                 )
-                jobs.append((root / f"{obj}-{optimum}" / method / f"seed{seed}", config, seed))
-    events = []
-    if workers == 1:
-        for path, config, seed in jobs:
-            log(f"compare: {path.relative_to(root)}")
-            events.extend(_one_run(path, config, seed))
-    else:
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=context) as pool:
-            futures = [pool.submit(_one_run, *job) for job in jobs]
-            for (path, _, _), future in zip(jobs, futures, strict=True):
-                events.extend(future.result())  # in job order: the same events as one worker
-                log(f"compare: {path.relative_to(root)} done")
-    return write_comparison(root, events)
+                jobs.append((root / run_name(obj, optimum, method, seed), config, seed))
+    bar = tqdm(total=len(jobs), desc=f"compare ({executor})", unit="run")
+
+    def done(index: int, events: list[dict]) -> None:
+        final = [e for e in events if e.get("event") == "eval"][-1:]
+        bar.update(1)
+        bar.set_postfix(
+            run=jobs[index][0].relative_to(root), cond1=final[0]["cond1"] if final else "-"
+        )
+
+    results = run_jobs(
+        jobs, executor=executor, workers=workers, ray_address=ray_address, on_done=done
+    )
+    bar.close()
+    return write_comparison(root, [event for events in results for event in events])
 
 
-def _one_run(path: Path, config: RunConfig, seed: int) -> list[dict]:
-    pin_process_threads()
-    with writer_lock(path, log=lambda _line: None):
-        return run(path, config, seed=seed, log=lambda _line: None).events
+def run_name(obj: str, optimum: str, method: str, seed: int) -> str:
+    """A run's directory under the sweep's root, which names it in the summary."""
+    return f"{obj}-{optimum}/{method}/seed{seed}"
 
 
 def write_comparison(root: Path, events: list[dict]) -> dict:
@@ -109,6 +111,7 @@ def summarise(events: list[dict]) -> dict:
     for (obj, optimum, method, _), event in sorted(final.items()):
         entry = summary.setdefault(f"{obj}-{optimum}", {}).setdefault(method, {"runs": []})
         run_figures = {k: event.get(k) for k in ("seed", "ssd_iterations", "trials", *FIGURES)}
+        run_figures["run"] = run_name(obj, optimum, method, event["seed"])
         run_figures["cond1_wilson95"] = wilson_interval(
             round(event["cond1"] * event["trials"]), event["trials"]
         )
