@@ -9,11 +9,13 @@ with status 2, leaving no half-written version behind (stages publish atomically
 """
 
 import argparse
+import contextlib
 import json
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from siamgrasp import __version__
 from siamgrasp.errors import ConfigError, DatasetError, SiamgraspError
 
 Handler = Callable[[argparse.Namespace], int]
@@ -40,14 +42,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.print_config:
                 import draccus
 
-                draccus.dump(args.config, sys.stdout)
+                draccus.dump(args.config, sys.stdout)  # the result: stdout
                 return 0
-        if getattr(args, "writes", False):
-            from siamgrasp.datasets.lock import writer_lock
+        # The result (JSON, a listing, a path) is stdout; every log line goes to stderr, so
+        # `siamgrasp evaluate ... | python -c 'import json, sys; json.load(sys.stdin)'` works.
+        args.result = _printer(sys.stdout)
+        with contextlib.redirect_stdout(sys.stderr):
+            if getattr(args, "writes", False):
+                from siamgrasp.datasets.lock import writer_lock
 
-            with writer_lock(args.root, wait=not args.no_wait, log=_stderr):
-                return int(args.handler(args))
-        return int(args.handler(args))
+                with writer_lock(args.root, wait=not args.no_wait, log=_stderr):
+                    return int(args.handler(args))
+            return int(args.handler(args))
     except SiamgraspError as error:
         print(f"siamgrasp {args.command}: error: {error}", file=sys.stderr)
         return 2
@@ -61,6 +67,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 130
+
+
+def _printer(stream) -> Callable[[str], None]:
+    return lambda text: print(text, file=stream, flush=True)
 
 
 def _stderr(line: str) -> None:
@@ -86,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Online self-supervised grasp learning (SSD + Siamese networks) "
         "on versioned LeRobot datasets.",
     )
+    parser.add_argument("--version", action="version", version=f"siamgrasp {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_presample(commands)
     _add_collect(commands)
@@ -459,7 +470,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         append_metrics(
             store, eval_event(ssd, result.version, args.seed, args.config.world, figures)
         )
-    print(json.dumps(figures, sort_keys=True))
+    args.result(json.dumps(figures, sort_keys=True))
     return 0
 
 
@@ -470,11 +481,11 @@ def _run_versions(args: argparse.Namespace) -> int:
         raise DatasetError(f"no run directory at {args.root}")
     for version in RunStore(args.root).versions():
         if args.json:
-            print(json.dumps(version.to_json(), sort_keys=True))
+            args.result(json.dumps(version.to_json(), sort_keys=True))
         else:
             inputs = ", ".join(f"{i['name']}@v{i['version']}" for i in version.inputs) or "-"
             short_hash = version.content_hash.removeprefix("sha256:")[:12]
-            print(
+            args.result(
                 f"{version.name}@v{version.version}  {version.stage:<10} {short_hash}  "
                 f"inputs: {inputs}  {version.path}"
             )
@@ -501,7 +512,7 @@ def _run_compare(args: argparse.Namespace) -> int:
         executor=args.executor,
         ray_address=args.ray_address,
     )
-    print(json.dumps(summary, sort_keys=True))
+    args.result(json.dumps(summary, sort_keys=True))
     return 0
 
 
@@ -509,14 +520,14 @@ def _run_viz(args: argparse.Namespace) -> int:
     from siamgrasp.viz import write_recording
 
     out = args.out or args.root / "run.rrd"
-    print(f"viz: wrote {write_recording(args.root, out, spawn=args.spawn, serve=args.serve)}")
+    args.result(str(write_recording(args.root, out, spawn=args.spawn, serve=args.serve)))
     return 0
 
 
 def _run_report(args: argparse.Namespace) -> int:
     from siamgrasp.viz import write_report
 
-    print(f"report: wrote {write_report(args.root, args.out)}")
+    args.result(str(write_report(args.root, args.out)))
     return 0
 
 

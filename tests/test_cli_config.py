@@ -1,5 +1,7 @@
 """The generated command-line options: every config field, over a preset, one-line errors."""
 
+import json
+
 import draccus
 import pytest
 
@@ -66,3 +68,14 @@ def test_the_method_is_set_in_one_place(tmp_path, capsys):
     argv = ["compare", "--root", str(tmp_path), "--method", "baseline"]
     assert main(argv) == 2
     assert "--objects and --optima" in capsys.readouterr().err
+
+
+def test_stdout_holds_only_the_result(tmp_path, capsys):
+    assert main(["collect", "--root", str(tmp_path), "--episodes", "1", "--n_obj", "1",
+                 "--max_attempts", "1"]) == 0  # fmt: skip
+    logged = capsys.readouterr()
+    assert logged.out == "" and "collect: wrote trials@v1" in logged.err
+    assert main(["versions", "--root", str(tmp_path), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["name"] == "trials"  # one JSON object per line
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.startswith("siamgrasp ")

@@ -68,7 +68,7 @@ def test_rerun_reuses_identical_version_and_redo_rebuilds_it(
     before = versions_json(collected, capsys)
     # --fresh: the same inputs as the first run (no base), so the same provenance key.
     assert cli(*COLLECT, "--root", str(collected), "--seed", "3", "--fresh") == 0
-    assert "reusing" in capsys.readouterr().out
+    assert "reusing" in capsys.readouterr().err  # logs go to stderr, results to stdout
     assert versions_json(collected, capsys) == before
     assert cli(*COLLECT, "--root", str(collected), "--seed", "3", "--fresh", "--redo") == 0
     after = versions_json(collected, capsys)
@@ -190,7 +190,7 @@ def test_rerunning_a_completed_collect_is_a_no_op(tmp_path: Path, capsys) -> Non
     first = RunStore(tmp_path).latest("trials")
     capsys.readouterr()
     assert cli(*args) == 0
-    assert "nothing to do" in capsys.readouterr().out
+    assert "nothing to do" in capsys.readouterr().err
     assert [v.ref for v in RunStore(tmp_path).versions()] == [first.ref]
     assert cli(*args, "--redo") == 0  # rebuilt from the same base: the same content
     assert RunStore(tmp_path).latest("trials").content_hash == first.content_hash
