@@ -8,6 +8,7 @@ content hash per design). Per size: Spearman of S against the position error and
 score stage's wall time. The input size is the one setting that changes between rows.
 
     .venv/bin/python benchmarks/bench_sn_resolution.py [--sizes 32,64] [--scenes 30]
+        [--spread-deg 5 --out benchmarks/results/bench_sn_resolution_spread5.json]
 """
 
 import argparse
@@ -30,6 +31,7 @@ from siamgrasp.models.grasp_score import ranking_figures
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.pipeline.collect import CollectConfig, collect
 from siamgrasp.pipeline.presample import PresampleConfig, presample
+from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.score import score
 from siamgrasp.pipeline.threads import pin_process_threads
 from siamgrasp.sim import WorldConfig
@@ -38,7 +40,9 @@ BANDS_CM = ((0.0, 1.0), (1.0, 2.0), (2.0, 4.0), (4.0, 100.0))
 SEEDS = {"presample": 0, "collect": 1, "score": 0}
 
 
-def design_figures(root: Path, design: str, sizes: list[int], scenes: int) -> dict:
+def design_figures(
+    root: Path, design: str, sizes: list[int], scenes: int, policy: RandomPolicyConfig
+) -> dict:
     store = RunStore(root)
     quiet = lambda _line: None  # noqa: E731
     world = WorldConfig(optimum=design)
@@ -47,7 +51,7 @@ def design_figures(root: Path, design: str, sizes: list[int], scenes: int) -> di
         store,
         episodes=scenes,
         seed=SEEDS["collect"],
-        config=CollectConfig(world=world),
+        config=CollectConfig(world=world, policy=policy),
         log=quiet,
     ).version
     out = {"trials": trials.ref, "trials_content_hash": trials.content_hash}
@@ -94,11 +98,18 @@ def main() -> None:
     parser.add_argument("--scenes", type=int, default=30)
     parser.add_argument("--designs", default="center,left,right")
     parser.add_argument(
+        "--spread-deg",
+        type=float,
+        default=RandomPolicyConfig().angle_spread_deg,
+        help="the random policy's angle spread (default: the loop's own)",
+    )
+    parser.add_argument(
         "--out", type=Path, default=Path("benchmarks/results/bench_sn_resolution.json")
     )
     args = parser.parse_args()
     pin_process_threads()
     sizes = [int(s) for s in args.sizes.split(",")]
+    policy = RandomPolicyConfig(angle_spread_deg=args.spread_deg)
     record = {
         "machine": {
             "platform": platform.platform(),
@@ -108,7 +119,7 @@ def main() -> None:
         "settings": {
             "scenes": args.scenes,
             "objects_per_scene": CollectConfig().n_obj,
-            "policy_angle_spread_deg": CollectConfig().policy.angle_spread_deg,
+            "policy_angle_spread_deg": args.spread_deg,
             "sn": SiameseConfig().to_dict(),
             "sizes": sizes,
             "seeds": SEEDS,
@@ -118,7 +129,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench-sn-resolution-") as work:
         for design in args.designs.split(","):
             record["designs"][design] = design_figures(
-                Path(work) / design, design, sizes, args.scenes
+                Path(work) / design, design, sizes, args.scenes, policy
             )
             print(design, json.dumps(record["designs"][design], indent=1), flush=True)
     record["machine"]["load_average_at_end"] = os.getloadavg()

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from siamgrasp.artifacts import TRIALS
 from siamgrasp.config_checks import positive, require
 from siamgrasp.datasets import (
     RunStore,
@@ -30,8 +31,6 @@ from siamgrasp.pipeline.random_policy import RandomPolicyConfig, random_grasp
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, provenance_key, run_stage
 from siamgrasp.sim import GraspOutcome, GraspPose, PickingWorld, WorldConfig
-
-TRIALS = "trials"
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from siamgrasp.artifacts import EVAL, STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.config_checks import positive, require
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, write_trials
 from siamgrasp.datasets.metrics import append_events
@@ -32,9 +33,7 @@ from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
 from siamgrasp.pipeline.threads import pin_process_threads
 from siamgrasp.sim import PickingWorld, WorldConfig
-from siamgrasp.sim.world import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 
-EVAL = "eval"
 MAX_REDRAWS = 3  # scenes drawn again when a trial's physics faults
 
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from siamgrasp.artifacts import PRESAMPLES
 from siamgrasp.config_checks import in_range, non_negative, positive, require
 from siamgrasp.datasets import RunStore, write_presamples
 from siamgrasp.datasets.records import PresampleRecord
@@ -20,8 +21,6 @@ from siamgrasp.errors import SiamgraspError
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
 from siamgrasp.sim import GraspPose, PickingWorld, WorldConfig
-
-PRESAMPLES = "presamples"
 
 
 @dataclass(frozen=True)

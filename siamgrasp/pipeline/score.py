@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from siamgrasp.artifacts import SN
 from siamgrasp.datasets import (
     RunStore,
     VersionInfo,
@@ -32,8 +33,6 @@ from siamgrasp.pipeline.presample import PRESAMPLES
 from siamgrasp.pipeline.seeding import derive_seed
 from siamgrasp.pipeline.stage import StageResult, run_stage
 from siamgrasp.pipeline.threads import torch_threads
-
-SN = "sn"  # the checkpoint name of the Siamese network
 
 
 @dataclass(frozen=True)

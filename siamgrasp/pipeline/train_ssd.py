@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from siamgrasp.artifacts import SSD
 from siamgrasp.config_checks import positive, require
 from siamgrasp.datasets import RunStore, VersionInfo, read_top_images, read_trial_table
 from siamgrasp.datasets.records import LABEL_UNSCORED
@@ -25,8 +26,6 @@ from siamgrasp.pipeline.score import require_latest
 from siamgrasp.pipeline.seeding import derive_seed
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
 from siamgrasp.pipeline.threads import torch_threads
-
-SSD = "ssd"
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ import math
 import mujoco
 import numpy as np
 
+from siamgrasp.artifacts import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.errors import ConfigError, PhysicsFault
 from siamgrasp.sim.camera import TopCamera, wrap_half_turn
 from siamgrasp.sim.config import DEFAULT_DESIGN, WorldConfig
@@ -22,10 +23,6 @@ from siamgrasp.sim.interface import GraspOutcome, GraspPose, Observation
 from siamgrasp.sim.objects import KINDS, GraspDesign
 from siamgrasp.sim.sampling import Placement, sample_placements
 from siamgrasp.sim.scene_xml import build_scene_xml
-
-# Condition (1) of the paper: success within these of the designed optimum.
-STRICT_POSITION_CM = 1.0
-STRICT_ANGLE_DEG = 5.0
 
 _HAND_PARK = (0.6, 0.0, 0.3)  # hand position out of camera 1's view between trials (m)
 _REST_DROP = 0.0005  # objects start this far above the table (m)

@@ -11,9 +11,9 @@ from typing import Any
 
 import numpy as np
 
+from siamgrasp.artifacts import SSD
 from siamgrasp.datasets import RunStore, VersionInfo
 from siamgrasp.errors import DatasetError
-from siamgrasp.viz.run_data import SSD
 
 
 @dataclass(frozen=True)

@@ -13,10 +13,10 @@ Keys an event already has are kept; a ref that does not resolve adds nothing.
 
 from typing import Any
 
+from siamgrasp.artifacts import SSD, TRIALS
 from siamgrasp.datasets import RunStore, VersionInfo
 from siamgrasp.datasets.layout import load_info
 from siamgrasp.errors import DatasetError
-from siamgrasp.viz.run_data import SSD, TRIALS
 
 
 def complete_events(store: RunStore, events: list[dict]) -> list[dict]:

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from siamgrasp.artifacts import STRICT_POSITION_CM
 from siamgrasp.viz import plot
 from siamgrasp.viz.candidates import Candidates
 from siamgrasp.viz.colors import (
@@ -26,7 +27,6 @@ from siamgrasp.viz.colors import (
 )
 from siamgrasp.viz.geometry import box_outline
 
-NEAR_CM = 1.0  # condition (1)'s position tolerance (DESIGN): |d| within it counts as "near"
 PANEL = 300  # side of a camera-1 panel in Fig. 5 (px)
 THUMB = 140  # side of a camera-2 thumbnail in Fig. 6 (px)
 
@@ -178,7 +178,7 @@ GROUPS = (  # name, colour, marker; "left" / "right" are the sides of d (see geo
 def offset_groups(offset_cm: np.ndarray) -> np.ndarray:
     """(N,) group index into GROUPS: 0 near, 1 left, 2 right, 3 unknown (NaN offset)."""
     d = np.asarray(offset_cm, dtype=np.float64)
-    groups = np.where(d < -NEAR_CM, 1, np.where(d > NEAR_CM, 2, 0))
+    groups = np.where(d < -STRICT_POSITION_CM, 1, np.where(d > STRICT_POSITION_CM, 2, 0))
     return np.where(np.isnan(d), 3, groups)
 
 

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from siamgrasp.artifacts import PRESAMPLES, SN, TRIALS
 from siamgrasp.datasets import (
     METRICS_FILE,
     RunStore,
@@ -26,10 +27,6 @@ from siamgrasp.datasets.layout import load_info
 from siamgrasp.datasets.records import PresampleRecord
 from siamgrasp.errors import DatasetError
 
-TRIALS = "trials"  # dataset name of the trial history (pipeline/collect.py)
-PRESAMPLES = "presamples"  # dataset name of the pre-samples (pipeline/presample.py)
-SN = "sn"  # checkpoint name of the Siamese network (pipeline/score.py)
-SSD = "ssd"  # checkpoint name of the SSD detector
 IMAGE_BATCH = 64  # images decoded at a time (memory bound: 64 x 300 x 300 x 3 = 17 MB)
 
 
