@@ -30,7 +30,14 @@ from siamgrasp.pipeline.proposer import Proposer, ssd_proposer
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig, random_grasp
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, provenance_key, run_stage
-from siamgrasp.sim import GraspOutcome, GraspPose, PickingWorld, WorldConfig
+from siamgrasp.sim import (
+    GraspingRobot,
+    GraspOutcome,
+    GraspPose,
+    PickingWorld,
+    RobotFactory,
+    WorldConfig,
+)
 
 
 @dataclass(frozen=True)
@@ -67,11 +74,14 @@ def collect(
     ssd: VersionInfo | None = None,
     redo: bool = False,
     device: str = "cpu",
+    make_robot: RobotFactory = PickingWorld,
     log: Callable[[str], None] = print,
 ) -> StageResult:
     """Run `episodes` scenes and publish base's trials followed by the new ones as a new version.
 
-    `device` runs the SSD proposing candidates (recorded in provenance unless the CPU)."""
+    `device` runs the SSD proposing candidates (recorded in provenance unless the CPU);
+    `make_robot(config.world)` builds the cell the trials run on (the simulator by default;
+    anything implementing `GraspingRobot`, e.g. a real arm)."""
     positive("collect", "episodes", episodes)
     inputs = [v for v in (base, ssd) if v is not None]
     cfg = _stage_config(episodes, config, device)
@@ -81,7 +91,7 @@ def collect(
     )
 
     def build(out_dir: Path) -> None:
-        world = PickingWorld(config.world)
+        world = make_robot(config.world)
         proposer = ssd_proposer(ssd, world.camera, device=device) if ssd is not None else None
         scenes = []
         journaled = _group_by_scene(journal.records())
@@ -141,7 +151,7 @@ def rerun_of(
 
 
 def _collect_scene(
-    world: PickingWorld,
+    world: GraspingRobot,
     scene_index: int,
     seed: int,
     config: CollectConfig,
@@ -166,7 +176,7 @@ def _collect_scene(
 
 
 def scene_trials(
-    world: PickingWorld,
+    world: GraspingRobot,
     scene_index: int,
     seed: int,
     config: CollectConfig,
@@ -197,7 +207,7 @@ def scene_trials(
 
 def _choose_grasp(
     top: np.ndarray,
-    world: PickingWorld,
+    world: GraspingRobot,
     proposer: Proposer | None,
     j: int,
     config: CollectConfig,
@@ -219,7 +229,7 @@ def trial_record(
     outcome: GraspOutcome,
     n_objects: int,
     source: int,
-    world: PickingWorld,
+    world: GraspingRobot,
 ) -> TrialRecord:
     side = outcome.side if outcome.side is not None else np.zeros_like(top)
     optimum = outcome.optimum

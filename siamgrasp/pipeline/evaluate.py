@@ -32,7 +32,7 @@ from siamgrasp.pipeline.random_policy import RandomPolicyConfig, random_grasp
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
 from siamgrasp.pipeline.threads import pin_process_threads
-from siamgrasp.sim import PickingWorld, WorldConfig
+from siamgrasp.sim import GraspingRobot, PickingWorld, RobotFactory, WorldConfig
 
 MAX_REDRAWS = 3  # scenes drawn again when a trial's physics faults
 
@@ -62,16 +62,18 @@ def evaluate(
     redo: bool = False,
     device: str = "cpu",
     workers: int = 1,
+    make_robot: RobotFactory = PickingWorld,
     log: Callable[[str], None] = print,
 ) -> tuple[StageResult, dict]:
     """Run the protocol; returns the published eval version and its figures.
 
     `workers` processes share the trials (identical results, so not in provenance); `device`
-    runs the SSD (in provenance unless the CPU)."""
+    runs the SSD (in provenance unless the CPU); `make_robot` builds each worker's cell (a
+    picklable factory: the simulator by default, a real arm with one worker)."""
     positive("evaluate", "workers", workers)
 
     def build(out_dir: Path) -> None:
-        setups = evaluation_trials(ssd, seed, config, device=device, workers=workers)
+        setups = evaluation_trials(ssd, seed, config, device, workers, make_robot)
         write_trials(
             out_dir,
             setups,
@@ -101,7 +103,12 @@ def evaluate(
 
 
 def evaluation_trials(
-    ssd: VersionInfo, seed: int, config: EvaluateConfig, device: str = "cpu", workers: int = 1
+    ssd: VersionInfo,
+    seed: int,
+    config: EvaluateConfig,
+    device: str = "cpu",
+    workers: int = 1,
+    make_robot: RobotFactory = PickingWorld,
 ) -> list[list[TrialRecord]]:
     """Every trial of the protocol, per setup of 1..max_objects objects.
 
@@ -111,12 +118,13 @@ def evaluation_trials(
         (n, i) for n in range(1, config.max_objects + 1) for i in range(config.trials_per_setup)
     ]
     if workers == 1:
-        records = _trials_of(ssd, seed, config, device, keys)
+        records = _trials_of(ssd, seed, config, device, make_robot, keys)
     else:
         chunks = [keys[w::workers] for w in range(workers)]  # interleaved: setups differ in cost
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(workers, mp_context=context) as pool:
-            parts = [pool.submit(_trials_of, ssd, seed, config, device, c) for c in chunks]
+            job = (ssd, seed, config, device, make_robot)
+            parts = [pool.submit(_trials_of, *job, chunk) for chunk in chunks]
             by_key = {
                 key: record
                 for chunk, part in zip(chunks, parts, strict=True)
@@ -128,18 +136,23 @@ def evaluation_trials(
 
 
 def _trials_of(
-    ssd: VersionInfo, seed: int, config: EvaluateConfig, device: str, keys: list[tuple[int, int]]
+    ssd: VersionInfo,
+    seed: int,
+    config: EvaluateConfig,
+    device: str,
+    make_robot: RobotFactory,
+    keys: list[tuple[int, int]],
 ) -> list[TrialRecord]:
     """The trials `keys` ((n_objects, i) pairs) in one process: one world, one detector."""
     pin_process_threads()
-    world = PickingWorld(config.world)
+    world = make_robot(config.world)
     # The SSD's first candidate; with none (only with a threshold), its most confident box.
     propose = ssd_proposer(ssd, world.camera, fallback_to_best=True, device=device)
     return [_evaluation_trial(world, propose, seed, n, i, config) for n, i in keys]
 
 
 def _evaluation_trial(
-    world: PickingWorld,
+    world: GraspingRobot,
     propose: Proposer,
     seed: int,
     n_objects: int,

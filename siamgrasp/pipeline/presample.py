@@ -17,10 +17,17 @@ from siamgrasp.artifacts import PRESAMPLES
 from siamgrasp.config_checks import in_range, non_negative, positive, require
 from siamgrasp.datasets import RunStore, write_presamples
 from siamgrasp.datasets.records import PresampleRecord
-from siamgrasp.errors import SiamgraspError
+from siamgrasp.errors import ConfigError, SiamgraspError
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
-from siamgrasp.sim import GraspPose, PickingWorld, WorldConfig
+from siamgrasp.sim import (
+    GraspingRobot,
+    GraspPose,
+    OptimumOracle,
+    PickingWorld,
+    RobotFactory,
+    WorldConfig,
+)
 
 
 @dataclass(frozen=True)
@@ -62,10 +69,18 @@ def presample(
     seed: int,
     config: PresampleConfig,
     redo: bool = False,
+    make_robot: RobotFactory = PickingWorld,
     log: Callable[[str], None] = print,
 ) -> StageResult:
+    """Algorithm 1, line 1: grasps at the designed optimum (and near it), with camera 2's
+    pictures. `make_robot(config.world)` must also be an `OptimumOracle`: the simulator knows
+    the optimum; with a real arm, a person shows it."""
+
     def build(out_dir: Path) -> None:
-        records = make_presamples(PickingWorld(config.world), config, seed)
+        robot = make_robot(config.world)
+        if not isinstance(robot, OptimumOracle):
+            raise ConfigError("presample needs a robot that reports the optimum (OptimumOracle)")
+        records = make_presamples(robot, config, seed)
         size = config.world.image_size
         write_presamples(
             out_dir,
@@ -89,7 +104,7 @@ def presample(
 
 
 def make_presamples(
-    world: PickingWorld, config: PresampleConfig, seed: int
+    world: GraspingRobot, config: PresampleConfig, seed: int
 ) -> list[PresampleRecord]:
     n_optimal = max(1, round(config.n_presamples * config.optimal_fraction))
     records = []
@@ -100,7 +115,7 @@ def make_presamples(
 
 
 def _one_presample(
-    world: PickingWorld, config: PresampleConfig, seed: int, index: int, optimal: bool
+    world: GraspingRobot, config: PresampleConfig, seed: int, index: int, optimal: bool
 ) -> PresampleRecord:
     rng = rng_for(seed, "presample", index)
     for retry in range(config.max_retries):

@@ -23,6 +23,8 @@ from siamgrasp.sim.interface import (
     GraspOutcome,
     GraspPose,
     Observation,
+    OptimumOracle,
+    RobotFactory,
 )
 from siamgrasp.sim.world import STRICT_ANGLE_DEG, STRICT_POSITION_CM, PickingWorld
 
@@ -35,8 +37,10 @@ __all__ = [
     "GraspingRobot",
     "GripperConfig",
     "Observation",
+    "OptimumOracle",
     "PhysicsConfig",
     "PickingWorld",
+    "RobotFactory",
     "SceneConfig",
     "TopCamera",
     "WorldConfig",

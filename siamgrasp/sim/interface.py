@@ -8,6 +8,7 @@ grasp; poses returned here have theta in [-pi/2, pi/2).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple, Protocol, runtime_checkable
 
@@ -15,6 +16,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from siamgrasp.sim.camera import TopCamera
+    from siamgrasp.sim.config import WorldConfig
 
 
 class GraspPose(NamedTuple):
@@ -70,7 +72,10 @@ class GraspingRobot(Protocol):
     `reset` lays out a new scene of `n_objects` objects (a real robot asks a person, or
     tips a bin, and may ignore `seed`); `observe` takes camera 1; `grasp` approaches top-down
     at (x, y, theta), closes, lifts, shows a held object to camera 2 and drops it aside;
-    `camera` maps camera-1 pixels to table coordinates.
+    `camera` maps camera-1 pixels to table coordinates; `workspace` bounds where objects lie
+    (random poses are drawn there when camera 1 sees none); `n_objects_left` counts the
+    objects still on the table (a real cell counts them, or trusts `reset` minus its picks).
+    This is everything `collect` and `evaluate` use, so a real arm can be handed to them.
     """
 
     def reset(self, seed: int, n_objects: int) -> Observation: ...
@@ -81,3 +86,23 @@ class GraspingRobot(Protocol):
 
     @property
     def camera(self) -> TopCamera: ...
+
+    @property
+    def workspace(self) -> tuple[float, float, float, float]: ...
+
+    @property
+    def n_objects_left(self) -> int: ...
+
+
+@runtime_checkable
+class OptimumOracle(Protocol):
+    """What `presample` needs besides a robot: where each object's designed optimum is. The
+    simulator knows it; with a real arm, a person places the gripper (the paper's ~30 human
+    pre-samples) and this reports the pose they chose."""
+
+    def optimum_grasps(self) -> list[GraspPose]: ...
+
+
+# What the stages are handed to build their cell from its config: the simulator's class by
+# default, or a factory of a real arm (picklable, so that worker processes can build one).
+RobotFactory = Callable[["WorldConfig"], GraspingRobot]

@@ -196,3 +196,47 @@ def test_rerunning_a_completed_collect_is_a_no_op(tmp_path: Path, capsys) -> Non
     assert RunStore(tmp_path).latest("trials").content_hash == first.content_hash
     assert cli(*args[:-1], "4") == 0  # another seed appends
     assert len(read_trials(RunStore(tmp_path).latest("trials").path)) > len(read_trials(first.path))
+
+
+class ProtocolOnlyRobot:
+    """Exactly `GraspingRobot`'s members, delegating to the simulator: all a real arm offers."""
+
+    def __init__(self, config) -> None:
+        from siamgrasp.sim import PickingWorld
+
+        self._world = PickingWorld(config)
+
+    def reset(self, seed: int, n_objects: int):
+        return self._world.reset(seed=seed, n_objects=n_objects)
+
+    def observe(self):
+        return self._world.observe()
+
+    def grasp(self, x: float, y: float, theta: float):
+        return self._world.grasp(x, y, theta)
+
+    @property
+    def camera(self):
+        return self._world.camera
+
+    @property
+    def workspace(self):
+        return self._world.workspace
+
+    @property
+    def n_objects_left(self) -> int:
+        return self._world.n_objects_left
+
+
+def test_collect_runs_on_any_grasping_robot(collected: Path, tmp_path: Path) -> None:
+    """A stage handed a robot uses only the protocol: the same trials as the simulator."""
+    from siamgrasp.pipeline.collect import CollectConfig, collect
+    from siamgrasp.sim import GraspingRobot, WorldConfig
+
+    config = CollectConfig(n_obj=2, max_attempts=12)
+    robot = ProtocolOnlyRobot(WorldConfig())
+    assert isinstance(robot, GraspingRobot)
+    result = collect(
+        RunStore(tmp_path), episodes=2, seed=3, config=config, make_robot=ProtocolOnlyRobot
+    )
+    assert result.version.content_hash == RunStore(collected).latest("trials").content_hash
