@@ -27,6 +27,7 @@ import cv2
 import numpy as np
 
 from siamgrasp.datasets._fs import copy_fresh, link_or_copy, prepare_empty_dir, tree_files
+from siamgrasp.datasets.card import ROBOT_TYPE
 from siamgrasp.datasets.layout import DATA_DIR, EPISODES_DIR
 from siamgrasp.errors import DatasetError
 
@@ -175,7 +176,12 @@ def _write_episodes(
     with _no_progress_bars():
         if base is None:
             dataset = dataset_class.create(
-                repo_id, fps=FPS, features=features, root=out_dir, use_videos=False
+                repo_id,
+                fps=FPS,
+                features=features,
+                root=out_dir,
+                robot_type=ROBOT_TYPE,
+                use_videos=False,
             )
         else:
             linked = clone_for_append(Path(base), out_dir)

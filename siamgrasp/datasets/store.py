@@ -33,6 +33,7 @@ from typing import Any, Literal
 
 from siamgrasp import __version__
 from siamgrasp.datasets._fs import fsync_dir, fsync_tree, make_read_only
+from siamgrasp.datasets.card import write_card
 from siamgrasp.datasets.hashing import content_hash, files_hash
 from siamgrasp.datasets.layout import one_line
 from siamgrasp.errors import DatasetError
@@ -342,6 +343,8 @@ class RunStore:
             raise DatasetError(f"{tmp} is not a staging directory of {self.root}")
         content = content_hash(tmp) if kind == "dataset" else files_hash(tmp)
         record = self._provenance_record(kind, name, provenance, content)
+        if kind == "dataset":
+            write_card(tmp, record)  # the Hub's README.md: not a value, not in the content hash
         record["files_hash"] = files_hash(tmp)  # what `verify` checks cheaply on every read
         parent = self._kind_dir(kind) / name
         parent.mkdir(parents=True, exist_ok=True)

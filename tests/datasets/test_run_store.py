@@ -199,3 +199,15 @@ def test_verify_checks_an_older_record_by_its_content_hash(store: RunStore) -> N
     _edit(record, lambda _: json.dumps(old).encode())
     with pytest.raises(DatasetError, match="files changed"):
         store.verify(store.latest("trials"))
+
+
+def test_a_dataset_version_carries_a_hub_card_and_its_robot_type(store: RunStore) -> None:
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    version = publish_trials(store, seed=1)
+    card = (version.path / "README.md").read_text()
+    assert card.startswith("---") and "LeRobot" in card and "task_categories" in card
+    assert version.content_hash in card and "`collect` stage" in card
+    info = json.loads((version.path / "meta" / "info.json").read_text())
+    assert info["robot_type"] == "siamgrasp_mujoco_cell"
+    assert LeRobotDataset("siamgrasp/trials", root=version.path).num_episodes == 1

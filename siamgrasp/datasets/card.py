@@ -1,0 +1,33 @@
+"""A Hub dataset card (README.md) for every published dataset version, made with LeRobot's
+own card template: what the version is, which stage made it from which inputs, and its
+content hash, so a version pushed to the Hub explains itself."""
+
+import json
+from pathlib import Path
+from typing import Any
+
+ROBOT_TYPE = "siamgrasp_mujoco_cell"  # info.json's robot_type: the simulated cell (sim/)
+CARD_FILE = "README.md"
+PAPER = "Suzuki et al., online self-supervised learning with SSD and Siamese networks"
+
+
+def write_card(path: Path, record: dict[str, Any]) -> None:
+    """README.md at `path` (a staged dataset version) from its provenance `record`."""
+    from lerobot.datasets.utils import create_lerobot_dataset_card
+
+    inputs = ", ".join(f"{i['name']}@v{i['version']}" for i in record["inputs"]) or "none"
+    info = json.loads((path / "meta" / "info.json").read_text())
+    description = (
+        f"`{record['name']}`: made by the siamgrasp `{record['stage']}` stage "
+        f"(package {record['package_version']}, seed {record['seed']}) from {inputs}. "
+        f"Content hash (over the decoded values) `{record['content_hash']}`; the full "
+        "provenance (config, inputs with their hashes) is in provenance.json beside this card."
+    )
+    structure = f"[meta/info.json](meta/info.json):\n```json\n{json.dumps(info, indent=2)}\n```\n"
+    card = create_lerobot_dataset_card(
+        tags=["siamgrasp", "grasping", "simulation", record["name"]],
+        dataset_description=description,
+        dataset_structure=structure,
+        paper=PAPER,
+    )
+    (path / CARD_FILE).write_text(str(card))
