@@ -15,7 +15,6 @@ import argparse
 import dataclasses
 import json
 import os
-import platform
 import tempfile
 import time
 from pathlib import Path
@@ -25,6 +24,8 @@ import numpy as np
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+from machine import machine_record
 
 from siamgrasp.datasets import RunStore, read_trial_table
 from siamgrasp.models.grasp_score import ranking_figures
@@ -111,11 +112,7 @@ def main() -> None:
     sizes = [int(s) for s in args.sizes.split(",")]
     policy = RandomPolicyConfig(angle_spread_deg=args.spread_deg)
     record = {
-        "machine": {
-            "platform": platform.platform(),
-            "cpus": os.cpu_count(),
-            "load_average_at_start": os.getloadavg(),
-        },
+        "machine": machine_record(),
         "settings": {
             "scenes": args.scenes,
             "objects_per_scene": CollectConfig().n_obj,

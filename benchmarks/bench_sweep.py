@@ -12,7 +12,6 @@ do not depend on the executor). Ray starts a local instance of `workers` CPUs, o
 import argparse
 import json
 import os
-import platform
 import tempfile
 import time
 from pathlib import Path
@@ -20,6 +19,8 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+from machine import machine_record
 
 from siamgrasp.pipeline.compare import compare
 from siamgrasp.pipeline.run_config import preset
@@ -56,11 +57,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_sweep.json"))
     args = parser.parse_args()
     record = {
-        "machine": {
-            "platform": platform.platform(),
-            "cpus": os.cpu_count(),
-            "load_average_at_start": os.getloadavg(),
-        },
+        "machine": machine_record(),
         "settings": {
             "preset": "tiny",
             "scenes": args.scenes,
