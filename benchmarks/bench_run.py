@@ -8,7 +8,8 @@ paper's 10,000 SSD iterations times one bare SSD training step (forward, backwar
 one fixed batch, the stage's thread count) timed in the same run, and `ratio = wall_s /
 ssd_floor_s` says how close the loop comes to the one cost it cannot avoid. `sn_step` is
 the SN training step against its own floor: its FLOPs (torch's FlopCounterMode) over this
-core's fp32 GEMM rate.
+core's fp32 GEMM rate. `evaluate_100_trials` times the paper's 100 evaluation trials on the
+quick run's last checkpoint with 1 and 2 worker processes (and checks the trials agree).
 
     .venv/bin/python benchmarks/bench_run.py [--out benchmarks/results/bench_run.json] [--paper]
 """
@@ -31,11 +32,13 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from siamgrasp import __version__
+from siamgrasp.artifacts import SSD
 from siamgrasp.datasets import RunStore, read_trial_table
 from siamgrasp.models.contrastive import contrastive_loss
 from siamgrasp.models.siamese import SiameseNet
 from siamgrasp.models.ssd import build_ssd
 from siamgrasp.models.ssd.training import GraspSample, SSDTrainer, prepare_samples
+from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
 from siamgrasp.pipeline.run import run
 from siamgrasp.pipeline.run_config import PAPER, preset
 from siamgrasp.pipeline.threads import STAGE_THREADS
@@ -158,6 +161,27 @@ def gemm_flops_per_s(n: int = 512, repeats: int = 20) -> float:
     return 2 * n**3 * repeats / (time.perf_counter() - started)
 
 
+def evaluation_workers(root: Path, seed: int) -> dict:
+    """The paper's 100 evaluation trials on a run's last SSD, with 1 and with 2 workers:
+    wall time (spawned workers included) and the eval version's hash, which must agree."""
+    store = RunStore(root)
+    ssd = store.latest(SSD, kind="checkpoint")
+    config = EvaluateConfig()  # 5 setups x 20 trials
+    out = {}
+    for workers in (1, 2):
+        started = time.perf_counter()
+        result, _ = evaluate(
+            store, ssd=ssd, seed=seed, config=config, workers=workers, redo=True, log=lambda _: None
+        )
+        out[f"workers_{workers}"] = {
+            "wall_s": round(time.perf_counter() - started, 2),
+            "content_hash": result.version.content_hash,
+        }
+    out["speedup"] = round(out["workers_1"]["wall_s"] / out["workers_2"]["wall_s"], 3)
+    out["same_trials"] = out["workers_1"]["content_hash"] == out["workers_2"]["content_hash"]
+    return out
+
+
 def paper_measured(seed: int, root: Path, floor_step_s: float) -> dict:
     figures = measure(PAPER, seed, root)
     iterations = PAPER.n_env * PAPER.ssd_iterations_per_scene
@@ -197,6 +221,7 @@ def main() -> None:
             "same_versions": sequential["final_hashes"] == pipelined["final_hashes"],
         }
         results["sn_step"] = sn_step(PAPER)
+        results["evaluate_100_trials"] = evaluation_workers(Path(tmp) / "s", args.seed)
         if args.paper:
             floor_step = ssd_step_s(PAPER)
             results["paper"] = paper_measured(args.seed, Path(tmp) / "paper", floor_step)
