@@ -6,6 +6,7 @@ preset is the base the options override: draccus merges the options into it exac
 a config file given with `--config_path`.
 """
 
+import argparse
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
@@ -33,7 +34,7 @@ def parse_config[T](config_class: type[T], args: Sequence[str], *, base: T | Non
             return draccus.parse(
                 config_class, config_path=config_path, args=list(args), exit_on_error=False
             )
-        except DraccusException as error:
+        except (DraccusException, argparse.ArgumentError) as error:
             raise ConfigError(_first_cause(error)) from error
 
 

@@ -8,13 +8,15 @@ provenance so that the two are never mixed up.
 """
 
 import os
+from typing import Literal, get_args
 
 import torch
 
 from siamgrasp.config_checks import one_of
 from siamgrasp.errors import ConfigError
 
-DEVICES = ("auto", "cpu", "cuda")
+Device = Literal["auto", "cpu", "cuda"]
+DEVICES = get_args(Device)
 REFERENCE_DEVICE = "cpu"
 
 

@@ -2,9 +2,10 @@
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 from siamgrasp.config_checks import one_of, positive, require
-from siamgrasp.models.device import DEVICES
+from siamgrasp.models.device import DEVICES, Device
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.models.ssd import SSDConfig
 from siamgrasp.pipeline.collect import CollectConfig
@@ -14,15 +15,17 @@ from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.train_ssd import TrainSSDConfig
 from siamgrasp.sim import WorldConfig
 
-METHODS = ("proposed", "baseline")
-SCHEDULES = ("pipelined", "sequential")
+Method = Literal["proposed", "baseline"]
+Schedule = Literal["pipelined", "sequential"]
+METHODS = get_args(Method)
+SCHEDULES = get_args(Schedule)
 
 
 @dataclass(frozen=True)
 class RunConfig:
     """Algorithm 1 end to end. Parameter names follow the paper."""
 
-    method: str = "proposed"  # "proposed" (S and alpha_k, Eq. 1-2) or "baseline" (S = alpha = 1)
+    method: Method = "proposed"  # "proposed" (S and alpha_k, Eq. 1-2) or "baseline" (S = alpha = 1)
     n_presamples: int = 30  # |d'| (Algorithm 1 parameters)
     n_env: int = 50  # N_env: scenes of the online loop
     n_obj: int = 5  # N_obj: objects per scene
@@ -35,10 +38,10 @@ class RunConfig:
     # "pipelined": scene n is collected with the SSD trained on scenes < n-1 while another
     # process trains on scene n-1 (parallel and deterministic); "sequential": the same
     # dependencies, computed in one process (for debugging); both give identical versions.
-    schedule: str = "pipelined"
+    schedule: Schedule = "pipelined"
     # Where the SNs and the SSD train and run: "auto" (cuda when torch sees one), "cpu" or
     # "cuda". The CPU is the reference: hashes differ between devices (models/device.py).
-    device: str = "auto"
+    device: Device = "auto"
     eval_workers: int = 1  # processes sharing each evaluation's trials (identical results)
     world: WorldConfig = field(default_factory=WorldConfig)  # the robot cell and its optimum
     policy: RandomPolicyConfig = field(default_factory=RandomPolicyConfig)  # d_rand of Alg. 1
