@@ -30,4 +30,8 @@ def write_card(path: Path, record: dict[str, Any]) -> None:
         dataset_structure=structure,
         paper=PAPER,
     )
-    (path / CARD_FILE).write_text(str(card))
+    target = path / CARD_FILE
+    # A version built from a base hard-links the base's unchanged files, its card among
+    # them: a new file, never a write through the link into the published base.
+    target.unlink(missing_ok=True)
+    target.write_text(str(card))

@@ -364,8 +364,7 @@ class RunStore:
     def _write_provenance(tmp: Path, record: dict[str, Any]) -> None:
         """provenance.json (with the version number about to be taken), all durable."""
         path = tmp / PROVENANCE
-        if path.exists():
-            path.chmod(0o644)
+        path.unlink(missing_ok=True)  # a new file (never a write through a hard link)
         path.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
         make_read_only(tmp)
         fsync_tree(tmp)
