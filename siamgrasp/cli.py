@@ -109,6 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_viz(commands)
     _add_report(commands)
     _add_run(commands)
+    _add_scene(commands)
     return parser
 
 
@@ -318,7 +319,31 @@ def _add_report(commands: argparse._SubParsersAction) -> None:
     sub.set_defaults(handler=_run_report)
 
 
+def _add_scene(commands: argparse._SubParsersAction) -> None:
+    sub = _config_command(
+        commands, "scene", "one seeded scene as an MJCF file for MuJoCo's viewer", _scene
+    )
+    sub.add_argument("--out", type=Path, help="the .xml to write (required)")
+    sub.add_argument("--seed", type=int, default=0, help="the scene's seed (default 0)")
+    sub.set_defaults(handler=_run_scene, root=Path("."))  # writes no run root
+
+
 # The config each command's generated options override (imported late: sim imports mujoco).
+def _scene(args: argparse.Namespace):
+    from siamgrasp.sim.scene_file import SceneFileConfig
+
+    return SceneFileConfig()
+
+
+def _run_scene(args: argparse.Namespace) -> int:
+    from siamgrasp.sim.scene_file import write_scene_file
+
+    _required(args, "out")
+    written = write_scene_file(args.out, args.config, args.seed)
+    args.result(str(written))
+    return 0
+
+
 def _presample(args: argparse.Namespace):
     from siamgrasp.pipeline.presample import PresampleConfig
 

@@ -34,6 +34,11 @@ def _yaw_quat(yaw: float) -> np.ndarray:
     return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
 
 
+def _parked(i: int) -> tuple[float, float, float]:
+    """Where unused object slot i waits (m): far below the table, out of every view."""
+    return (3.0 + i, 0.0, -50.0)
+
+
 def _smoothstep(k: int, n: int) -> float:
     s = (k + 1) / n
     return s * s * (3 - 2 * s)
@@ -138,6 +143,29 @@ class PickingWorld:
         """Camera 2 now, (H, W, 3) uint8 (grasp() takes it while the object is held)."""
         return self._render("side")
 
+    def scene_mjcf(self) -> str:
+        """This scene as a self-contained MJCF file, for `python -m mujoco.viewer`.
+
+        The model with a keyframe "scene" holding the current state (objects where reset
+        settled them, the hand parked). Unused object slots keep their parking place with no
+        collisions and no gravity, so that pressing play leaves them be."""
+        spec = mujoco.MjSpec.from_string(build_scene_xml(self.config, self._kind))
+        qpos = self.data.qpos.copy()
+        for i in range(self.config.max_objects):
+            if i not in self._active:
+                body = spec.body(f"obj{i}")
+                body.gravcomp = 1.0
+                for geom in body.geoms:
+                    geom.contype, geom.conaffinity = 0, 0
+                q = self._obj_q[i]
+                qpos[q : q + 7] = [*_parked(i), *_yaw_quat(0.0)]
+        key = spec.add_key()
+        key.name = "scene"
+        key.qpos = qpos.tolist()
+        key.ctrl = self.data.ctrl.tolist()
+        spec.compile()
+        return spec.to_xml()
+
     def optimum_grasps(self) -> list[GraspPose]:
         """The designed optimum grasp of every object on the table (object_indices_left order)."""
         return [self._optimum_of(i) for i in self._active]
@@ -222,7 +250,7 @@ class PickingWorld:
         self.model.body_gravcomp[self._obj_body[i]] = 0.0 if gravity else 1.0
 
     def _park_object(self, i: int) -> None:
-        self._set_object(i, (3.0 + i, 0.0, -50.0), _yaw_quat(0.0), gravity=False)
+        self._set_object(i, _parked(i), _yaw_quat(0.0), gravity=False)
         if i in self._active:
             self._active.remove(i)
         mujoco.mj_forward(self.model, self.data)
