@@ -14,6 +14,7 @@ Dtype mapping (all checked to load through LeRobot 0.6.1):
 """
 
 import json
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -29,9 +30,24 @@ TOP = "observation.images.top"
 SIDE = "observation.images.side"
 SCORE = "grasp.score"
 LABEL = "grasp.label"
+# The other columns' names, for the code that reads tables (one spelling each).
+BOX = "grasp.box"
+POSE = "grasp.pose"
+SUCCESS = "grasp.success"
+WIDTH = "grasp.width"
+SOURCE = "grasp.source"
+N_OBJECTS = "scene.n_objects"
+TRIAL_INDEX = "scene.trial_index"
+POSITION_ERROR = "sim.position_error_cm"
+ANGLE_ERROR = "sim.angle_error_deg"
+STRICT = "sim.strict"
+OBJECT_INDEX = "sim.object_index"
+OPTIMUM_POSE = "sim.optimum_pose"
+HELD_POSITION_ERROR = "sim.held_position_error_cm"
+HELD_ANGLE_ERROR = "sim.held_angle_error_deg"
 
 _IMAGE_NAMES = ["height", "width", "channel"]
-_POSE_NAMES = ["x", "y", "theta"]
+_POSE_NAMES = ("x", "y", "theta")
 
 
 def _image(shape: tuple[int, int, int]) -> dict[str, Any]:
@@ -44,30 +60,54 @@ def _value(dtype: str, names: list[str] | None = None) -> dict[str, Any]:
     return {"dtype": dtype, "shape": (len(names),), "names": list(names)}
 
 
+@dataclass(frozen=True)
+class Column:
+    """One non-image column of a trials dataset: its feature and the record field it holds."""
+
+    key: str  # the LeRobot feature name
+    dtype: str  # "float32", "int64" or "bool"
+    field: str  # the TrialRecord attribute, or "sim.<attribute>" of its SimTruth
+    names: tuple[str, ...] | None = None  # a vector column's entry names (None: a scalar)
+    filler: Any = None  # a sim column's value for a trial without simulator truth
+
+    @property
+    def in_sim(self) -> bool:
+        return self.field.startswith("sim.")
+
+
+# The trial schema, declared once: the features, frames, rows and rounding below derive from
+# it (image1 / image2 are the two image features; `sim.known` says whether `sim` exists).
+TRIAL_COLUMNS = (
+    Column(BOX, "float32", "box", ("cx", "cy", "w", "h", "theta")),  # pixels, rad
+    Column(POSE, "float32", "pose", _POSE_NAMES),  # table frame, metres and radians
+    Column(SUCCESS, "bool", "success"),
+    Column(WIDTH, "float32", "width"),  # finger opening after the lift (m)
+    Column(SCORE, "float32", "score"),  # S, Eq. 6
+    Column(LABEL, "int64", "label"),  # y: LABEL_UNSCORED / LABEL_SAME / LABEL_DIFFERENT
+    Column(SOURCE, "int64", "source"),  # SOURCE_RANDOM / SOURCE_SSD
+    Column(N_OBJECTS, "int64", "n_objects"),  # K
+    Column(TRIAL_INDEX, "int64", "trial_index"),
+    Column(POSITION_ERROR, "float32", "sim.position_error_cm", filler=0.0),
+    Column(ANGLE_ERROR, "float32", "sim.angle_error_deg", filler=0.0),
+    Column(STRICT, "bool", "sim.strict", filler=False),  # condition (1)
+    Column(OBJECT_INDEX, "int64", "sim.object_index", filler=-1),
+    Column(OPTIMUM_POSE, "float32", "sim.optimum_pose", _POSE_NAMES, (0.0, 0.0, 0.0)),
+    Column(HELD_POSITION_ERROR, "float32", "sim.held_position_error_cm", filler=-1.0),
+    Column(HELD_ANGLE_ERROR, "float32", "sim.held_angle_error_deg", filler=-1.0),
+)
+SIM_KNOWN = "sim.known"  # False: no simulator truth (the sim.* columns hold their fillers)
+_IMAGES = ((TOP, "image_top"), (SIDE, "image_side"))  # image1, image2 (zeros on failure)
+
+
 def trial_features(image_shape: tuple[int, int, int] = DEFAULT_IMAGE_SHAPE) -> dict[str, dict]:
     """The LeRobot `features` dict of a trials dataset (without LeRobot's default columns)."""
     check_image_shape(image_shape)
-    return {
-        TOP: _image(image_shape),  # image1: camera 1 before the grasp
-        SIDE: _image(image_shape),  # image2: camera 2 after the lift; zeros on failure
-        "grasp.box": _value("float32", ["cx", "cy", "w", "h", "theta"]),  # pixels, rad
-        "grasp.pose": _value("float32", _POSE_NAMES),  # table frame, metres and radians
-        "grasp.success": _value("bool"),
-        "grasp.width": _value("float32"),  # finger opening after the lift (m)
-        SCORE: _value("float32"),  # S, Eq. 6
-        LABEL: _value("int64"),  # y: LABEL_UNSCORED / LABEL_SAME / LABEL_DIFFERENT
-        "grasp.source": _value("int64"),  # SOURCE_RANDOM / SOURCE_SSD
-        "scene.n_objects": _value("int64"),  # K
-        "scene.trial_index": _value("int64"),
-        "sim.known": _value("bool"),  # False: no simulator truth (the sim.* below are fillers)
-        "sim.position_error_cm": _value("float32"),
-        "sim.angle_error_deg": _value("float32"),
-        "sim.strict": _value("bool"),  # condition (1)
-        "sim.object_index": _value("int64"),
-        "sim.optimum_pose": _value("float32", _POSE_NAMES),
-        "sim.held_position_error_cm": _value("float32"),  # -1: nothing held
-        "sim.held_angle_error_deg": _value("float32"),  # -1: nothing held
-    }
+    features = {key: _image(image_shape) for key, _ in _IMAGES}
+    for column in TRIAL_COLUMNS:
+        if column.in_sim and SIM_KNOWN not in features:
+            features[SIM_KNOWN] = _value("bool")
+        features[column.key] = _value(column.dtype, column.names)
+    return features
 
 
 # The name the issue uses; the same function.
@@ -113,62 +153,57 @@ def _flag(value: bool) -> np.ndarray:
 
 def trial_frame(record: TrialRecord) -> dict[str, np.ndarray]:
     """The LeRobot frame (feature name -> value) of one trial; `task` is added by the writer."""
-    sim = record.sim
-    return {
-        TOP: np.ascontiguousarray(record.image_top),
-        SIDE: np.ascontiguousarray(record.image_side),
-        "grasp.box": np.asarray(record.box, dtype=np.float32),
-        "grasp.pose": np.asarray(record.pose, dtype=np.float32),
-        "grasp.success": _flag(record.success),
-        "grasp.width": _f32(record.width),
-        SCORE: _f32(record.score),
-        LABEL: _i64(record.label),
-        "grasp.source": _i64(record.source),
-        "scene.n_objects": _i64(record.n_objects),
-        "scene.trial_index": _i64(record.trial_index),
-        "sim.known": _flag(sim is not None),
-        "sim.position_error_cm": _f32(sim.position_error_cm if sim else 0.0),
-        "sim.angle_error_deg": _f32(sim.angle_error_deg if sim else 0.0),
-        "sim.strict": _flag(sim.strict if sim else False),
-        "sim.object_index": _i64(sim.object_index if sim else -1),
-        "sim.optimum_pose": np.asarray(sim.optimum_pose if sim else (0.0, 0.0, 0.0), np.float32),
-        "sim.held_position_error_cm": _f32(sim.held_position_error_cm if sim else -1.0),
-        "sim.held_angle_error_deg": _f32(sim.held_angle_error_deg if sim else -1.0),
-    }
-
-
-def _floats(row: np.ndarray) -> tuple[float, ...]:
-    return tuple(float(v) for v in row)
+    frame = {key: np.ascontiguousarray(getattr(record, field)) for key, field in _IMAGES}
+    frame[SIM_KNOWN] = _flag(record.sim is not None)
+    for column in TRIAL_COLUMNS:
+        value = _field_value(record, column)
+        if column.names is None:
+            frame[column.key] = np.array([value], dtype=_DTYPES[column.dtype])
+        else:
+            frame[column.key] = np.asarray(value, dtype=_DTYPES[column.dtype])
+    return frame
 
 
 def trial_from_row(table: dict[str, np.ndarray], i: int, top: np.ndarray, side: np.ndarray):
     """Row `i` of a trials table (as read back) as a TrialRecord."""
-    sim = None
-    if bool(table["sim.known"][i]):
-        sim = SimTruth(
-            position_error_cm=float(table["sim.position_error_cm"][i]),
-            angle_error_deg=float(table["sim.angle_error_deg"][i]),
-            strict=bool(table["sim.strict"][i]),
-            object_index=int(table["sim.object_index"][i]),
-            optimum_pose=_floats(table["sim.optimum_pose"][i]),
-            held_position_error_cm=float(table["sim.held_position_error_cm"][i]),
-            held_angle_error_deg=float(table["sim.held_angle_error_deg"][i]),
-        )
+    fields: dict[str, Any] = {}
+    sim: dict[str, Any] = {}
+    for column in TRIAL_COLUMNS:
+        value = _python(table[column.key][i], column)
+        if column.in_sim:
+            sim[column.field.removeprefix("sim.")] = value
+        else:
+            fields[column.field] = value
+    known = bool(table[SIM_KNOWN][i])
     return TrialRecord(
         scene_index=int(table["episode_index"][i]),
-        trial_index=int(table["scene.trial_index"][i]),
         image_top=top,
         image_side=side,
-        box=_floats(table["grasp.box"][i]),
-        pose=_floats(table["grasp.pose"][i]),
-        success=bool(table["grasp.success"][i]),
-        width=float(table["grasp.width"][i]),
-        n_objects=int(table["scene.n_objects"][i]),
-        source=int(table["grasp.source"][i]),
-        score=float(table[SCORE][i]),
-        label=int(table[LABEL][i]),
-        sim=sim,
+        sim=SimTruth(**sim) if known else None,
+        **fields,
     )
+
+
+_DTYPES = {"float32": np.float32, "int64": np.int64, "bool": bool}
+
+
+def _field_value(record: TrialRecord, column: Column) -> Any:
+    if not column.in_sim:
+        return getattr(record, column.field)
+    if record.sim is None:
+        return column.filler
+    return getattr(record.sim, column.field.removeprefix("sim."))
+
+
+def _python(value: Any, column: Column) -> Any:
+    """A stored value as the record field holds it (floats, ints, bools; tuples of floats)."""
+    if column.names is not None:
+        return _floats(value)
+    return {"float32": float, "int64": int, "bool": bool}[column.dtype](value)
+
+
+def _floats(row: np.ndarray) -> tuple[float, ...]:
+    return tuple(float(v) for v in row)
 
 
 def presample_frame(record: PresampleRecord) -> dict[str, Any]:
@@ -194,41 +229,14 @@ def presample_from_row(table: dict[str, np.ndarray], i: int, side: np.ndarray) -
     )
 
 
-def _r32(value: float) -> float:
-    return float(np.float32(value))
-
-
 def stored_trial(record: TrialRecord, scene_index: int | None = None) -> TrialRecord:
-    """`record` as a trials dataset gives it back: floats rounded to float32.
-
-    `scene_index` (when given) replaces the record's, as the dataset numbers episodes itself.
-    """
-    sim = record.sim
-    if sim is not None:
-        sim = SimTruth(
-            position_error_cm=_r32(sim.position_error_cm),
-            angle_error_deg=_r32(sim.angle_error_deg),
-            strict=bool(sim.strict),
-            object_index=int(sim.object_index),
-            optimum_pose=tuple(_r32(v) for v in sim.optimum_pose),
-            held_position_error_cm=_r32(sim.held_position_error_cm),
-            held_angle_error_deg=_r32(sim.held_angle_error_deg),
-        )
-    return TrialRecord(
-        scene_index=record.scene_index if scene_index is None else scene_index,
-        trial_index=int(record.trial_index),
-        image_top=record.image_top,
-        image_side=record.image_side,
-        box=tuple(_r32(v) for v in record.box),
-        pose=tuple(_r32(v) for v in record.pose),
-        success=bool(record.success),
-        width=_r32(record.width),
-        n_objects=int(record.n_objects),
-        source=int(record.source),
-        score=_r32(record.score),
-        label=int(record.label),
-        sim=sim,
-    )
+    """`record` as a trials dataset gives it back (floats rounded to float32): its frame read
+    as a one-row table. `scene_index` (when given) replaces the record's, as the dataset
+    numbers episodes itself."""
+    frame = trial_frame(record)
+    row = {key: value[None] if value.shape != (1,) else value for key, value in frame.items()}
+    row["episode_index"] = np.array([record.scene_index if scene_index is None else scene_index])
+    return trial_from_row(row, 0, record.image_top, record.image_side)
 
 
 def trials_equal(a: TrialRecord, b: TrialRecord) -> bool:

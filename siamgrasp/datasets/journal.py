@@ -47,47 +47,38 @@ def _decode_image(data: dict[str, Any]) -> np.ndarray:
 
 
 def _record_json(record: TrialRecord) -> dict[str, Any]:
-    sim = record.sim
-    return {
-        "scene_index": int(record.scene_index),
-        "trial_index": int(record.trial_index),
-        "image_top": _encode_image(record.image_top),
-        "image_side": _encode_image(record.image_side),
-        "box": [float(v) for v in record.box],
-        "pose": [float(v) for v in record.pose],
-        "success": bool(record.success),
-        "width": float(record.width),
-        "n_objects": int(record.n_objects),
-        "source": int(record.source),
-        "score": float(record.score),
-        "label": int(record.label),
-        "sim": None if sim is None else dataclasses.asdict(sim),
-    }
+    """Every field of the record (dataclasses.fields: no field is spelled out here)."""
+    return {f.name: _json_value(getattr(record, f.name)) for f in dataclasses.fields(record)}
+
+
+def _json_value(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return _encode_image(value)
+    if isinstance(value, SimTruth):
+        return {f.name: _json_value(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, tuple):
+        return [float(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
 
 
 def _record_from_json(data: dict[str, Any]) -> TrialRecord:
-    sim = data["sim"]
-    return TrialRecord(
-        scene_index=data["scene_index"],
-        trial_index=data["trial_index"],
-        image_top=_decode_image(data["image_top"]),
-        image_side=_decode_image(data["image_side"]),
-        box=tuple(data["box"]),
-        pose=tuple(data["pose"]),
-        success=data["success"],
-        width=data["width"],
-        n_objects=data["n_objects"],
-        source=data["source"],
-        score=data["score"],
-        label=data["label"],
-        sim=_sim_from_json(sim),
-    )
+    fields = {}
+    for f in dataclasses.fields(TrialRecord):
+        value = data[f.name]
+        if isinstance(value, dict) and "zlib" in value:
+            value = _decode_image(value)
+        elif f.name == "sim":
+            value = None if value is None else SimTruth(**_tuples(value))
+        elif isinstance(value, list):
+            value = tuple(value)
+        fields[f.name] = value
+    return TrialRecord(**fields)
 
 
-def _sim_from_json(sim: dict[str, Any] | None) -> SimTruth | None:
-    if sim is None:
-        return None
-    return SimTruth(**{**sim, "optimum_pose": tuple(sim["optimum_pose"])})
+def _tuples(values: dict[str, Any]) -> dict[str, Any]:
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
 
 
 def _line(payload: dict[str, Any]) -> bytes:

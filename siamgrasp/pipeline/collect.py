@@ -23,6 +23,7 @@ from siamgrasp.datasets import (
     read_trial_table,
     write_trials,
 )
+from siamgrasp.datasets.features import SOURCE, SUCCESS
 from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, SimTruth, TrialRecord
 from siamgrasp.errors import DatasetError, PhysicsFault
 from siamgrasp.models.device import device_facts
@@ -282,11 +283,11 @@ def scene_summary(trials: VersionInfo, scene_index: int) -> dict[str, int | floa
     """Trials, successes and SSD-proposed trials of one scene of a trials version."""
     table = read_trial_table(trials.path)
     in_scene = table["episode_index"] == scene_index
-    from_ssd = int((table["grasp.source"][in_scene] == SOURCE_SSD).sum())
+    from_ssd = int((table[SOURCE][in_scene] == SOURCE_SSD).sum())
     n_trials = int(in_scene.sum())
     return {
         "trials": n_trials,
-        "successes": int(table["grasp.success"][in_scene].astype(bool).sum()),
+        "successes": int(table[SUCCESS][in_scene].astype(bool).sum()),
         "ssd_proposed": from_ssd,
         "ssd_share": from_ssd / n_trials if n_trials else 0.0,
     }

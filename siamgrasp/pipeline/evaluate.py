@@ -22,6 +22,15 @@ import numpy as np
 from siamgrasp.artifacts import EVAL, STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.config_checks import positive, require
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, write_trials
+from siamgrasp.datasets.features import (
+    ANGLE_ERROR,
+    HELD_ANGLE_ERROR,
+    HELD_POSITION_ERROR,
+    N_OBJECTS,
+    POSITION_ERROR,
+    STRICT,
+    SUCCESS,
+)
 from siamgrasp.datasets.metrics import append_events
 from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, TrialRecord
 from siamgrasp.errors import PhysicsFault
@@ -183,11 +192,11 @@ def _evaluation_trial(
 def figures_of(version: VersionInfo) -> dict:
     """The figures of a published eval version, recomputed from its trials."""
     table = read_trial_table(version.path)
-    success = table["grasp.success"].astype(bool)
-    strict = success & table["sim.strict"].astype(bool)
+    success = table[SUCCESS].astype(bool)
+    strict = success & table[STRICT].astype(bool)
     episodes = table["episode_index"]
     per_setup = {
-        str(int(table["scene.n_objects"][episodes == e][0])): {
+        str(int(table[N_OBJECTS][episodes == e][0])): {
             "trials": int((episodes == e).sum()),
             "cond1": float(strict[episodes == e].mean()),
             "cond2": float(success[episodes == e].mean()),
@@ -206,12 +215,12 @@ def figures_of(version: VersionInfo) -> dict:
 def condition_parts(table: dict, success: np.ndarray) -> dict:
     """Condition (1) split into its two halves (success within 1.0 cm; within 5 deg), and the
     median errors: which half limits a detector."""
-    position = table["sim.position_error_cm"]
-    angle = table["sim.angle_error_deg"]
+    position = table[POSITION_ERROR]
+    angle = table[ANGLE_ERROR]
     # As held after the lift (-1: nothing held): what the commanded errors turn into.
-    held = success & (table["sim.held_position_error_cm"] >= 0)
-    held_position_ok = held & (table["sim.held_position_error_cm"] <= STRICT_POSITION_CM)
-    held_angle_ok = held & (table["sim.held_angle_error_deg"] <= STRICT_ANGLE_DEG)
+    held = success & (table[HELD_POSITION_ERROR] >= 0)
+    held_position_ok = held & (table[HELD_POSITION_ERROR] <= STRICT_POSITION_CM)
+    held_angle_ok = held & (table[HELD_ANGLE_ERROR] <= STRICT_ANGLE_DEG)
     return {
         "position_ok": float((success & (position <= STRICT_POSITION_CM)).mean()),
         "angle_ok": float((success & (angle <= STRICT_ANGLE_DEG)).mean()),

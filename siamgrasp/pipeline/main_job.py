@@ -7,6 +7,7 @@ import cv2
 import numpy as np
 
 from siamgrasp.datasets import read_side_images, read_top_images, read_trial_table
+from siamgrasp.datasets.features import SUCCESS
 from siamgrasp.pipeline.run import RunState, run
 from siamgrasp.pipeline.run_config import RunConfig
 from siamgrasp.viz import live_stream, log_run, write_recording, write_report
@@ -36,7 +37,7 @@ def main_job(
     images = Path(root) / "images"
     export_trial_images(state.trials.path, images, n_images)
     table = read_trial_table(state.trials.path)
-    success = table["grasp.success"].astype(bool)
+    success = table[SUCCESS].astype(bool)
     recording = write_recording(Path(root), Path(root) / "run.rrd")
     report = write_report(Path(root))
     log(
@@ -49,7 +50,7 @@ def main_job(
 def export_trial_images(dataset: Path, out_dir: Path, n_images: int) -> list[Path]:
     """Camera-1 and camera-2 PNGs of the first successful trials (then of failures)."""
     table = read_trial_table(dataset)
-    order = np.argsort(~table["grasp.success"].astype(bool), kind="stable")[:n_images]
+    order = np.argsort(~table[SUCCESS].astype(bool), kind="stable")[:n_images]
     tops = read_top_images(dataset, order)
     sides = read_side_images(dataset, order)
     out_dir.mkdir(parents=True, exist_ok=True)

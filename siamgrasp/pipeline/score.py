@@ -22,6 +22,7 @@ from siamgrasp.datasets import (
     read_trial_table,
     with_scores,
 )
+from siamgrasp.datasets.features import LABEL, SCORE, SUCCESS
 from siamgrasp.datasets.records import LABEL_UNSCORED
 from siamgrasp.errors import DatasetError
 from siamgrasp.models.device import device_facts
@@ -137,7 +138,7 @@ def rescore(
 
 
 def require_finite_scores(trials: VersionInfo) -> None:
-    score = read_trial_table(trials.path)["grasp.score"]
+    score = read_trial_table(trials.path)[SCORE]
     if not np.all(np.isfinite(score)):
         bad = int((~np.isfinite(score)).sum())
         raise DatasetError(f"{trials.ref} has {bad} trials whose S is not finite")
@@ -211,7 +212,7 @@ def _pretrained(
 
 def successful_side_images(trials: Path) -> np.ndarray:
     table = read_trial_table(trials)
-    rows = np.flatnonzero(table["grasp.success"].astype(bool))
+    rows = np.flatnonzero(table[SUCCESS].astype(bool))
     return read_side_images(trials, rows) if len(rows) else np.zeros((0, 1, 1, 3), np.uint8)
 
 
@@ -234,9 +235,9 @@ def write_scores(
         net, config, teaching = load_siamese(sn.path, device)
         pre = load_presample_set(presamples)
         table = read_trial_table(trials.path)
-        S = table["grasp.score"].astype(np.float64).copy()
-        y = table["grasp.label"].astype(np.int64).copy()
-        todo = table["grasp.success"].astype(bool)
+        S = table[SCORE].astype(np.float64).copy()
+        y = table[LABEL].astype(np.int64).copy()
+        todo = table[SUCCESS].astype(bool)
         if only_unscored:
             todo &= y == LABEL_UNSCORED
         rows = np.flatnonzero(todo)

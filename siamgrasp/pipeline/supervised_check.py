@@ -28,6 +28,7 @@ import numpy as np
 
 from siamgrasp.config_checks import positive, require
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, write_trials
+from siamgrasp.datasets.features import ANGLE_ERROR, POSITION_ERROR, SUCCESS
 from siamgrasp.datasets.records import LABEL_SAME, SOURCE_RANDOM, TrialRecord
 from siamgrasp.models.ssd import SSDConfig
 from siamgrasp.pipeline.collect import TRIALS, task_text, trial_record
@@ -201,22 +202,22 @@ def _report(
 ) -> dict:
     table = read_trial_table(trials.path)
     errors = read_trial_table(eval_version.path)
-    success = errors["grasp.success"].astype(bool)
+    success = errors[SUCCESS].astype(bool)
     return {
         "object": config.world.object,
         "seed": seed,
         "run_root": str(root),
         "settings": config_dict(config),
         "mode": "baseline (alpha_k = 1, S = 1)" if config.baseline else "proposed, S = 1",
-        "train_trials": len(table["grasp.success"]),
-        "train_successes": int(table["grasp.success"].sum()),
+        "train_trials": len(table[SUCCESS]),
+        "train_successes": int(table[SUCCESS].sum()),
         "versions": {"trials": trials.ref, "ssd": ssd.ref, "eval": eval_version.ref},
         "cond1": figures["cond1"],
         "cond2": figures["cond2"],
         "per_setup": figures["per_setup"],
         "eval_trials": figures["trials"],
-        "eval_position_error_cm_median": _median(errors["sim.position_error_cm"][success]),
-        "eval_angle_error_deg_median": _median(errors["sim.angle_error_deg"][success]),
+        "eval_position_error_cm_median": _median(errors[POSITION_ERROR][success]),
+        "eval_angle_error_deg_median": _median(errors[ANGLE_ERROR][success]),
         "target_cond1": TARGET_COND1,
         "passed": bool(figures["cond1"] >= TARGET_COND1),
         "seconds": {name: round(value, 1) for name, value in seconds.items()},

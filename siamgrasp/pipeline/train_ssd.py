@@ -16,6 +16,7 @@ import numpy as np
 from siamgrasp.artifacts import SSD
 from siamgrasp.config_checks import positive, require
 from siamgrasp.datasets import RunStore, VersionInfo, read_top_images, read_trial_table
+from siamgrasp.datasets.features import BOX, LABEL, N_OBJECTS, SCORE, SUCCESS
 from siamgrasp.datasets.records import LABEL_UNSCORED
 from siamgrasp.errors import DatasetError
 from siamgrasp.models.device import device_facts
@@ -63,20 +64,18 @@ class TrainSSDConfig:
 def training_samples(trials: VersionInfo, baseline: bool) -> list[GraspSample]:
     """Successful trials as SSD samples; the proposed method needs every one of them scored."""
     table = read_trial_table(trials.path)
-    rows = np.flatnonzero(table["grasp.success"].astype(bool))
+    rows = np.flatnonzero(table[SUCCESS].astype(bool))
     if len(rows) == 0:
         raise DatasetError(f"{trials.ref} has no successful trial to train the SSD on")
-    unscored = int((table["grasp.label"][rows] == LABEL_UNSCORED).sum())
+    unscored = int((table[LABEL][rows] == LABEL_UNSCORED).sum())
     if not baseline and unscored:
         raise DatasetError(
             f"{trials.ref} has {unscored} unscored successful trials; run `siamgrasp score` first"
         )
     images = read_top_images(trials.path, rows)
-    scores = np.ones(len(rows)) if baseline else table["grasp.score"][rows]
+    scores = np.ones(len(rows)) if baseline else table[SCORE][rows]
     return [
-        GraspSample(
-            images[i], table["grasp.box"][row], float(scores[i]), int(table["scene.n_objects"][row])
-        )
+        GraspSample(images[i], table[BOX][row], float(scores[i]), int(table[N_OBJECTS][row]))
         for i, row in enumerate(rows)
     ]
 

@@ -28,6 +28,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from siamgrasp.datasets import RunStore, read_side_images, read_top_images
+from siamgrasp.datasets.features import BOX, LABEL, SCORE
+from siamgrasp.datasets.features import SUCCESS as SUCCESS_COLUMN
 from siamgrasp.viz.candidates import CandidatePredictor, Candidates
 from siamgrasp.viz.colors import CANDIDATE, FAILURE, OPTIMUM, SUBOPTIMUM, SUCCESS, score_colors
 from siamgrasp.viz.eval_events import complete_events
@@ -170,7 +172,7 @@ def _log_presamples(rec: rr.RecordingStream, sn: Any, presamples: list) -> None:
 def _log_trials(rec: rr.RecordingStream, store: RunStore, history: TrialHistory, sn: Any) -> None:
     """Per trial: both cameras, the tried grasp (and SSD candidates), S, y, version, point."""
     table, path = history.table, history.info.path
-    successful = np.flatnonzero(table["grasp.success"].astype(bool))
+    successful = np.flatnonzero(table[SUCCESS_COLUMN].astype(bool))
     points = embed_trials(sn, path, successful)
     point_of = {} if points is None else dict(zip(successful.tolist(), points, strict=True))
     predictor, shown = CandidatePredictor(store), False
@@ -194,10 +196,10 @@ def _set_trial_time(rec: rr.RecordingStream, table: dict, row: int) -> None:
 
 
 def _grasp_strip(table: dict, row: int) -> rr.LineStrips2D:
-    success = bool(table["grasp.success"][row])
+    success = bool(table[SUCCESS_COLUMN][row])
     label = f"{'success' if success else 'failure'}, S={float(table['grasp.score'][row]):.2f}"
     return rr.LineStrips2D(
-        [box_outline(table["grasp.box"][row])],
+        [box_outline(table[BOX][row])],
         colors=[SUCCESS if success else FAILURE],
         radii=rr.Radius.ui_points(2.0),
         labels=[label],
@@ -222,9 +224,9 @@ def _log_candidates(rec: rr.RecordingStream, found: Candidates | None, shown: bo
 
 
 def _log_scores(rec: rr.RecordingStream, table: dict, row: int, point: Any) -> None:
-    score = float(table["grasp.score"][row])
+    score = float(table[SCORE][row])
     rec.log("scores/S", rr.Scalars(score))
-    rec.log("scores/y", rr.Scalars(float(table["grasp.label"][row])))
+    rec.log("scores/y", rr.Scalars(float(table[LABEL][row])))
     if point is not None:
         rec.log(
             "feature_space/trials",

@@ -13,6 +13,7 @@ import numpy as np
 
 from siamgrasp import __version__
 from siamgrasp.datasets import RunStore, VersionInfo, read_side_images, read_top_images
+from siamgrasp.datasets.features import BOX, OPTIMUM_POSE, POSE, SIM_KNOWN, SUCCESS
 from siamgrasp.statistics import t_interval
 from siamgrasp.viz import plot
 from siamgrasp.viz.candidates import CandidatePredictor
@@ -79,7 +80,7 @@ def write_report(root: Path, out_dir: Path | None = None) -> Path:
 
 def fig5_rows(table: dict, n: int = FIG5_TRIALS) -> np.ndarray:
     """`n` trials spread evenly over the history, successful ones (with a ground truth) first."""
-    success = np.flatnonzero(table["grasp.success"].astype(bool))
+    success = np.flatnonzero(table[SUCCESS].astype(bool))
     pool = success if len(success) else np.arange(len(table["index"]))
     picks = np.unique(np.round(np.linspace(0, len(pool) - 1, min(n, len(pool)))).astype(int))
     return pool[picks]
@@ -98,21 +99,21 @@ def fig5_panels(store: RunStore, history: TrialHistory) -> list[Fig5Panel]:
             f"S={float(table['grasp.score'][row]):.2f}",
             f"from {version.ref}; {source}",
         )
-        success = bool(table["grasp.success"][row])
-        panels.append(Fig5Panel(image, table["grasp.box"][row], success, found, caption))
+        success = bool(table[SUCCESS][row])
+        panels.append(Fig5Panel(image, table[BOX][row], success, found, caption))
     return panels
 
 
 def trial_offsets(table: dict, rows: np.ndarray) -> np.ndarray:
     """Signed offsets (cm) along the object of frames `rows`; NaN without simulator truth."""
-    offsets = signed_offset_cm(table["grasp.pose"][rows], table["sim.optimum_pose"][rows])
-    return np.where(table["sim.known"][rows].astype(bool), offsets, np.nan)
+    offsets = signed_offset_cm(table[POSE][rows], table[OPTIMUM_POSE][rows])
+    return np.where(table[SIM_KNOWN][rows].astype(bool), offsets, np.nan)
 
 
 def fig6_data(history: TrialHistory, sn, presamples: list) -> Fig6Data:
     """Successful trials' SN points grouped by offset, the pre-samples, one thumbnail a group."""
     table, path = history.table, history.info.path
-    rows = np.flatnonzero(table["grasp.success"].astype(bool))
+    rows = np.flatnonzero(table[SUCCESS].astype(bool))
     points = embed_trials(sn, path, rows)
     pre_images = np.stack([p.image_side for p in presamples]) if presamples else np.zeros(0)
     pre_points = embed(sn, pre_images)
@@ -208,7 +209,7 @@ def table2_markdown(events: list[dict], default_object: str) -> str:
 
 
 def _header(store: RunStore, history: TrialHistory) -> str:
-    success = history.table["grasp.success"].astype(bool)
+    success = history.table[SUCCESS].astype(bool)
     return (
         f"# siamgrasp run report\n\n"
         f"Run directory: `{store.root}`; made by siamgrasp {__version__} from the versions "
