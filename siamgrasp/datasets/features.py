@@ -21,7 +21,7 @@ import numpy as np
 
 from siamgrasp.datasets.records import PresampleRecord, SimTruth, TrialRecord
 
-DEFAULT_IMAGE_SHAPE = (300, 300, 3)  # (H, W, C) of both cameras (DESIGN: 300x300)
+DEFAULT_IMAGE_SHAPE = (300, 300, 3)  # (H, W, C) of both cameras (300x300, WorldConfig)
 
 # Columns LeRobot adds to every frame itself.
 LEROBOT_DEFAULT_KEYS = ("timestamp", "frame_index", "episode_index", "index", "task_index")

@@ -1,6 +1,6 @@
 """Writing episodes through LeRobot 0.6.1 itself (`LeRobotDataset.create` / `.resume`).
 
-Measured facts this follows (DESIGN.md, Datasets): parquet footers are written only at
+Facts of LeRobot 0.6.1 this follows: parquet footers are written only at
 `finalize()`, and `add_frame` after `finalize()` corrupts a file. So a dataset is always built
 in a fresh directory, every episode of the call is saved, and `finalize()` runs before the
 directory is handed back; a version is never appended to in place.

@@ -30,11 +30,9 @@ MIN_INPUT_SIZE = 16
 class SiameseConfig:
     """Everything that defines an SN and how it is trained. Saved with every checkpoint."""
 
-    # Side of the square network input (pixels). The paper uses 300, where fc 500 alone has
-    # ~133M weights and one step takes ~14 s on 2 CPU cores. 32 trains a 32-pair step in
-    # ~0.1 s there (64: ~0.4 s; benchmarks/bench_siamese.py), so a `score` of a small run
-    # takes well under a minute, and the droop cue survives it (a 17 cm cylinder is ~18 px
-    # long): on real camera-2 images S ranks grasps (bench_siamese.json, sim_ranking).
+    # Side of the square network input (pixels). The paper's 300 px gives fc 500 ~133M
+    # weights (seconds a step on 2 CPU cores); 32 px keeps the droop cue (a 17 cm cylinder
+    # is ~18 px long) and 64 px ranks no better (bench_sn_resolution.py, bench_siamese.py).
     input_size: int = 32
     conv_channels: tuple[int, int] = (20, 50)  # Table I: conv@20chs - conv@50chs
     kernel_size: int = 5  # Table I footnote
@@ -45,20 +43,17 @@ class SiameseConfig:
     margin: float = 1.0  # Eq. 5, Section IV-C
     lr: float = 1e-3  # Adam step size (Section IV-C names Adam, not its rate; Adam's default)
     batch_pairs: int = 32  # image pairs per optimiser step
-    # Steps on pre-sample pairs before any trial (Algorithm 1, line 1). With the wide
-    # sub-optimal pre-samples (PresampleConfig) 100 already order them; 200 gained nothing
-    # after the trial steps (left design, 120 real trials: Spearman -0.67 vs -0.65).
+    # Steps on pre-sample pairs before any trial (Algorithm 1, line 1); with the wide
+    # sub-optimal pre-samples (PresampleConfig) more gained nothing (bench_siamese.py).
     pretrain_steps: int = 100
     # Steps per online update on pre-samples + trials (per scene). The ordering of trials far
     # from the optimum comes from trial-trial pairs (Eq. 5 only pushes "different" pairs to
-    # D^2 = margin), which needs more steps than pre-training: measured on 120 real trials,
-    # 100 steps gave Spearman -0.86, 300 gave -0.95 (centre design).
+    # D^2 = margin), which needs more steps than pre-training (bench_siamese.py).
     train_steps: int = 200
     # Share of each online batch whose first image is an optimum pre-sample: S is measured
     # from that group, so pairs against it always get at least this share of the signal. The
-    # rest are uniform pairs, mostly trial-trial, which carry the ordering: measured on real
-    # trials (right design), share 1.0 gave Spearman -0.10, 0.5 gave -0.68, 0.0 gave -0.89
-    # (with a lower AUC of condition (1)); 0.25 keeps both.
+    # rest are uniform pairs, mostly trial-trial, which carry the ordering; 0.25 keeps both
+    # the ordering and the separation of condition (1) (bench_siamese.py).
     optimum_anchor_fraction: float = 0.25
     # Eq. 6's norm. "exp": S of one trial does not depend on which other trials are scored
     # (min-max does), so S is stable across rescoring and a single trial can be scored.

@@ -40,9 +40,8 @@ class PresampleConfig:
     # ... drawn uniformly between these (cm), either side. Spanning the object (not only
     # 2-3.5 cm) is what lets the SN order far grasps: the pre-sample flags tie every
     # sub-optimal grasp to one group away from the optimum, so the chain of far trials
-    # cannot fold back toward it inside the [-1, 1]^2 feature box. Measured on ~300 real
-    # trials (benchmarks/bench_siamese.py, sim_ranking), Spearman(S, error) with 2-3.5 cm ->
-    # 2-8 cm: centre -0.68 -> -0.94, right -0.36 -> -0.96, left -0.62 -> -0.60.
+    # cannot fold back toward it inside the [-1, 1]^2 feature box (benchmarks/bench_siamese.py
+    # measures both ranges, sim_ranking).
     suboptimal_max_cm: float = 8.0
     # New scenes (and a new offset) tried when a scripted grasp slips or misses: an offset
     # toward the near end of an end design can fall off the object (bounded, deterministic).

@@ -46,9 +46,8 @@ def supervised_ssd_config() -> SSDConfig:
 
     - rank_by="conf": with S = 1 on every trial the s head has nothing to rank by; the check
       is of the detector alone (loc, conf, theta), so the test trial is the most confident box.
-    - theta_loss_weight=3.0: condition (1) allows only 5 deg; measured (1000 iterations, 300
-      oracle trials, 100 evaluation trials) the misses were angle misses: weight 1.0 gave
-      99 % (median angle error 1.27 deg, 90th percentile 3.1 deg), 3.0 gave 100 % (1.18, 2.3).
+    - theta_loss_weight=3.0: condition (1) allows only 5 deg, and the check's misses were
+      angle misses (bench_ssd.py --supervised-check measures both weights).
     The default boxes fit as they are: at 128 px the cylinder's grasp box is ~20 x 5 px
     (0.16 x 0.04 of the input) and its envelope matches the scale-0.1 boxes of the stride-8 map.
     """
