@@ -37,6 +37,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 import numpy as np
 import torch
+from supervised_check import SupervisedCheckConfig, collect_oracle_trials
 
 from siamgrasp import __version__
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, with_scores
@@ -51,7 +52,6 @@ from siamgrasp.pipeline.run import run
 from siamgrasp.pipeline.run_config import MEDIUM, PAPER, RunConfig
 from siamgrasp.pipeline.score import score
 from siamgrasp.pipeline.stage import run_stage
-from siamgrasp.pipeline.supervised_check import SupervisedCheckConfig, collect_oracle_trials
 from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
 from siamgrasp.sim import WorldConfig
 from siamgrasp.sim.world import STRICT_ANGLE_DEG, STRICT_POSITION_CM

@@ -13,9 +13,9 @@ classes) batch-1 inference, the reference implementation of the paper's detector
 
 `--supervised-check` runs the issue-5 check (train the small SSD on oracle-optimum cylinder
 trials, then >= 90 % condition-(1) success on 100 evaluation trials). It needs the simulator,
-which models/ may not import: it calls `siamgrasp.pipeline.supervised_check.
-run_supervised_check(seed=..., out_dir=...) -> dict` when that exists (the pipeline's hook)
-and otherwise records that it is not wired and exits with status 3.
+which models/ may not import: it calls `run_supervised_check(seed=..., out_dir=...) -> dict`
+of benchmarks/supervised_check.py (benchmark code, outside the package) when that exists and
+otherwise records that it is not wired and exits with status 3.
 
 Usage: python benchmarks/bench_ssd.py [--out PATH] [--threads 2] [--skip-vgg16] ...
 """
@@ -41,7 +41,7 @@ from siamgrasp.models.ssd.network import count_parameters
 from siamgrasp.models.ssd.training import GraspSample, prepare_samples
 
 DEFAULT_OUT = Path(__file__).parent / "results" / "bench_ssd.json"
-SUPERVISED_HOOK = "siamgrasp.pipeline.supervised_check"
+SUPERVISED_HOOK = "supervised_check"  # benchmarks/supervised_check.py
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -11,6 +11,9 @@ LADDER_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_ladder
 
 
 def _ladder_module():
+    # bench_ladder imports its sibling supervised_check.py, as when run as a script.
+    if str(LADDER_PATH.parent) not in sys.path:
+        sys.path.insert(0, str(LADDER_PATH.parent))
     spec = importlib.util.spec_from_file_location("bench_ladder", LADDER_PATH)
     module = importlib.util.module_from_spec(spec)
     sys.modules["bench_ladder"] = module  # spawned workers import it by this name
