@@ -11,6 +11,16 @@ from pathlib import Path
 
 from siamgrasp.datasets.store import METRICS_FILE
 
+# The event types of metrics.jsonl (the "event" key), each built in one place.
+EVAL_EVENT = "eval"  # an evaluation's figures: pipeline.evaluate.eval_event
+COLLECT_EVENT = "collect"  # a scene's trials and the SSD's share of them: pipeline.run
+TRAIN_EVENT = "train"  # an SSD checkpoint after a scene: pipeline.run
+
+
+def events_of(events: list[dict], kind: str) -> list[dict]:
+    """The events of one type, in log order."""
+    return [e for e in events if e.get("event") == kind]
+
 
 def event_line(event: dict) -> str:
     return json.dumps(event, sort_keys=True)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from siamgrasp.datasets.metrics import COLLECT_EVENT, EVAL_EVENT, events_of
 from siamgrasp.pipeline.executors import run_jobs
 from siamgrasp.pipeline.run_config import METHODS, RunConfig
 from siamgrasp.sim import WorldConfig
@@ -68,7 +69,7 @@ def compare(
     bar = tqdm(total=len(jobs), desc=f"compare ({executor})", unit="run")
 
     def done(index: int, events: list[dict]) -> None:
-        final = [e for e in events if e.get("event") == "eval"][-1:]
+        final = events_of(events, EVAL_EVENT)[-1:]
         bar.update(1)
         bar.set_postfix(
             run=jobs[index][0].relative_to(root), cond1=final[0]["cond1"] if final else "-"
@@ -103,7 +104,7 @@ def summarise(events: list[dict]) -> dict:
     """Final figures per design and method: mean and 95% t interval over seeds, and each
     run's Wilson interval of condition (1)."""
     final: dict[tuple, dict] = {}
-    for event in (e for e in events if e.get("event") == "eval"):
+    for event in events_of(events, EVAL_EVENT):
         key = (event["object"], event["optimum"], event["method"], event["seed"])
         if key not in final or event["ssd_iterations"] >= final[key]["ssd_iterations"]:
             final[key] = event
@@ -132,7 +133,7 @@ def summarise(events: list[dict]) -> dict:
 def _ssd_shares(events: list[dict]) -> dict[tuple, list[float]]:
     """Per run, the share of each scene's trials that were SSD candidates (Algorithm 1)."""
     shares: dict[tuple, dict[int, float]] = {}
-    for event in (e for e in events if e.get("event") == "collect" and "method" in e):
+    for event in (e for e in events_of(events, COLLECT_EVENT) if "method" in e):
         key = (event["object"], event["optimum"], event["method"], event["seed"])
         shares.setdefault(key, {})[event["scene"]] = round(event["ssd_share"], 3)
     return {key: [by_scene[s] for s in sorted(by_scene)] for key, by_scene in shares.items()}

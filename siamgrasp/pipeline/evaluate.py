@@ -31,7 +31,7 @@ from siamgrasp.datasets.features import (
     STRICT,
     SUCCESS,
 )
-from siamgrasp.datasets.metrics import append_events
+from siamgrasp.datasets.metrics import EVAL_EVENT, append_events
 from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, TrialRecord
 from siamgrasp.errors import PhysicsFault
 from siamgrasp.models.device import device_facts
@@ -244,7 +244,7 @@ def eval_event(
     versions, the seed and design, the figures, and what a run knows besides (method, scene,
     ssd_iterations; `viz.eval_events` fills those from provenance when they are missing)."""
     return {
-        "event": "eval",
+        "event": EVAL_EVENT,
         "ssd": ssd.ref,
         "eval": evaluation.ref,
         "seed": seed,

@@ -23,7 +23,13 @@ from pathlib import Path
 from tqdm import tqdm
 
 from siamgrasp.datasets import RunStore, VersionInfo
-from siamgrasp.datasets.metrics import append_events
+from siamgrasp.datasets.metrics import (
+    COLLECT_EVENT,
+    EVAL_EVENT,
+    TRAIN_EVENT,
+    append_events,
+    events_of,
+)
 from siamgrasp.models.device import resolve_device
 from siamgrasp.pipeline.collect import collect, scene_summary
 from siamgrasp.pipeline.evaluate import eval_event, evaluate
@@ -93,9 +99,9 @@ def run(
 
 def progress(state: RunState, config: RunConfig) -> dict[str, object]:
     """The progress bar's postfix: trials, SSD iterations and the latest success rates."""
-    evals = [e for e in state.events if e["event"] == "eval"]
+    evals = events_of(state.events, EVAL_EVENT)
     latest = evals[-1] if evals else {}
-    scenes = [e for e in state.events if e["event"] == "collect"]
+    scenes = events_of(state.events, COLLECT_EVENT)
     return {
         "trials": state.trials.ref if state.trials else "-",
         "ssd_share": f"{scenes[-1]['ssd_share']:.2f}" if scenes else "-",
@@ -125,7 +131,7 @@ def _collect_scene(
     )
     # Algorithm 1 tries the SSD's candidates first: the share of trials they make up per scene.
     state.events.append(
-        {"event": "collect", "scene": n, "ssd": ssd.ref if ssd else None, "trials": trials.ref}
+        {"event": COLLECT_EVENT, "scene": n, "ssd": ssd.ref if ssd else None, "trials": trials.ref}
         | _run_keys(config, seed)
         | scene_summary(trials, n)
     )
@@ -197,7 +203,7 @@ def _finish_training(
     iterations = (m + 1) * config.ssd_iterations_per_scene
     state.events.append(
         {
-            "event": "train",
+            "event": TRAIN_EVENT,
             "model": "ssd",
             "iteration": iterations,
             "ssd": checkpoint.ref,

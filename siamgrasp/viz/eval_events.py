@@ -16,12 +16,13 @@ from typing import Any
 from siamgrasp.artifacts import SSD, TRIALS
 from siamgrasp.datasets import RunStore, VersionInfo
 from siamgrasp.datasets.layout import load_info
+from siamgrasp.datasets.metrics import EVAL_EVENT
 from siamgrasp.errors import DatasetError
 
 
 def complete_events(store: RunStore, events: list[dict]) -> list[dict]:
     """`events` with each eval event's missing keys filled from provenance (copies)."""
-    return [_complete(store, e) if e.get("event") == "eval" else e for e in events]
+    return [_complete(store, e) if e.get("event") == EVAL_EVENT else e for e in events]
 
 
 def _complete(store: RunStore, event: dict) -> dict:

@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 
 from siamgrasp.artifacts import STRICT_POSITION_CM
+from siamgrasp.datasets.metrics import EVAL_EVENT, events_of
 from siamgrasp.viz import plot
 from siamgrasp.viz.candidates import Candidates
 from siamgrasp.viz.colors import (
@@ -47,7 +48,7 @@ def success_curves(events: list[dict]) -> tuple[dict[tuple[str, str], np.ndarray
 
     x is `ssd_iterations` when every eval event has it, else `scene`.
     """
-    evals = [e for e in events if e.get("event") == "eval"]
+    evals = events_of(events, EVAL_EVENT)
     key = "ssd_iterations" if all("ssd_iterations" in e for e in evals) else "scene"
     grouped: dict[tuple[str, str], dict[float, list[float]]] = defaultdict(
         lambda: defaultdict(list)

@@ -30,6 +30,7 @@ import rerun.blueprint as rrb
 from siamgrasp.datasets import RunStore, read_side_images, read_top_images
 from siamgrasp.datasets.features import BOX, LABEL, SCORE
 from siamgrasp.datasets.features import SUCCESS as SUCCESS_COLUMN
+from siamgrasp.datasets.metrics import COLLECT_EVENT, EVAL_EVENT, TRAIN_EVENT
 from siamgrasp.viz.candidates import CandidatePredictor, Candidates
 from siamgrasp.viz.colors import CANDIDATE, FAILURE, OPTIMUM, SUBOPTIMUM, SUCCESS, score_colors
 from siamgrasp.viz.eval_events import complete_events
@@ -242,11 +243,13 @@ def _log_scores(rec: rr.RecordingStream, table: dict, row: int, point: Any) -> N
 def _log_metrics(rec: rr.RecordingStream, events: list[dict], history: TrialHistory) -> None:
     """Evaluation rates and training losses; events of other kinds are skipped."""
     for event in events:
-        if event.get("event") == "eval":
+        if event.get("event") == EVAL_EVENT:
             _log_eval(rec, event, history)
-        elif event.get("event") == "train" and isinstance(event.get("loss"), int | float):
+        elif event.get("event") == TRAIN_EVENT and isinstance(event.get("loss"), int | float):
             _log_train(rec, event)
-        elif event.get("event") == "collect" and isinstance(event.get("ssd_share"), int | float):
+        elif event.get("event") == COLLECT_EVENT and isinstance(
+            event.get("ssd_share"), int | float
+        ):
             _log_collect(rec, event, history)
 
 

@@ -14,6 +14,7 @@ import numpy as np
 from siamgrasp import __version__
 from siamgrasp.datasets import RunStore, VersionInfo, read_side_images, read_top_images
 from siamgrasp.datasets.features import BOX, OPTIMUM_POSE, POSE, SIM_KNOWN, SUCCESS
+from siamgrasp.datasets.metrics import COLLECT_EVENT, EVAL_EVENT, events_of
 from siamgrasp.statistics import t_interval
 from siamgrasp.viz import plot
 from siamgrasp.viz.candidates import CandidatePredictor
@@ -220,7 +221,7 @@ def _header(store: RunStore, history: TrialHistory) -> str:
 
 
 def _metrics_sources(events: list[dict]) -> str:
-    evals = [e for e in events if e.get("event") == "eval"]
+    evals = events_of(events, EVAL_EVENT)
     if not evals:
         return f"`{METRICS_FILE}` has no evaluation events."
     methods = sorted({str(e.get("method", "proposed")) for e in evals})
@@ -242,7 +243,7 @@ def _fig4_section(events: list[dict]) -> str:
 
 def _collection_section(events: list[dict]) -> str:
     """Per scene: how many trials were the SSD's candidates (Algorithm 1) and how many random."""
-    scenes = [e for e in events if e.get("event") == "collect"]
+    scenes = events_of(events, COLLECT_EVENT)
     if not scenes:
         return "## Collection\n\nNo per-scene collection events in the metrics."
     rows = [
