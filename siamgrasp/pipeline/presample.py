@@ -18,6 +18,7 @@ from siamgrasp.config_checks import in_range, non_negative, positive, require
 from siamgrasp.datasets import RunStore, write_presamples
 from siamgrasp.datasets.records import PresampleRecord
 from siamgrasp.errors import ConfigError, SiamgraspError
+from siamgrasp.geometry import along_object
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
 from siamgrasp.sim import (
@@ -143,6 +144,6 @@ def _draw_offset_cm(config: PresampleConfig, optimal: bool, rng: np.random.Gener
 
 def offset_along_object(grasp: GraspPose, offset_cm: float) -> GraspPose:
     """Shift a grasp along the object, i.e. perpendicular to the gripper's closing axis."""
-    along = (-math.sin(grasp.theta), math.cos(grasp.theta))
+    dx, dy = along_object(grasp.theta)
     metres = offset_cm / 100.0
-    return GraspPose(grasp.x + along[0] * metres, grasp.y + along[1] * metres, grasp.theta)
+    return GraspPose(float(grasp.x + dx * metres), float(grasp.y + dy * metres), grasp.theta)

@@ -9,16 +9,11 @@ spans [-0.5, W - 0.5] x [-0.5, H - 0.5]. Angles: table theta is counter-clockwis
 sense), so theta_img = -theta. Grasps are symmetric modulo pi, so both wrap to [-pi/2, pi/2).
 """
 
-import math
 from dataclasses import dataclass
 
 from siamgrasp.config_checks import positive, require
+from siamgrasp.geometry import wrap_half_turn
 from siamgrasp.sim.interface import GraspPose
-
-
-def wrap_half_turn(theta: float) -> float:
-    """theta modulo pi, in [-pi/2, pi/2)."""
-    return (theta + math.pi / 2) % math.pi - math.pi / 2
 
 
 @dataclass(frozen=True)

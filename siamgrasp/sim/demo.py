@@ -6,6 +6,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from siamgrasp.geometry import along_object
 from siamgrasp.sim.config import WorldConfig
 from siamgrasp.sim.interface import GraspPose
 from siamgrasp.sim.world import PickingWorld
@@ -16,10 +17,8 @@ DEMO_OFFSET = 0.03
 
 def _along_object(pose: GraspPose, offset: float) -> GraspPose:
     """The grasp moved `offset` m perpendicular to its closing axis (along a long object)."""
-    along = pose.theta + math.pi / 2
-    return GraspPose(
-        pose.x + offset * math.cos(along), pose.y + offset * math.sin(along), pose.theta
-    )
+    dx, dy = along_object(pose.theta)
+    return GraspPose(float(pose.x + offset * dx), float(pose.y + offset * dy), pose.theta)
 
 
 def _write_png(path: Path, rgb: np.ndarray) -> Path:

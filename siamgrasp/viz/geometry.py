@@ -6,23 +6,16 @@ of the box's w axis (the gripper's closing axis) from +x towards +y, w the openi
 finger width.
 """
 
-import math
-
 import numpy as np
+
+from siamgrasp.geometry import along_object, box_corners
 
 
 def box_outline(box: np.ndarray | tuple[float, ...]) -> np.ndarray:
-    """The closed outline (5, 2) of a grasp box: its 4 corners, then the first again.
-
-    Corner order: centre -u -v, +u -v, +u +v, -u +v, with u the half w edge along theta
-    and v the half h edge across it.
-    """
-    cx, cy, w, h, theta = (float(v) for v in box)
-    u = np.array([math.cos(theta), math.sin(theta)]) * w / 2.0
-    v = np.array([-math.sin(theta), math.cos(theta)]) * h / 2.0
-    centre = np.array([cx, cy])
-    corners = [centre - u - v, centre + u - v, centre + u + v, centre - u + v]
-    return np.stack([*corners, corners[0]])
+    """The closed outline (5, 2) of a grasp box: its 4 corners (`geometry.box_corners`), then
+    the first again."""
+    corners = box_corners(box)
+    return np.concatenate([corners, corners[:1]])
 
 
 def signed_offset_cm(pose: np.ndarray, optimum_pose: np.ndarray) -> np.ndarray:
@@ -35,6 +28,5 @@ def signed_offset_cm(pose: np.ndarray, optimum_pose: np.ndarray) -> np.ndarray:
     """
     pose = np.asarray(pose, dtype=np.float64).reshape(-1, 3)
     optimum = np.asarray(optimum_pose, dtype=np.float64).reshape(-1, 3)
-    along = optimum[:, 2] + math.pi / 2
-    direction = np.stack([np.cos(along), np.sin(along)], axis=1)  # (N, 2)
+    direction = along_object(optimum[:, 2])  # (N, 2)
     return 100.0 * np.sum((pose[:, :2] - optimum[:, :2]) * direction, axis=1)

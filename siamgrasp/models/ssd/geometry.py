@@ -11,10 +11,7 @@ import math
 
 import numpy as np
 
-
-def wrap_angle(theta: np.ndarray | float) -> np.ndarray:
-    """Wrap angles (rad) into [-pi/2, pi/2): the grasp axis is symmetric modulo pi."""
-    return (np.asarray(theta, dtype=np.float64) + math.pi / 2) % math.pi - math.pi / 2
+from siamgrasp.geometry import box_corners, wrap_angle  # noqa: F401 (also this module's API)
 
 
 def angle_difference(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:
@@ -56,15 +53,6 @@ def resize_matrix(src_hw: tuple[int, int], dst_hw: tuple[int, int]) -> np.ndarra
     """
     sy, sx = dst_hw[0] / src_hw[0], dst_hw[1] / src_hw[1]
     return np.array([[sx, 0.0, 0.5 * sx - 0.5], [0.0, sy, 0.5 * sy - 0.5]])
-
-
-def box_corners(box: np.ndarray) -> np.ndarray:
-    """The four corners `(4, 2)` of one grasp box, in pixels (for drawing and envelopes)."""
-    cx, cy, w, h, theta = (float(v) for v in box)
-    u = np.array([math.cos(theta), math.sin(theta)]) * w / 2  # half w edge
-    v = np.array([-math.sin(theta), math.cos(theta)]) * h / 2  # half h edge
-    centre = np.array([cx, cy])
-    return np.stack([centre - u - v, centre + u - v, centre + u + v, centre - u + v])
 
 
 def points_in_box(points: np.ndarray, box: np.ndarray, margin: float = 0.0) -> np.ndarray:
