@@ -93,7 +93,9 @@ def collect(
 
     def build(out_dir: Path) -> None:
         world = make_robot(config.world)
-        proposer = ssd_proposer(ssd, world.camera, device=device) if ssd is not None else None
+        proposer = None
+        if ssd is not None:  # N_trial is the one knob of how many candidates are tried
+            proposer = ssd_proposer(ssd, world.camera, device=device, top_k=config.n_trial)
         scenes = []
         journaled = _group_by_scene(journal.records())
         for scene_index in range(first_scene, first_scene + episodes):

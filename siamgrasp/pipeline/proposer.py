@@ -19,12 +19,14 @@ def ssd_proposer(
     conf_threshold: float | None = None,
     fallback_to_best: bool = False,
     device: str = "cpu",
+    top_k: int | None = None,
 ) -> Proposer:
     """Camera-1 image -> grasp poses through the world's one pixel <-> table mapping.
 
-    Candidates are the checkpoint's `max_candidates` most confident boxes after NMS (with
-    p(grasp) >= its conf_threshold, or `conf_threshold` when given; 0 by default) in its rank
-    order (s by default): `models.ssd.postprocess` says why. With `fallback_to_best`, an image
+    Candidates are the checkpoint's `top_k` (default `max_candidates`) most confident boxes
+    after NMS (with p(grasp) >= its conf_threshold, or `conf_threshold` when given; 0 by
+    default) in its rank order (`rank_by`): `models.ssd.postprocess` says why. With
+    `fallback_to_best`, an image
     with no candidate (possible only with a threshold) gets the single most confident box (the
     test phase always tries the SSD's own best guess).
     """
@@ -34,7 +36,7 @@ def ssd_proposer(
     most_confident = dataclasses.replace(cfg, conf_threshold=0.0, rank_by="conf")
 
     def propose(top: np.ndarray) -> list[GraspPose]:
-        candidates = predict(model, top, cfg)
+        candidates = predict(model, top, cfg, top_k=top_k)
         if not candidates and fallback_to_best:
             candidates = predict(model, top, most_confident, top_k=1)
         return [camera.pose_from_box(c.box) for c in candidates]

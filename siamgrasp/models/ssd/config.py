@@ -105,7 +105,8 @@ class SSDConfig:
     rank_by: str = "conf"
     # The most confident NMS survivors that rank_by orders (None: all of them).
     candidate_pool: int | None = None
-    max_candidates: int = 5  # candidates per image: the most confident boxes after NMS
+    # Candidates per image when the caller asks for no number (collect asks for N_trial).
+    max_candidates: int = 5
     # Training arithmetic: "fp32", or "bf16" autocast of the network's forward pass (weights,
     # loss and Adam stay fp32; ~2x faster where the CPU has AMX/AVX512-BF16, other weights).
     train_precision: str = "fp32"
