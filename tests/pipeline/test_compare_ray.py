@@ -27,12 +27,14 @@ def final_hashes(root: Path) -> dict[str, str]:
 
 
 def kill_first_worker(root: Path, stop: threading.Event, killed: list[int]) -> None:
-    """SIGKILL the first Ray worker seen holding a run's lock after its run published."""
+    """SIGKILL the first Ray worker seen holding the lock of a run that is under way."""
     while not stop.is_set() and not killed:
         for lock in root.rglob(LOCK_FILE):
             text = lock.read_text().split()
-            published = any((lock.parent / "datasets" / "trials").glob("v*"))
-            if len(text) == 2 and int(text[1]) != os.getpid() and published:
+            started = any((lock.parent / "datasets" / "trials").glob("v*"))
+            checkpoints = len(list((lock.parent / "checkpoints" / "ssd").glob("v*")))
+            mid_run = started and checkpoints < BASE.n_env  # the run's last SSD is not out
+            if len(text) == 2 and int(text[1]) != os.getpid() and mid_run:
                 try:
                     os.kill(int(text[1]), signal.SIGKILL)
                 except ProcessLookupError:
