@@ -413,14 +413,9 @@ def _run_collect(args: argparse.Namespace) -> int:
             if not args.redo:
                 print(f"collect: {base.ref} is this command's output already; nothing to do")
                 return 0
-            base = _trials_input(store, base)  # --redo rebuilds that output from its base
+            base = store.input_of(base, TRIALS)  # --redo rebuilds that output from its base
     collect(store, base=base, redo=args.redo, **call)
     return 0
-
-
-def _trials_input(store, version):
-    refs = [i for i in version.inputs if i["name"] == "trials"]
-    return store.get("trials", int(refs[0]["version"])) if refs else None
 
 
 def _run_score(args: argparse.Namespace) -> int:

@@ -158,9 +158,9 @@ def trial_frame(record: TrialRecord) -> dict[str, np.ndarray]:
     for column in TRIAL_COLUMNS:
         value = _field_value(record, column)
         if column.names is None:
-            frame[column.key] = np.array([value], dtype=_DTYPES[column.dtype])
+            frame[column.key] = np.array([value], dtype=_DTYPES[column.dtype][0])
         else:
-            frame[column.key] = np.asarray(value, dtype=_DTYPES[column.dtype])
+            frame[column.key] = np.asarray(value, dtype=_DTYPES[column.dtype][0])
     return frame
 
 
@@ -184,7 +184,8 @@ def trial_from_row(table: dict[str, np.ndarray], i: int, top: np.ndarray, side: 
     )
 
 
-_DTYPES = {"float32": np.float32, "int64": np.int64, "bool": bool}
+# A column dtype: how a frame stores its values, and the Python type a record field holds.
+_DTYPES = {"float32": (np.float32, float), "int64": (np.int64, int), "bool": (bool, bool)}
 
 
 def _field_value(record: TrialRecord, column: Column) -> Any:
@@ -199,7 +200,7 @@ def _python(value: Any, column: Column) -> Any:
     """A stored value as the record field holds it (floats, ints, bools; tuples of floats)."""
     if column.names is not None:
         return _floats(value)
-    return {"float32": float, "int64": int, "bool": bool}[column.dtype](value)
+    return _DTYPES[column.dtype][1](value)
 
 
 def _floats(row: np.ndarray) -> tuple[float, ...]:

@@ -263,6 +263,13 @@ class RunStore:
                 f"{info.ref}: its files changed after it was published ({info.path})"
             )
 
+    def input_of(self, info: VersionInfo, name: str, kind: str = "dataset") -> VersionInfo | None:
+        """The input version `name` that `info` was made from, or None when it has none."""
+        for ref in info.inputs:
+            if ref.get("name") == name:
+                return self.get(name, int(ref["version"]), kind)
+        return None
+
     def find(self, name: str, provenance_key: str, kind: str | None = None) -> VersionInfo | None:
         """The latest version of `name` made with this provenance key, if any (for reuse)."""
         matches = [v for v in self.versions(name, kind) if v.provenance_key == provenance_key]

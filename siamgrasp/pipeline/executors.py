@@ -99,14 +99,11 @@ def _on_ray(
             for root, config, seed in jobs
         ]
         index_of = {ref: i for i, ref in enumerate(refs)}
-        results: list[list[dict] | None] = [None] * len(refs)
         pending = list(refs)
-        while pending:
+        while pending:  # in completion order, for the progress bar
             done, pending = ray.wait(pending, num_returns=1)
-            index = index_of[done[0]]
-            results[index] = ray.get(done[0])
-            on_done(index, results[index])
-        return [r for r in results if r is not None]
+            on_done(index_of[done[0]], ray.get(done[0]))
+        return ray.get(refs)  # in job order (already fetched: no recomputation)
     finally:
         if started_here:
             ray.shutdown()

@@ -83,7 +83,7 @@ def score(
     require_finite_scores(trials)
     previous = store.latest(SN, kind="checkpoint") if continue_latest else None
     # The checkpoint's provenance holds the config it was trained with: no need to load it.
-    if previous is not None and previous.config != config.to_dict():
+    if previous is not None and previous.config != sn_provenance_config(config, device):
         previous = None  # a different SN design starts afresh from the pre-samples
     sn = train_sn(
         store,
@@ -137,6 +137,12 @@ def rescore(
     )
 
 
+def sn_provenance_config(config: SiameseConfig, device: str) -> dict:
+    """What an SN checkpoint's provenance records as its config (the design, and a non-CPU
+    device): also what `score` compares to continue the latest checkpoint."""
+    return config.to_dict() | device_facts(device)
+
+
 def require_finite_scores(trials: VersionInfo) -> None:
     score = read_trial_table(trials.path)[SCORE]
     if not np.all(np.isfinite(score)):
@@ -186,7 +192,7 @@ def train_sn(
         kind="checkpoint",
         name=SN,
         inputs=inputs,
-        config=config.to_dict() | device_facts(device),
+        config=sn_provenance_config(config, device),
         seed=seed,
         build=build,
         redo=redo,

@@ -63,10 +63,10 @@ def _total_iterations(store: RunStore, checkpoint: VersionInfo) -> int | None:
 
 
 def _input(store: RunStore, info: VersionInfo, name: str, kind: str) -> VersionInfo | None:
-    for ref in info.inputs:
-        if ref.get("name") == name:
-            return _resolve(store, f"{name}@{int(ref['version'])}", kind)
-    return None
+    try:
+        return store.input_of(info, name, kind)
+    except DatasetError:  # a ref that does not resolve adds nothing
+        return None
 
 
 def _resolve(store: RunStore, ref: Any, kind: str) -> VersionInfo | None:
