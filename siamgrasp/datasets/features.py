@@ -23,8 +23,9 @@ from siamgrasp.datasets.records import PresampleRecord, SimTruth, TrialRecord
 
 DEFAULT_IMAGE_SHAPE = (300, 300, 3)  # (H, W, C) of both cameras (300x300, WorldConfig)
 
-# Columns LeRobot adds to every frame itself.
-LEROBOT_DEFAULT_KEYS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+# Columns LeRobot adds to every frame itself; a trial's scene is its episode.
+EPISODE_INDEX = "episode_index"
+LEROBOT_DEFAULT_KEYS = ("timestamp", "frame_index", EPISODE_INDEX, "index", "task_index")
 
 TOP = "observation.images.top"
 SIDE = "observation.images.side"
@@ -176,7 +177,7 @@ def trial_from_row(table: dict[str, np.ndarray], i: int, top: np.ndarray, side: 
             fields[column.field] = value
     known = bool(table[SIM_KNOWN][i])
     return TrialRecord(
-        scene_index=int(table["episode_index"][i]),
+        scene_index=int(table[EPISODE_INDEX][i]),
         image_top=top,
         image_side=side,
         sim=SimTruth(**sim) if known else None,
@@ -236,7 +237,7 @@ def stored_trial(record: TrialRecord, scene_index: int | None = None) -> TrialRe
     numbers episodes itself."""
     frame = trial_frame(record)
     row = {key: value[None] if value.shape != (1,) else value for key, value in frame.items()}
-    row["episode_index"] = np.array([record.scene_index if scene_index is None else scene_index])
+    row[EPISODE_INDEX] = np.array([record.scene_index if scene_index is None else scene_index])
     return trial_from_row(row, 0, record.image_top, record.image_side)
 
 

@@ -15,6 +15,7 @@ from siamgrasp.datasets import lerobot_writer
 from siamgrasp.datasets.features import (
     DEFAULT_IMAGE_SHAPE,
     LABEL,
+    LEROBOT_DEFAULT_KEYS,
     SCORE,
     SIDE,
     TOP,
@@ -27,7 +28,6 @@ from siamgrasp.datasets.records import LABEL_DIFFERENT, LABEL_SAME, LABEL_UNSCOR
 from siamgrasp.errors import DatasetError
 
 TRIALS_REPO_ID = "siamgrasp/trials"
-TABLE_EXTRA_KEYS = ("episode_index", "frame_index", "index", "timestamp", "task_index")
 
 
 def open_trials(path: Path, image_shape: tuple[int, int, int] | None = None) -> DatasetView:
@@ -98,7 +98,7 @@ def write_trials(
 
 def _table_keys(view: DatasetView) -> list[str]:
     values = [k for k, ft in view.features.items() if ft["dtype"] not in ("image", "video")]
-    return sorted(set(values) | set(TABLE_EXTRA_KEYS))
+    return sorted(set(values) | set(LEROBOT_DEFAULT_KEYS))
 
 
 def read_trial_table(path: Path, image_shape: tuple[int, int, int] | None = None):

@@ -23,12 +23,12 @@ from siamgrasp.datasets import (
     read_trial_table,
     write_trials,
 )
-from siamgrasp.datasets.features import SOURCE, SUCCESS
+from siamgrasp.datasets.features import EPISODE_INDEX, SOURCE, SUCCESS
 from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, SimTruth, TrialRecord
 from siamgrasp.errors import DatasetError, PhysicsFault
 from siamgrasp.models.device import device_facts
 from siamgrasp.pipeline.proposer import Proposer, ssd_proposer
-from siamgrasp.pipeline.random_policy import RandomPolicyConfig, random_grasp
+from siamgrasp.pipeline.random_policy import RandomPolicyConfig, jittered, random_grasp
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, provenance_key, run_stage
 from siamgrasp.sim import (
@@ -189,6 +189,7 @@ def scene_trials(
     """Algorithm 1, lines 4-19, for one scene: yields each trial as it completes."""
     world.reset(seed=derive_seed(seed, "scene", scene_index), n_objects=config.n_obj)
     rng = rng_for(seed, "policy", scene_index)
+    jitter_rng = rng_for(seed, "candidate-jitter", scene_index)
     j = 0  # index of the next predicted candidate (reset after each success)
     for attempt in range(config.max_attempts):
         if world.n_objects_left == 0:
@@ -198,6 +199,7 @@ def scene_trials(
         pose, source = _choose_grasp(top, world, proposer, j, config, rng)
         if source == SOURCE_SSD:
             j += 1
+            pose = jittered(pose, jitter_rng, config.policy)
         try:
             outcome = world.grasp(pose.x, pose.y, pose.theta)
         except PhysicsFault as fault:
@@ -284,7 +286,7 @@ def _group_by_scene(records: list[TrialRecord]) -> dict[int, list[TrialRecord]]:
 def scene_summary(trials: VersionInfo, scene_index: int) -> dict[str, int | float]:
     """Trials, successes and SSD-proposed trials of one scene of a trials version."""
     table = read_trial_table(trials.path)
-    in_scene = table["episode_index"] == scene_index
+    in_scene = table[EPISODE_INDEX] == scene_index
     from_ssd = int((table[SOURCE][in_scene] == SOURCE_SSD).sum())
     n_trials = int(in_scene.sum())
     return {
@@ -298,5 +300,5 @@ def scene_summary(trials: VersionInfo, scene_index: int) -> dict[str, int | floa
 def _episode_count(base: VersionInfo | None) -> int:
     if base is None:
         return 0
-    episodes = read_trial_table(base.path)["episode_index"]
+    episodes = read_trial_table(base.path)[EPISODE_INDEX]
     return int(episodes.max()) + 1 if len(episodes) else 0

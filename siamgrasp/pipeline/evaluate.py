@@ -24,6 +24,7 @@ from siamgrasp.config_checks import positive, require
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, write_trials
 from siamgrasp.datasets.features import (
     ANGLE_ERROR,
+    EPISODE_INDEX,
     HELD_ANGLE_ERROR,
     HELD_POSITION_ERROR,
     N_OBJECTS,
@@ -194,7 +195,7 @@ def figures_of(version: VersionInfo) -> dict:
     table = read_trial_table(version.path)
     success = table[SUCCESS].astype(bool)
     strict = success & table[STRICT].astype(bool)
-    episodes = table["episode_index"]
+    episodes = table[EPISODE_INDEX]
     per_setup = {
         str(int(table[N_OBJECTS][episodes == e][0])): {
             "trials": int((episodes == e).sum()),

@@ -23,11 +23,17 @@ class RandomPolicyConfig:
     # Half-width of the uniform angle draw around the blob's cross axis (deg); 90 = uniform.
     angle_spread_deg: float = 45.0
     min_blob_pixels: int = 12  # smaller blobs are noise, not objects
+    # Collection only: each SSD candidate is tried displaced by a uniform draw in +-this (cm)
+    # along both table axes. 0 = Algorithm 1 as written; > 0 is an exploration ablation
+    # outside the paper (a real arm's positioning error does the same): the SSD learns only
+    # among grasps the loop tried, so an optimum outside their spread is never reached.
+    candidate_jitter_cm: float = 0.0
 
     def __post_init__(self) -> None:
         in_range("RandomPolicyConfig", "colour_threshold", self.colour_threshold, 1, 254)
         in_range("RandomPolicyConfig", "angle_spread_deg", self.angle_spread_deg, 0.0, 90.0)
         positive("RandomPolicyConfig", "min_blob_pixels", self.min_blob_pixels)
+        in_range("RandomPolicyConfig", "candidate_jitter_cm", self.candidate_jitter_cm, 0.0, 10.0)
 
 
 def object_blobs(top: np.ndarray, config: RandomPolicyConfig) -> np.ndarray:
@@ -47,6 +53,15 @@ def blob_cross_angle(labels: np.ndarray, label: int) -> float:
     moments = cv2.moments((labels == label).astype(np.uint8), binaryImage=True)
     major = 0.5 * math.atan2(2 * moments["mu11"], moments["mu20"] - moments["mu02"])
     return major + math.pi / 2
+
+
+def jittered(pose: GraspPose, rng: np.random.Generator, config: RandomPolicyConfig) -> GraspPose:
+    """An SSD candidate displaced as `candidate_jitter_cm` says (the pose itself at 0, with no
+    draw, so that runs without jitter keep their random streams)."""
+    if config.candidate_jitter_cm == 0.0:
+        return pose
+    dx, dy = rng.uniform(-config.candidate_jitter_cm, config.candidate_jitter_cm, 2) / 100.0
+    return GraspPose(pose.x + float(dx), pose.y + float(dy), pose.theta)
 
 
 def random_grasp(

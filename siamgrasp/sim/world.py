@@ -102,6 +102,11 @@ class PickingWorld:
         return (-h, h, -h, h)
 
     @property
+    def design(self) -> GraspDesign:
+        """The designed optimum grasp in the object's own frame."""
+        return self._design
+
+    @property
     def n_objects_left(self) -> int:
         return len(self._active)
 
@@ -169,6 +174,19 @@ class PickingWorld:
     def optimum_grasps(self) -> list[GraspPose]:
         """The designed optimum grasp of every object on the table (object_indices_left order)."""
         return [self._optimum_of(i) for i in self._active]
+
+    def offset_from_design(self, x: float, y: float) -> list[tuple[float, float]]:
+        """A table point in each object's own frame, less the design point (cm; +x toward the
+        marked end), in object_indices_left order: which side of the optimum a grasp lies on,
+        which the wrapped optimum pose cannot tell."""
+        d = self._design
+        offsets = []
+        for i in self._active:
+            b = self._obj_body[i]
+            rot = self.data.xmat[b].reshape(3, 3)[:2, :2]
+            local = rot.T @ (np.array([x, y]) - self.data.xpos[b][:2])
+            offsets.append((100.0 * (local[0] - d.x), 100.0 * (local[1] - d.y)))
+        return offsets
 
     def grasp(self, x: float, y: float, theta: float) -> GraspOutcome:
         """One trial at (x, y, theta): descend, close, lift, judge, show camera 2, remove."""

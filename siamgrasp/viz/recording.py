@@ -28,7 +28,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from siamgrasp.datasets import RunStore, read_side_images, read_top_images
-from siamgrasp.datasets.features import BOX, LABEL, SCORE
+from siamgrasp.datasets.features import BOX, EPISODE_INDEX, LABEL, SCORE
 from siamgrasp.datasets.features import SUCCESS as SUCCESS_COLUMN
 from siamgrasp.datasets.metrics import COLLECT_EVENT, EVAL_EVENT, TRAIN_EVENT
 from siamgrasp.viz.candidates import CandidatePredictor, Candidates
@@ -193,7 +193,7 @@ def _log_trials(rec: rr.RecordingStream, store: RunStore, history: TrialHistory,
 def _set_trial_time(rec: rr.RecordingStream, table: dict, row: int) -> None:
     rec.reset_time()  # drop the iteration timelines a metrics event may have set
     rec.set_time("trial", sequence=int(table["index"][row]))
-    rec.set_time("scene", sequence=int(table["episode_index"][row]))
+    rec.set_time("scene", sequence=int(table[EPISODE_INDEX][row]))
 
 
 def _grasp_strip(table: dict, row: int) -> rr.LineStrips2D:
@@ -256,7 +256,7 @@ def _log_metrics(rec: rr.RecordingStream, events: list[dict], history: TrialHist
 def _set_scene_time(rec: rr.RecordingStream, scene: int, history: TrialHistory) -> None:
     """The scene timeline, and the trial timeline just after that scene's last trial."""
     rec.set_time("scene", sequence=scene)
-    last = history.table["index"][history.table["episode_index"] <= scene]
+    last = history.table["index"][history.table[EPISODE_INDEX] <= scene]
     if len(last):
         rec.set_time("trial", sequence=int(last.max()))
 

@@ -1,0 +1,172 @@
+"""Which side of the optimum the online loop grasps: signed offsets in the object's frame.
+
+The trial records hold the position error as a distance and the optimum's yaw modulo pi, so
+they cannot tell a grasp inward of an end design from one outward of it. This benchmark
+rebuilds each collection scene from its seed (the objects' poses before its first trial),
+matches every successful trial to its object by the optimum the record holds, and reports
+the offset along the object from the design point, signed + toward the object's middle
+("inward"; for the centre design + is toward the marked end), with S by band. Then it runs
+the run's last SSD checkpoint on fresh single-object scenes and reports where its first
+candidate lies, the same way.
+
+    .venv/bin/python benchmarks/bench_end_bias.py \
+        --base benchmarks/results/compare_medium/spread10 --designs left,right \
+        [--method proposed --seed 0] [--out ...json]
+"""
+
+import argparse
+import itertools
+import json
+import os
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+import numpy as np
+from machine import machine_record
+
+from siamgrasp.datasets import RunStore, read_trial_table
+from siamgrasp.datasets.features import (
+    EPISODE_INDEX,
+    N_OBJECTS,
+    OPTIMUM_POSE,
+    POSE,
+    SCORE,
+    SOURCE,
+    SUCCESS,
+)
+from siamgrasp.datasets.records import SOURCE_SSD
+from siamgrasp.pipeline.proposer import ssd_proposer
+from siamgrasp.pipeline.seeding import derive_seed
+from siamgrasp.pipeline.threads import pin_process_threads
+from siamgrasp.sim import PickingWorld, WorldConfig
+from siamgrasp.sim.world import STRICT_POSITION_CM
+
+BANDS_CM = (-10.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0, 12.0)  # signed offset bands of the S table
+MATCH_CM = 0.5  # a trial's object: the one whose optimum at the scene's reset is this near
+PROBE_SCENES = 40  # fresh single-object scenes the last checkpoint is probed on
+
+
+def inward(world: PickingWorld, along_cm: float) -> float:
+    """An offset along the object (+ toward the marked end), signed + toward its middle."""
+    return -along_cm if world.design.x > 0 else along_cm
+
+
+def loop_offsets(world: PickingWorld, root: Path, seed: int) -> list[dict]:
+    """Every successful collection trial of the run that matches an object at its scene's
+    reset (objects pushed by an earlier trial are left out): scene, source, S, offset."""
+    table = read_trial_table(RunStore(root).latest("trials").path)
+    rows = []
+    for scene in np.unique(table[EPISODE_INDEX]):
+        frames = np.flatnonzero(table[EPISODE_INDEX] == scene)
+        n_objects = int(table[N_OBJECTS][frames].max())
+        world.reset(seed=derive_seed(seed, "scene", int(scene)), n_objects=n_objects)
+        optima = np.array([(p.x, p.y) for p in world.optimum_grasps()])
+        for k in frames[table[SUCCESS][frames]]:
+            distance = np.hypot(*(optima - table[OPTIMUM_POSE][k][:2]).T) * 100.0
+            if distance.min() > MATCH_CM:
+                continue
+            x, y = (float(v) for v in table[POSE][k][:2])
+            along, _ = world.offset_from_design(x, y)[int(distance.argmin())]
+            rows.append(
+                {
+                    "scene": int(scene),
+                    "ssd": bool(table[SOURCE][k] == SOURCE_SSD),
+                    "S": round(float(table[SCORE][k]), 4),
+                    "inward_cm": round(inward(world, along), 3),
+                }
+            )
+    return rows
+
+
+def s_by_band(rows: list[dict]) -> list[dict]:
+    offsets = np.array([r["inward_cm"] for r in rows])
+    scores = np.array([r["S"] for r in rows])
+    bands = []
+    for low, high in itertools.pairwise(BANDS_CM):
+        inside = (offsets > low) & (offsets <= high)
+        mean = float(scores[inside].mean()) if inside.any() else None
+        bands.append({"inward_cm": [low, high], "n": int(inside.sum()), "mean_S": mean})
+    return bands
+
+
+def probe_checkpoint(world: PickingWorld, root: Path) -> dict:
+    """Where the last checkpoint's first candidate lies on fresh single-object scenes."""
+    checkpoint = RunStore(root).latest("ssd", kind="checkpoint")
+    propose = ssd_proposer(checkpoint, world.camera, fallback_to_best=True)
+    offsets = []
+    for i in range(PROBE_SCENES):
+        world.reset(seed=derive_seed(0, "end-bias-probe", i), n_objects=1)
+        first = propose(world.observe().top)[0]
+        along, across = world.offset_from_design(first.x, first.y)[0]
+        offsets.append((inward(world, along), across))
+    along = np.array([o[0] for o in offsets])
+    return {
+        "checkpoint": checkpoint.ref,
+        "scenes": PROBE_SCENES,
+        "inward_cm_quartiles": np.round(np.percentile(along, [5, 25, 50, 75, 95]), 2).tolist(),
+        "share_inward": float(np.mean(along > 0)),
+        "share_within_condition_1_cm": float(
+            np.mean(np.hypot(along, [o[1] for o in offsets]) <= STRICT_POSITION_CM)
+        ),
+    }
+
+
+def measure(base: Path, design: str, method: str, seed: int) -> dict:
+    root = base / f"cylinder-{design}" / method / f"seed{seed}"
+    world = PickingWorld(WorldConfig(object="cylinder", optimum=design))
+    rows = loop_offsets(world, root, seed)
+    ssd_rows = [r for r in rows if r["ssd"]]
+    scenes = sorted({r["scene"] for r in ssd_rows})
+    return {
+        "root": str(root),
+        "design_x_cm": 100.0 * world.design.x,
+        "successes_matched": len(rows),
+        "ssd_trials": len(ssd_rows),
+        "ssd_share_inward": float(np.mean([r["inward_cm"] > 0 for r in ssd_rows])),
+        "ssd_median_inward_cm_by_scene": [
+            round(float(np.median([r["inward_cm"] for r in ssd_rows if r["scene"] == s])), 2)
+            for s in scenes
+        ],
+        "S_by_band": s_by_band(rows),
+        "last_checkpoint": probe_checkpoint(world, root),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--base", type=Path, required=True)
+    parser.add_argument("--designs", default="left,right")
+    parser.add_argument("--method", default="proposed")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_end_bias.json"))
+    args = parser.parse_args()
+    pin_process_threads()
+    record = {"benchmark": "bench_end_bias", "machine": machine_record()}
+    record["runs"] = {
+        d: measure(args.base, d, args.method, args.seed) for d in args.designs.split(",")
+    }
+    record["machine"]["load_average_at_end"] = os.getloadavg()
+    existing = json.loads(args.out.read_text()) if args.out.exists() else {}
+    existing[str(args.base)] = record
+    args.out.write_text(json.dumps(existing, indent=2) + "\n")
+    for design, run in record["runs"].items():
+        bands = "; ".join(
+            f"{b['inward_cm'][0]:g}..{b['inward_cm'][1]:g} cm: n={b['n']} S={b['mean_S'] or 0:.2f}"
+            for b in run["S_by_band"]
+            if b["n"]
+        )
+        probe = run["last_checkpoint"]
+        print(
+            f"{design}: SSD trials inward {run['ssd_share_inward']:.0%} of {run['ssd_trials']};"
+            f" last checkpoint's first candidate inward (cm, 5/25/50/75/95 %)"
+            f" {probe['inward_cm_quartiles']},"
+            f" within 1 cm {probe['share_within_condition_1_cm']:.0%}"
+            f"\n  S by inward offset: {bands}"
+        )
+
+
+if __name__ == "__main__":
+    main()
