@@ -4,7 +4,7 @@ Writes JSON (default benchmarks/results/bench_siamese.json):
 - SN training step time (cfg.batch_pairs pairs, Adam) and inference time per image with
   2 torch threads, at the default input size and at 96 and the paper's 300 (baseline);
 - time to score 1,000 camera-2 images (300 x 300 uint8, preprocessing included);
-- ranking figures on synthetic camera-2 images (siamgrasp.models.synthetic): Spearman of S
+- ranking figures on synthetic camera-2 images (tests/models/synthetic_side.py): Spearman of S
   against |offset| and ROC AUC of "offset < 1 cm" from S, for an untrained net (baseline),
   after pre-training, and after each online round, for every norm of Eq. 6.
 - the same figures on the real simulator (`sim_ranking`), for the cylinder's centre, left and
@@ -21,6 +21,7 @@ import json
 import os
 import platform
 import statistics
+import sys
 import tempfile
 import time
 from dataclasses import replace
@@ -33,6 +34,10 @@ import torch
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+# The synthetic camera-2 images live with the tests that also use them.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "models"))
+
+from synthetic_side import SyntheticSideCamera, side_images
 
 from siamgrasp.datasets import RunStore, read_trial_table
 from siamgrasp.models.contrastive import contrastive_loss
@@ -43,7 +48,6 @@ from siamgrasp.models.sn_training import (
     score_images,
     train_on_trials,
 )
-from siamgrasp.models.synthetic import SyntheticSideCamera, side_images
 from siamgrasp.models.teaching import calibrate
 from siamgrasp.pipeline.collect import TRIALS, CollectConfig, collect
 from siamgrasp.pipeline.presample import PRESAMPLES, PresampleConfig, presample

@@ -143,6 +143,23 @@ def _device_option(sub: argparse.ArgumentParser) -> None:
     )
 
 
+def _norm_option(sub: argparse.ArgumentParser) -> None:
+    from siamgrasp.models.grasp_score import NORMS, ScoreConfig
+
+    sub.add_argument(
+        "--norm",
+        default=ScoreConfig.norm,
+        choices=NORMS,
+        help=f"Eq. 6's norm, SN distance -> S (default: {ScoreConfig.norm}); the SN is the same",
+    )
+
+
+def _scoring(args: argparse.Namespace):
+    from siamgrasp.models.grasp_score import ScoreConfig
+
+    return ScoreConfig(norm=args.norm)
+
+
 def _device(args: argparse.Namespace) -> str:
     from siamgrasp.models.device import resolve_device
 
@@ -203,6 +220,7 @@ def _add_score(commands: argparse._SubParsersAction) -> None:
     )
     _common(sub)
     sub.add_argument("--input", default=None, help="trials version to score (default: latest)")
+    _norm_option(sub)
     _device_option(sub)
     sub.set_defaults(handler=_run_score)
 
@@ -212,6 +230,7 @@ def _add_rescore(commands: argparse._SubParsersAction) -> None:
     _common(sub, seed=False)
     sub.add_argument("--input", default=None, help="trials version to rescore (default: latest)")
     sub.add_argument("--sn", default=None, help="SN checkpoint, e.g. sn@2 (default: latest)")
+    _norm_option(sub)
     _device_option(sub)
     sub.set_defaults(handler=_run_rescore)
 
@@ -428,6 +447,7 @@ def _run_score(args: argparse.Namespace) -> int:
         store,
         seed=args.seed,
         config=args.config,
+        scoring=_scoring(args),
         trials=trials,
         redo=args.redo,
         device=_device(args),
@@ -442,7 +462,9 @@ def _run_rescore(args: argparse.Namespace) -> int:
     store = RunStore(args.root)
     trials = store.resolve(args.input) if args.input else None
     sn = store.resolve(args.sn, kind="checkpoint") if args.sn else None
-    rescore(store, trials=trials, sn=sn, redo=args.redo, device=_device(args))
+    rescore(
+        store, trials=trials, sn=sn, scoring=_scoring(args), redo=args.redo, device=_device(args)
+    )
     return 0
 
 

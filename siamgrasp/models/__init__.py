@@ -6,7 +6,6 @@
 - `grasp_score`: the grasp score S of Eq. 6 and ranking figures, numpy only.
 - `sn_training`: pre-training and online training of the SN (Algorithm 1), batched scoring.
 - `checkpoint`: safetensors + JSON checkpoints (never pickle), shared by every model.
-- `synthetic`: synthetic camera-2 images (a drooping bar) for tests and benchmarks.
 
 Submodules are imported explicitly (`from siamgrasp.models.siamese import SiameseNet`) so that
 importing this package stays cheap.

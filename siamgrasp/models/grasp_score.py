@@ -8,12 +8,32 @@ undefined; `NORMS` lists the choices (see `normalise`).
 Numpy only.
 """
 
+from dataclasses import dataclass
+from typing import Literal, get_args
+
 import numpy as np
 
 from siamgrasp.config_checks import one_of, positive
 from siamgrasp.errors import DatasetError
 
-NORMS = ("minmax", "exp", "clip")
+Norm = Literal["minmax", "exp", "clip"]
+NORMS = get_args(Norm)
+
+
+@dataclass(frozen=True)
+class ScoreConfig:
+    """How the scoring stages turn SN distances into S. Not part of the SN's design: a
+    rescore with another norm reuses the same SN checkpoint."""
+
+    # Eq. 6's norm. "exp": S of one trial does not depend on which other trials are scored
+    # (min-max does), so S is stable across rescoring and a single trial can be scored.
+    norm: Norm = "exp"
+
+    def __post_init__(self) -> None:
+        one_of("ScoreConfig", "norm", self.norm, NORMS)
+
+
+DEFAULT_SCORING = ScoreConfig()
 
 
 def optimum_centre(optimum_embeddings: np.ndarray) -> np.ndarray:

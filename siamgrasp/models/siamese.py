@@ -16,14 +16,14 @@ import numpy as np
 import torch
 from torch import nn
 
-from siamgrasp.config_checks import in_range, non_negative, one_of, positive, require
+from siamgrasp.config_checks import in_range, non_negative, positive, require
 from siamgrasp.errors import ConfigError, DatasetError
 from siamgrasp.models.checkpoint import check_state_dict_shapes, load_checkpoint, save_checkpoint
-from siamgrasp.models.grasp_score import NORMS
 from siamgrasp.models.teaching import DEFAULT_PIXEL_THRESHOLD, TeachingSignal
 
 # The smallest input whose feature map survives conv-pool-conv-pool with k5, p1.
 MIN_INPUT_SIZE = 16
+_MOVED_FIELDS = ("norm",)  # now ScoreConfig.norm
 
 
 @dataclass(frozen=True)
@@ -55,9 +55,6 @@ class SiameseConfig:
     # rest are uniform pairs, mostly trial-trial, which carry the ordering; 0.25 keeps both
     # the ordering and the separation of condition (1) (bench_siamese.py).
     optimum_anchor_fraction: float = 0.25
-    # Eq. 6's norm. "exp": S of one trial does not depend on which other trials are scored
-    # (min-max does), so S is stable across rescoring and a single trial can be scored.
-    norm: str = "exp"
     pixel_threshold: int = DEFAULT_PIXEL_THRESHOLD  # Section III-D per-pixel threshold (0-255)
     # Augmentation (Section IV-C augments; kept mild, seeded, training only).
     augment: bool = True  # apply the three below to training inputs
@@ -92,7 +89,6 @@ class SiameseConfig:
         positive(owner, "margin", self.margin)
         positive(owner, "lr", self.lr)
         in_range(owner, "optimum_anchor_fraction", self.optimum_anchor_fraction, 0.0, 1.0)
-        one_of(owner, "norm", self.norm, NORMS)
         _non_negative_int(owner, "pixel_threshold", self.pixel_threshold)
         in_range(owner, "pixel_threshold", self.pixel_threshold, 0, 254)
         require(isinstance(self.augment, bool), f"{owner}.augment must be a bool")
@@ -108,6 +104,8 @@ class SiameseConfig:
         """Rebuild from `to_dict`'s output; unknown or ill-typed fields raise ConfigError."""
         if not isinstance(data, dict):
             raise ConfigError(f"SiameseConfig must be a JSON object, got {type(data).__name__}")
+        # Checkpoints written before Eq. 6's norm moved to ScoreConfig carry it: not the SN's.
+        data = {k: v for k, v in data.items() if k not in _MOVED_FIELDS}
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         require(not unknown, f"SiameseConfig has unknown fields {unknown}")

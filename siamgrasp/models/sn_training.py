@@ -22,7 +22,7 @@ import torch
 
 from siamgrasp.errors import DatasetError, TrainingDiverged
 from siamgrasp.models.contrastive import contrastive_loss
-from siamgrasp.models.grasp_score import grasp_scores
+from siamgrasp.models.grasp_score import DEFAULT_SCORING, ScoreConfig, grasp_scores
 from siamgrasp.models.siamese import SiameseConfig, SiameseNet, augment, to_input
 from siamgrasp.models.teaching import TeachingSignal
 
@@ -109,17 +109,21 @@ def embed_images(net: SiameseNet, images: np.ndarray, cfg: SiameseConfig) -> np.
 
 
 def score_images(
-    net: SiameseNet, images: np.ndarray, optimum_images: np.ndarray, cfg: SiameseConfig
+    net: SiameseNet,
+    images: np.ndarray,
+    optimum_images: np.ndarray,
+    cfg: SiameseConfig,
+    scoring: ScoreConfig = DEFAULT_SCORING,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 6 for each image: `(S, D)`, both (N,) float64, against the optimum pre-samples.
 
     images: (N, H, W, 3) uint8; optimum_images: (M, H, W, 3) uint8, M >= 1. S uses
-    `cfg.norm`; with "minmax" the scored set is `images`.
+    `scoring.norm`; with "minmax" the scored set is `images`.
     """
     if len(optimum_images) == 0:
         raise DatasetError("score_images needs at least one optimum pre-sample")
     optimum = embed_images(net, optimum_images, cfg)
-    return grasp_scores(embed_images(net, images, cfg), optimum, cfg.norm, cfg.margin)
+    return grasp_scores(embed_images(net, images, cfg), optimum, scoring.norm, cfg.margin)
 
 
 def _fit(

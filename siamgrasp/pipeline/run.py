@@ -155,6 +155,7 @@ def _collect_scene(
                 trials=trials,
                 presamples=state.presamples,
                 sn=state.sn,
+                scoring=config.score,
                 only_unscored=False,
                 stage="rescore",
                 redo=False,

@@ -6,6 +6,7 @@ from typing import Literal, get_args
 
 from siamgrasp.config_checks import one_of, positive, require
 from siamgrasp.models.device import DEVICES, Device
+from siamgrasp.models.grasp_score import ScoreConfig
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.models.ssd import SSDConfig
 from siamgrasp.pipeline.collect import CollectConfig
@@ -46,6 +47,7 @@ class RunConfig:
     world: WorldConfig = field(default_factory=WorldConfig)  # the robot cell and its optimum
     policy: RandomPolicyConfig = field(default_factory=RandomPolicyConfig)  # d_rand of Alg. 1
     sn: SiameseConfig = field(default_factory=SiameseConfig)  # Siamese networks (Table I)
+    score: ScoreConfig = field(default_factory=ScoreConfig)  # S from SN distances (Eq. 6)
     ssd: SSDConfig = field(default_factory=SSDConfig)  # the grasp detector (Table I)
 
     def __post_init__(self) -> None:

@@ -26,6 +26,7 @@ from siamgrasp.datasets.features import LABEL, SCORE, SUCCESS
 from siamgrasp.datasets.records import LABEL_UNSCORED
 from siamgrasp.errors import DatasetError
 from siamgrasp.models.device import device_facts
+from siamgrasp.models.grasp_score import DEFAULT_SCORING, ScoreConfig
 from siamgrasp.models.siamese import SiameseConfig, SiameseNet, load_siamese, save_siamese
 from siamgrasp.models.sn_training import pretrain, score_images, train_on_trials
 from siamgrasp.models.teaching import TeachingSignal, calibrate
@@ -66,6 +67,7 @@ def score(
     *,
     seed: int,
     config: SiameseConfig,
+    scoring: ScoreConfig = DEFAULT_SCORING,
     trials: VersionInfo | None = None,
     presamples: VersionInfo | None = None,
     redo: bool = False,
@@ -101,6 +103,7 @@ def score(
         trials=trials,
         presamples=presamples,
         sn=sn.version,
+        scoring=scoring,
         only_unscored=True,
         stage="score",
         redo=redo,
@@ -116,6 +119,7 @@ def rescore(
     trials: VersionInfo | None = None,
     sn: VersionInfo | None = None,
     presamples: VersionInfo | None = None,
+    scoring: ScoreConfig = DEFAULT_SCORING,
     redo: bool = False,
     device: str = "cpu",
     log: Callable[[str], None] = print,
@@ -129,6 +133,7 @@ def rescore(
         trials=trials,
         presamples=presamples,
         sn=sn,
+        scoring=scoring,
         only_unscored=False,
         stage="rescore",
         redo=redo,
@@ -228,6 +233,7 @@ def write_scores(
     trials: VersionInfo,
     presamples: VersionInfo,
     sn: VersionInfo,
+    scoring: ScoreConfig,
     only_unscored: bool,
     stage: str,
     redo: bool,
@@ -250,9 +256,9 @@ def write_scores(
         if len(rows):
             sides = read_side_images(trials.path, rows)
             with torch.no_grad():
-                S[rows], _ = score_images(net, sides, pre.optimum_images, config)
+                S[rows], _ = score_images(net, sides, pre.optimum_images, config, scoring)
             y[rows] = [teaching.label_against(image, pre.optimum_images) for image in sides]
-        log(f"{stage}: S and y of {len(rows)} trials (norm '{config.norm}')")
+        log(f"{stage}: S and y of {len(rows)} trials (norm '{scoring.norm}')")
         with_scores(trials.path, out_dir, S, y)
 
     return run_stage(
@@ -261,7 +267,7 @@ def write_scores(
         kind="dataset",
         name=TRIALS,
         inputs=[trials, presamples, sn],
-        config={"only_unscored": only_unscored} | device_facts(device),
+        config={"only_unscored": only_unscored, "norm": scoring.norm} | device_facts(device),
         seed=None,
         build=build,
         redo=redo,

@@ -13,7 +13,7 @@ from siamgrasp.models.siamese import SiameseConfig, SiameseNet, load_siamese, sa
 from siamgrasp.models.teaching import TeachingSignal
 
 torch.set_num_threads(1)
-CFG = SiameseConfig(input_size=32, norm="clip")
+CFG = SiameseConfig(input_size=32, lr=3e-4)
 TEACHING = TeachingSignal(pixel_threshold=25, count_threshold=120.5, balanced_accuracy=0.95)
 
 

@@ -8,6 +8,7 @@ import pytest
 
 from siamgrasp.errors import ConfigError
 from siamgrasp.models.grasp_score import (
+    ScoreConfig,
     distances,
     grasp_scores,
     normalise,
@@ -55,6 +56,11 @@ def test_minmax_of_equal_distances_is_one_and_depends_on_the_set() -> None:
 def test_normalise_rejects_unknown_norm() -> None:
     with pytest.raises(ConfigError, match="method"):
         normalise(np.array([0.1]), "softmax", 1.0)
+
+
+def test_score_config_refuses_an_unknown_norm() -> None:
+    with pytest.raises(ConfigError, match=r"ScoreConfig\.norm"):
+        ScoreConfig(norm="softmax")
 
 
 def test_rank_average_gives_ties_their_mean_rank() -> None:

@@ -106,7 +106,6 @@ def test_augment_is_mild_seeded_and_optional() -> None:
         ("input_size", 8, "input_size"),
         ("input_size", 64.0, "input_size"),
         ("margin", 0.0, "margin"),
-        ("norm", "softmax", "norm"),
         ("conv_channels", (20,), "conv_channels"),
         ("optimum_anchor_fraction", 1.5, "optimum_anchor_fraction"),
         ("pixel_threshold", 255, "pixel_threshold"),
@@ -119,7 +118,9 @@ def test_config_rejects_bad_values(field: str, value: object, match: str) -> Non
 
 
 def test_config_round_trips_through_json_dict() -> None:
-    cfg = SiameseConfig(input_size=96, norm="minmax", fc_dims=(400, 10))
+    cfg = SiameseConfig(input_size=96, fc_dims=(400, 10))
     assert SiameseConfig.from_dict(cfg.to_dict()) == cfg
+    # A checkpoint written when Eq. 6's norm was an SN field still loads.
+    assert SiameseConfig.from_dict({**cfg.to_dict(), "norm": "minmax"}) == cfg
     with pytest.raises(ConfigError, match="unknown"):
         SiameseConfig.from_dict({**cfg.to_dict(), "dropout": 0.5})

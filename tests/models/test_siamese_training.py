@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 import torch
+from synthetic_side import SyntheticSideCamera, side_images
 
 from siamgrasp.errors import DatasetError, TrainingDiverged
-from siamgrasp.models.grasp_score import ranking_figures
+from siamgrasp.models.grasp_score import ScoreConfig, ranking_figures
 from siamgrasp.models.siamese import SiameseConfig, SiameseNet
 from siamgrasp.models.sn_training import pretrain, score_images, train_on_trials
-from siamgrasp.models.synthetic import SyntheticSideCamera, side_images
 from siamgrasp.models.teaching import calibrate
 
 torch.set_num_threads(1)
@@ -60,9 +60,9 @@ def test_training_needs_both_pre_sample_groups() -> None:
 
 
 def test_score_images_shapes_and_norm() -> None:
-    cfg = SiameseConfig(input_size=32, norm="minmax")
+    cfg = SiameseConfig(input_size=32)
     images, flags, _ = _presamples(0, n=3)
-    S, D = score_images(SiameseNet(cfg), images, images[flags], cfg)
+    S, D = score_images(SiameseNet(cfg), images, images[flags], cfg, ScoreConfig(norm="minmax"))
     assert S.shape == D.shape == (6,)
     assert S.max() == 1.0 and S.min() == 0.0 and (D >= 0).all()
     S_empty, _ = score_images(SiameseNet(cfg), images[:0], images[flags], cfg)

@@ -159,6 +159,17 @@ def test_rescore_changes_only_s_and_y(center_run: Path) -> None:
     # Once more with the same SN: the same content again.
     assert cli("rescore", "--root", center_run, "--input", unscored.ref, "--redo") == 0
     assert store.latest(TRIALS).content_hash == scored.content_hash
+    # Another norm of Eq. 6 rescored with the same SN: min-max S spans [0, 1] over the
+    # successes, the order of S and every y stay, and no SN is trained.
+    sns = store.versions(SN, kind="checkpoint")
+    assert cli("rescore", "--root", center_run, "--input", unscored.ref, "--norm", "minmax") == 0
+    minmax = read_trial_table(store.latest(TRIALS).path)
+    assert store.versions(SN, kind="checkpoint") == sns
+    assert minmax["grasp.score"][ok].min() == 0.0 and minmax["grasp.score"][ok].max() == 1.0
+    assert np.array_equal(
+        np.argsort(minmax["grasp.score"][ok]), np.argsort(after["grasp.score"][ok])
+    )
+    assert np.array_equal(minmax["grasp.label"], after["grasp.label"])
 
 
 def test_diverging_training_stops_and_writes_nothing(collected: Path, tmp_path: Path) -> None:
