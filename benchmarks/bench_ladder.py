@@ -151,7 +151,9 @@ def _offline(rung: str, store: RunStore, s: LadderSettings) -> tuple[VersionInfo
     elif rung == "R2":
         trials = _sn_scores(store, trials, s)
         extra["sn_ranking"] = _ranking(trials)
-    config = TrainSSDConfig(iterations=s.iterations, baseline=baseline, ssd=PAPER.ssd)
+    config = TrainSSDConfig(
+        iterations=s.iterations, method="baseline" if baseline else "proposed", ssd=PAPER.ssd
+    )
     ssd = train_ssd(store, seed=s.seed, config=config, trials=trials, log=_quiet).version
     return ssd, extra
 

@@ -13,29 +13,32 @@ from siamgrasp.pipeline.collect import CollectConfig
 from siamgrasp.pipeline.evaluate import EvaluateConfig
 from siamgrasp.pipeline.presample import PresampleConfig
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
-from siamgrasp.pipeline.train_ssd import TrainSSDConfig
+from siamgrasp.pipeline.train_ssd import METHODS, Method, TrainSSDConfig
 from siamgrasp.sim import WorldConfig
 
-Method = Literal["proposed", "baseline"]
 Schedule = Literal["pipelined", "sequential"]
-METHODS = get_args(Method)
 SCHEDULES = get_args(Schedule)
 
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Algorithm 1 end to end. Parameter names follow the paper."""
+    """Algorithm 1 end to end. Parameter names follow the paper; each default is the stage
+    config's own (the stage configs below are derived from these fields)."""
 
-    method: Method = "proposed"  # "proposed" (S and alpha_k, Eq. 1-2) or "baseline" (S = alpha = 1)
-    n_presamples: int = 30  # |d'| (Algorithm 1 parameters)
+    method: Method = TrainSSDConfig.method  # "proposed" (S and alpha_k, Eq. 1-2) or "baseline"
+    n_presamples: int = PresampleConfig.n_presamples  # |d'| (Algorithm 1 parameters)
     n_env: int = 50  # N_env: scenes of the online loop
-    n_obj: int = 5  # N_obj: objects per scene
-    n_trial: int = 5  # N_trial: predicted candidates tried before random poses
-    max_attempts: int = 40  # grasp attempts per scene, so that a scene always ends
+    n_obj: int = CollectConfig.n_obj  # N_obj: objects per scene
+    n_trial: int = CollectConfig.n_trial  # N_trial: predicted candidates tried before random poses
+    max_attempts: int = (
+        CollectConfig.max_attempts
+    )  # grasp attempts per scene, so that a scene always ends
     # SSD iterations after each scene: 10000 iterations over N_env = 50 scenes (Section V-A).
-    ssd_iterations_per_scene: int = 200
+    ssd_iterations_per_scene: int = TrainSSDConfig.iterations
     eval_every: int = 1  # evaluate the SSD after every this many scenes (Section IV-D)
-    eval_trials_per_setup: int = 20  # Section IV-D: 20 trials for each of 1..5 objects
+    eval_trials_per_setup: int = (
+        EvaluateConfig.trials_per_setup
+    )  # Section IV-D: 20 trials for each of 1..5 objects
     # "pipelined": scene n is collected with the SSD trained on scenes < n-1 while another
     # process trains on scene n-1 (parallel and deterministic); "sequential": the same
     # dependencies, computed in one process (for debugging); both give identical versions.
@@ -94,9 +97,9 @@ class RunConfig:
         )
 
     def train_ssd_config(self) -> TrainSSDConfig:
-        """One scene's SSD training; the method decides Eq. 1-2's feedback (`baseline`)."""
+        """One scene's SSD training; the method decides Eq. 1-2's feedback."""
         return TrainSSDConfig(
-            iterations=self.ssd_iterations_per_scene, baseline=self.baseline, ssd=self.ssd
+            iterations=self.ssd_iterations_per_scene, method=self.method, ssd=self.ssd
         )
 
     def evaluate_config(self) -> EvaluateConfig:
@@ -104,6 +107,7 @@ class RunConfig:
             trials_per_setup=self.eval_trials_per_setup,
             max_objects=self.world.max_objects,
             world=self.world,
+            policy=self.policy,
         )
 
 

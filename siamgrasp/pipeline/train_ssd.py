@@ -10,11 +10,12 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal, get_args
 
 import numpy as np
 
 from siamgrasp.artifacts import SSD
-from siamgrasp.config_checks import positive, require
+from siamgrasp.config_checks import one_of, positive, require
 from siamgrasp.datasets import RunStore, VersionInfo, read_top_images, read_trial_table
 from siamgrasp.datasets.features import BOX, LABEL, N_OBJECTS, SCORE, SUCCESS
 from siamgrasp.datasets.records import LABEL_UNSCORED
@@ -28,11 +29,16 @@ from siamgrasp.pipeline.seeding import derive_seed
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
 from siamgrasp.pipeline.threads import torch_threads
 
+# The one switch between the paper's two methods: "proposed" (S and alpha_k, Eq. 1-2) or
+# "baseline" (Section V-A: alpha_k = 1 and S = 1, binary teaching).
+Method = Literal["proposed", "baseline"]
+METHODS = get_args(Method)
+
 
 @dataclass(frozen=True)
 class TrainSSDConfig:
     iterations: int = 200  # SSD training iterations run by this stage (batches of ssd.batch_size)
-    baseline: bool = False  # Section V-A baseline: alpha_k = 1 and S = 1 (binary teaching)
+    method: Method = "proposed"  # "proposed" (S and alpha_k, Eq. 1-2) or "baseline" (S = alpha = 1)
     ssd: SSDConfig = field(default_factory=SSDConfig)  # detector design and optimiser
     # CPU threads torch uses while training: float sums (hence the weights' bytes) are
     # reproducible only for a fixed count, so it is part of the provenance.
@@ -41,12 +47,16 @@ class TrainSSDConfig:
     def __post_init__(self) -> None:
         positive("TrainSSDConfig", "iterations", self.iterations)
         positive("TrainSSDConfig", "torch_threads", self.torch_threads)
-        # The method decides Eq. 1-2's switches (detector_config): set `baseline`, not these.
+        one_of("TrainSSDConfig", "method", self.method, METHODS)
+        # The method decides Eq. 1-2's switches (detector_config): set `method`, not these.
         require(
             self.ssd.potential_alpha and self.ssd.use_score_weight,
-            "ssd.potential_alpha and ssd.use_score_weight follow the method: set baseline "
-            "(train-ssd) or method (run) instead",
+            "ssd.potential_alpha and ssd.use_score_weight follow the method: set method instead",
         )
+
+    @property
+    def baseline(self) -> bool:
+        return self.method == "baseline"
 
     def detector_config(self) -> SSDConfig:
         """The SSD config with Eq. 1-2's feedback switched by the method.

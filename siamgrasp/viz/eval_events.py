@@ -5,7 +5,7 @@ The `evaluate` stage logs {"event": "eval", "ssd": "ssd@v3", "eval": "eval@v2", 
 method trained it, the seed, and where in the trial history it stands; all of that is in the
 provenance chain of the named versions:
 - ssd_iterations: the sum of `iterations` over the `ssd` checkpoint and its `ssd` ancestors;
-- method: "baseline" when train-ssd's config says `baseline`, else "proposed";
+- method: train-ssd's `method` (checkpoints older than that field say `baseline: bool`);
 - scene: the last episode of the trials version the checkpoint was trained on;
 - seed: the seed of the `eval` dataset version.
 Keys an event already has are kept; a ref that does not resolve adds nothing.
@@ -38,9 +38,7 @@ def _complete(store: RunStore, event: dict) -> dict:
 
 def ssd_facts(store: RunStore, checkpoint: VersionInfo) -> dict[str, Any]:
     """ssd_iterations, method and scene of an SSD checkpoint, as far as provenance tells."""
-    facts: dict[str, Any] = {
-        "method": "baseline" if checkpoint.config.get("baseline") else "proposed"
-    }
+    facts: dict[str, Any] = {"method": checkpoint_method(checkpoint.config)}
     total = _total_iterations(store, checkpoint)
     if total is not None:
         facts["ssd_iterations"] = total
@@ -48,6 +46,13 @@ def ssd_facts(store: RunStore, checkpoint: VersionInfo) -> dict[str, Any]:
     if trials is not None:
         facts["scene"] = int(load_info(trials.path)["total_episodes"]) - 1
     return facts
+
+
+def checkpoint_method(config: dict) -> str:
+    """The method an `ssd` checkpoint was trained with, from its train-ssd config."""
+    if "method" in config:
+        return str(config["method"])
+    return "baseline" if config.get("baseline") else "proposed"
 
 
 def _total_iterations(store: RunStore, checkpoint: VersionInfo) -> int | None:

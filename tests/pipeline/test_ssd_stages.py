@@ -19,7 +19,7 @@ from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
 from siamgrasp.sim import PickingWorld, WorldConfig
 
 COLLECT = ["collect", "--episodes", "2", "--n_obj", "2", "--max_attempts", "10"]
-TRAIN = ["train-ssd", "--baseline", "true", "--iterations", "3"]
+TRAIN = ["train-ssd", "--method", "baseline", "--iterations", "3"]
 
 
 def cli(*args: str | Path) -> int:
@@ -58,7 +58,7 @@ def test_train_ssd_writes_a_checkpoint_naming_its_trials(trained: Path) -> None:
     ssd = store.resolve("ssd@1", kind="checkpoint")
     assert ssd.stage == "train-ssd" and ssd.kind == "checkpoint"
     assert ssd.inputs == [{"name": "trials", "version": 1, "content_hash": trials.content_hash}]
-    assert ssd.config["baseline"] is True and ssd.config["iterations"] == 3
+    assert ssd.config["method"] == "baseline" and ssd.config["iterations"] == 3
     assert {p.name for p in ssd.path.iterdir()} >= {"weights.safetensors", "checkpoint.json"}
     extra = checkpoint_extra(trained, "ssd@1")
     assert extra["iterations_total"] == 3 and np.isfinite(extra["loss_last"])
@@ -177,7 +177,7 @@ def test_collect_with_an_ssd_tries_its_candidates_first(trained: Path, tmp_path:
     shutil.copytree(trained, root)
     store = RunStore(root)
     # Any box passes (conf_threshold 0), so the SSD proposes whatever its training made of it.
-    config = TrainSSDConfig(iterations=2, baseline=True, ssd=SSDConfig(conf_threshold=0.0))
+    config = TrainSSDConfig(iterations=2, method="baseline", ssd=SSDConfig(conf_threshold=0.0))
     ssd = train_ssd(store, seed=5, config=config, trials=store.resolve("trials@1"), log=print)
     ref = ssd.version.ref.replace("@v", "@")
     assert cli("collect", "--episodes", "1", "--n_obj", "2", "--n_trial", "2", "--max_attempts",
@@ -218,7 +218,7 @@ def test_a_diverging_loss_is_a_one_line_error_and_no_version(trained: Path, tmp_
     assert version_refs(root) == before
     # An absurd learning rate through the stage's config: NaN within a few steps.
     store = RunStore(root)
-    config = TrainSSDConfig(iterations=5, baseline=True, ssd=SSDConfig(lr=1e30))
+    config = TrainSSDConfig(iterations=5, method="baseline", ssd=SSDConfig(lr=1e30))
     with pytest.raises(TrainingDiverged, match="loss"):
         train_ssd(store, seed=5, config=config, trials=store.resolve("trials@1"), log=print)
     assert version_refs(root) == before
