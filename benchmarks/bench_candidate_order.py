@@ -23,7 +23,7 @@ import numpy as np
 from siamgrasp.datasets import RunStore
 from siamgrasp.pipeline import proposer
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluation_trials
-from siamgrasp.sim.world import STRICT_ANGLE_DEG, STRICT_POSITION_CM
+from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 
 RULES = {
     "p(grasp) order (default)": {"rank_by": "conf"},

@@ -41,8 +41,8 @@ from siamgrasp.datasets.records import SOURCE_SSD
 from siamgrasp.pipeline.proposer import ssd_proposer
 from siamgrasp.pipeline.seeding import derive_seed
 from siamgrasp.pipeline.threads import pin_process_threads
+from siamgrasp.robot import STRICT_POSITION_CM
 from siamgrasp.sim import PickingWorld, WorldConfig
-from siamgrasp.sim.world import STRICT_POSITION_CM
 
 BANDS_CM = (-10.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0, 12.0)  # signed offset bands of the S table
 MATCH_CM = 0.5  # a trial's object: the one whose optimum at the scene's reset is this near

@@ -53,8 +53,8 @@ from siamgrasp.pipeline.run_config import MEDIUM, PAPER, RunConfig
 from siamgrasp.pipeline.score import score
 from siamgrasp.pipeline.stage import run_stage
 from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
+from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.sim import WorldConfig
-from siamgrasp.sim.world import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.statistics import wilson_interval
 
 RUNGS = ("R0", "R1", "R2", "R3", "R4", "R5")

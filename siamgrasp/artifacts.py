@@ -1,5 +1,5 @@
-"""The names of a run's artifacts and condition (1)'s tolerances: plain facts every room
-(pipeline, viz, benchmarks) imports from here, without importing the simulator or torch."""
+"""The names of a run's artifacts: plain facts every room (pipeline, viz, benchmarks) imports
+from here, without importing the simulator or torch."""
 
 # Dataset names under R/datasets/.
 TRIALS = "trials"  # the trial history of Algorithm 1 (collect, score, rescore)
@@ -8,7 +8,3 @@ EVAL = "eval"  # the test protocol's trials (Section IV-D)
 # Checkpoint names under R/checkpoints/.
 SN = "sn"  # the Siamese network
 SSD = "ssd"  # the grasp detector
-
-# Condition (1) of the paper: success within these of the designed optimum.
-STRICT_POSITION_CM = 1.0
-STRICT_ANGLE_DEG = 5.0

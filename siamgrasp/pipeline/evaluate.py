@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from siamgrasp.artifacts import EVAL, STRICT_ANGLE_DEG, STRICT_POSITION_CM
+from siamgrasp.artifacts import EVAL
 from siamgrasp.config_checks import positive, require
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, write_trials
 from siamgrasp.datasets.features import (
@@ -42,6 +42,7 @@ from siamgrasp.pipeline.random_policy import RandomPolicyConfig, random_grasp
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
 from siamgrasp.pipeline.threads import pin_process_threads
+from siamgrasp.robot.conditions import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.sim import GraspingRobot, PickingWorld, RobotFactory, WorldConfig
 
 MAX_REDRAWS = 3  # scenes drawn again when a trial's physics faults

@@ -18,9 +18,9 @@ from siamgrasp.config_checks import in_range, non_negative, positive, require
 from siamgrasp.datasets import RunStore, write_presamples
 from siamgrasp.datasets.records import PresampleRecord
 from siamgrasp.errors import ConfigError, SiamgraspError
-from siamgrasp.geometry import along_object
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
+from siamgrasp.robot.geometry import along_object
 from siamgrasp.sim import (
     GraspingRobot,
     GraspPose,

@@ -7,7 +7,7 @@ import numpy as np
 
 from siamgrasp.datasets import VersionInfo
 from siamgrasp.models.ssd import load_ssd, predict
-from siamgrasp.sim import GraspPose, TopCamera
+from siamgrasp.robot import GraspPose, TopCamera
 
 # A proposer maps camera 1's image to grasp candidates, best (highest predicted s) first.
 Proposer = Callable[[np.ndarray], list[GraspPose]]

@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 
 from siamgrasp.config_checks import in_range, positive
-from siamgrasp.sim import GraspPose, TopCamera
+from siamgrasp.robot import GraspPose, TopCamera
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,8 @@
 """The simulated picking cell (MuJoCo): objects, gripper, camera 1 (top) and camera 2 (side).
 
-`PickingWorld(WorldConfig(object=..., optimum=...))` implements `GraspingRobot`, the interface
-a real arm with two cameras would implement too. Never imports torch.
+`PickingWorld(WorldConfig(object=..., optimum=...))` implements `siamgrasp.robot`'s
+`GraspingRobot`, the interface a real arm with two cameras would implement too (re-exported
+here). Never imports torch.
 """
 
 import os
@@ -9,7 +10,18 @@ import os
 # Offscreen rendering on the CPU; must be chosen before mujoco is imported.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from siamgrasp.sim.camera import TopCamera, wrap_half_turn
+from siamgrasp.robot import (
+    STRICT_ANGLE_DEG,
+    STRICT_POSITION_CM,
+    GraspingRobot,
+    GraspOutcome,
+    GraspPose,
+    Observation,
+    OptimumOracle,
+    RobotFactory,
+    TopCamera,
+    wrap_half_turn,
+)
 from siamgrasp.sim.config import (
     OBJECT_KINDS,
     GripperConfig,
@@ -18,15 +30,7 @@ from siamgrasp.sim.config import (
     WorldConfig,
 )
 from siamgrasp.sim.demo import save_demo_images
-from siamgrasp.sim.interface import (
-    GraspingRobot,
-    GraspOutcome,
-    GraspPose,
-    Observation,
-    OptimumOracle,
-    RobotFactory,
-)
-from siamgrasp.sim.world import STRICT_ANGLE_DEG, STRICT_POSITION_CM, PickingWorld
+from siamgrasp.sim.world import PickingWorld
 
 __all__ = [
     "OBJECT_KINDS",

@@ -6,9 +6,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from siamgrasp.geometry import along_object
+from siamgrasp.robot.geometry import along_object
+from siamgrasp.robot.interface import GraspPose
 from siamgrasp.sim.config import WorldConfig
-from siamgrasp.sim.interface import GraspPose
 from siamgrasp.sim.world import PickingWorld
 
 # Trials alternate: at the optimum, then this far along the object from it (m).

@@ -15,11 +15,11 @@ import math
 import mujoco
 import numpy as np
 
-from siamgrasp.artifacts import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.errors import ConfigError, PhysicsFault
-from siamgrasp.sim.camera import TopCamera, wrap_half_turn
+from siamgrasp.robot.camera import TopCamera, wrap_half_turn
+from siamgrasp.robot.conditions import STRICT_ANGLE_DEG, STRICT_POSITION_CM
+from siamgrasp.robot.interface import GraspOutcome, GraspPose, Observation
 from siamgrasp.sim.config import DEFAULT_DESIGN, WorldConfig
-from siamgrasp.sim.interface import GraspOutcome, GraspPose, Observation
 from siamgrasp.sim.objects import KINDS, GraspDesign
 from siamgrasp.sim.sampling import Placement, sample_placements
 from siamgrasp.sim.scene_xml import build_scene_xml

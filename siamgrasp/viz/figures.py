@@ -9,8 +9,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from siamgrasp.artifacts import STRICT_POSITION_CM
 from siamgrasp.datasets.metrics import EVAL_EVENT, events_of
+from siamgrasp.robot.conditions import STRICT_POSITION_CM
 from siamgrasp.viz import plot
 from siamgrasp.viz.candidates import Candidates
 from siamgrasp.viz.colors import (

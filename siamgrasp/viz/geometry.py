@@ -1,14 +1,14 @@
 """Pixel geometry for drawing grasp boxes, and the signed grasp offset along an object.
 
 A grasp box is `(cx, cy, w, h, theta)` in image pixels (the convention of
-`siamgrasp.models.ssd.geometry` and `siamgrasp.sim.camera`): x right, y down, theta the angle
+`siamgrasp.models.ssd.geometry` and `siamgrasp.robot.camera`): x right, y down, theta the angle
 of the box's w axis (the gripper's closing axis) from +x towards +y, w the opening, h the
 finger width.
 """
 
 import numpy as np
 
-from siamgrasp.geometry import along_object, box_corners
+from siamgrasp.robot.geometry import along_object, box_corners
 
 
 def box_outline(box: np.ndarray | tuple[float, ...]) -> np.ndarray:

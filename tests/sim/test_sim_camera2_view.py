@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
+from siamgrasp.robot.camera import wrap_half_turn
 from siamgrasp.sim import PickingWorld, WorldConfig
-from siamgrasp.sim.camera import wrap_half_turn
 
 
 def _red_mask(image: np.ndarray) -> np.ndarray:

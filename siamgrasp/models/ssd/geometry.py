@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from siamgrasp.geometry import box_corners, wrap_angle  # noqa: F401 (also this module's API)
+from siamgrasp.robot.geometry import box_corners, wrap_angle  # noqa: F401 (also this module's API)
 
 
 def angle_difference(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, NamedTuple, Protocol, runtime_checkable
 import numpy as np
 
 if TYPE_CHECKING:
-    from siamgrasp.sim.camera import TopCamera
+    from siamgrasp.robot.camera import TopCamera
     from siamgrasp.sim.config import WorldConfig
 
 

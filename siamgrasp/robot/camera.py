@@ -12,8 +12,8 @@ sense), so theta_img = -theta. Grasps are symmetric modulo pi, so both wrap to [
 from dataclasses import dataclass
 
 from siamgrasp.config_checks import positive, require
-from siamgrasp.geometry import wrap_half_turn
-from siamgrasp.sim.interface import GraspPose
+from siamgrasp.robot.geometry import wrap_half_turn
+from siamgrasp.robot.interface import GraspPose
 
 
 @dataclass(frozen=True)
