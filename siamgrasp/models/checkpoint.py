@@ -69,6 +69,11 @@ def load_checkpoint(
     return state_dict, meta["config"], meta["extra"]
 
 
+def checkpoint_extra(directory: str | Path) -> dict[str, Any]:
+    """The `extra` dict of a checkpoint, without reading its weights."""
+    return _read_meta(Path(directory) / META_FILE)["extra"]
+
+
 def _read_meta(path: Path) -> dict[str, Any]:
     if not path.is_file():
         raise DatasetError(f"checkpoint file missing: {path}")

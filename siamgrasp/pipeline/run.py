@@ -30,6 +30,7 @@ from siamgrasp.datasets.metrics import (
     append_events,
     events_of,
 )
+from siamgrasp.models.checkpoint import checkpoint_extra
 from siamgrasp.models.device import resolve_device
 from siamgrasp.pipeline.collect import collect, scene_summary
 from siamgrasp.pipeline.evaluate import eval_event, evaluate
@@ -209,6 +210,8 @@ def _finish_training(
             "iteration": iterations,
             "ssd": checkpoint.ref,
             "trials": state.trials.ref,
+            # The loss of the scene's last iteration, as train-ssd saved it (Rerun's loss view).
+            "loss": checkpoint_extra(checkpoint.path)["loss_last"],
         }
     )
     if (m + 1) % config.eval_every == 0 or m + 1 == config.n_env:

@@ -2,6 +2,7 @@
 
 import itertools
 import json
+import math
 import os
 import signal
 import subprocess
@@ -10,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from rrd_reading import entity_rows
 
 from siamgrasp.cli import main
 from siamgrasp.datasets import RunStore
@@ -56,7 +58,10 @@ def test_run_metrics_have_both_conditions(finished: Path) -> None:
     for event in evals:
         assert 0.0 <= event["cond1"] <= event["cond2"] <= 1.0
         assert set(event["per_setup"]) == {"1", "2", "3", "4", "5"}
-    assert (finished / "run.rrd").stat().st_size > 0
+    # Each scene's SSD training reports its loss, which Rerun's loss view plots.
+    losses = [e["loss"] for e in events if e["event"] == "train"]
+    assert len(losses) == 3 and all(math.isfinite(v) and v > 0 for v in losses)
+    assert len(entity_rows(finished / "run.rrd", "/train/loss/ssd")) == 3
     assert (finished / "report" / "report.md").is_file()
     assert sorted(p.name for p in (finished / "images").glob("*.png"))
 
