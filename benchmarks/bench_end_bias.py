@@ -150,7 +150,7 @@ def main() -> None:
     }
     record["machine"]["load_average_at_end"] = os.getloadavg()
     existing = json.loads(args.out.read_text()) if args.out.exists() else {}
-    existing[str(args.base)] = record
+    existing[f"{args.base} {args.method} seed{args.seed}"] = record
     args.out.write_text(json.dumps(existing, indent=2) + "\n")
     for design, run in record["runs"].items():
         bands = "; ".join(
