@@ -8,7 +8,6 @@ benchmarks/results/bench_candidate_order.json.
 """
 
 import argparse
-import dataclasses
 import json
 import os
 import platform
@@ -42,7 +41,7 @@ def evaluate_rule(root: Path, overrides: dict, trials_per_setup: int) -> dict:
 
     def load_with_rule(path):
         model, cfg = load(path)
-        return model, dataclasses.replace(cfg, **overrides)
+        return model, cfg.replace(**overrides)
 
     proposer.load_ssd = load_with_rule
     try:

@@ -59,7 +59,7 @@ def _top_ops(prof, n: int = 8) -> list[dict]:
 
 
 def ssd_step(precision: str, repeats: int) -> dict:
-    cfg = dataclasses.replace(PAPER.ssd, train_precision=precision)
+    cfg = PAPER.ssd.replace(train_precision=precision)
     rng = np.random.default_rng(0)
     samples = [
         GraspSample(
@@ -71,7 +71,7 @@ def ssd_step(precision: str, repeats: int) -> dict:
         for _ in range(32)
     ]
     trainer = SSDTrainer(build_ssd(cfg, 0), cfg, 0)
-    prepared = prepare_samples(samples, cfg.input_size)
+    prepared = prepare_samples(samples, cfg.arch.input_size)
     batch = trainer.draw_batch(prepared)
     for _ in range(3):
         trainer.step(batch)

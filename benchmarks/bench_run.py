@@ -103,10 +103,10 @@ def ssd_step_s(config, steps: int = 30) -> float:
             0.5,
             5,
         )
-        for _ in range(cfg.batch_size)
+        for _ in range(cfg.train.batch_size)
     ]
     trainer = SSDTrainer(model, cfg, seed=0)
-    batch = trainer.draw_batch(prepare_samples(samples, cfg.input_size))
+    batch = trainer.draw_batch(prepare_samples(samples, cfg.arch.input_size))
     times = []
     for _ in range(steps + 5):
         started = time.perf_counter()

@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     if torch.cuda.is_available():
         runs.append(("cuda", "cuda", max(args.threads)))
     for name, cfg, iters in _backbones(args):
-        entry: dict = {"input_size": cfg.input_size, "parameters": None, "devices": {}}
+        entry: dict = {"input_size": cfg.arch.input_size, "parameters": None, "devices": {}}
         for key, device, threads in runs:
             torch.set_num_threads(threads)
             model = build_ssd(cfg, seed=args.seed).to(device)
@@ -106,7 +106,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
 
 
 def _backbones(args: argparse.Namespace) -> list[tuple[str, SSDConfig, int]]:
-    small = SSDConfig(batch_size=args.batch)
+    small = SSDConfig.of(batch_size=args.batch)
     out = [("small", small, args.iterations)]
     if not args.skip_vgg16:
         out.append(("vgg16", SSDConfig.ssd300(batch_size=args.batch), args.vgg_iterations))
@@ -116,7 +116,7 @@ def _backbones(args: argparse.Namespace) -> list[tuple[str, SSDConfig, int]]:
 def _time_backbone(model, cfg, samples, image, iterations, args) -> dict:
     device = model.anchors.device
     trainer = SSDTrainer(model, cfg, seed=args.seed)
-    prepared = prepare_samples(samples, cfg.input_size)
+    prepared = prepare_samples(samples, cfg.arch.input_size)
     prep_times, batches = [], []
     for _ in range(args.warmup + iterations):
         start = time.perf_counter()

@@ -51,7 +51,7 @@ def supervised_ssd_config() -> SSDConfig:
     The default boxes fit as they are: at 128 px the cylinder's grasp box is ~20 x 5 px
     (0.16 x 0.04 of the input) and its envelope matches the scale-0.1 boxes of the stride-8 map.
     """
-    return SSDConfig(rank_by="conf", theta_loss_weight=3.0)
+    return SSDConfig.of(rank_by="conf", theta_loss_weight=3.0)
 
 
 @dataclass(frozen=True)
@@ -60,7 +60,7 @@ class SupervisedCheckConfig:
 
     train_scenes: int = 60  # oracle scenes collected (each gives n_obj trials: 300)
     n_obj: int = 5  # objects per oracle scene (trials see K = n_obj .. 1)
-    iterations: int = 1000  # SSD training iterations (batches of ssd.batch_size = 16)
+    iterations: int = 1000  # SSD training iterations (batches of ssd.train.batch_size = 16)
     baseline: bool = False  # False: Eq. 2's alpha_k with S = 1; True: alpha_k = 1 and S = 1
     eval_trials_per_setup: int = 20  # Section IV-D: 20 trials per object count (100 in all)
     world: WorldConfig = field(default_factory=WorldConfig)  # the robot cell (object kind)

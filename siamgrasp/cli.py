@@ -2,7 +2,7 @@
 
 Each command has its own options (the root, the seed, the versions it reads) and, generated
 from its config dataclass (`cli_config.py`), one option per config field: `--n_obj 3`,
-`--world.optimum left`, `--ssd.batch_size 8`. `run` and `compare` start from a preset.
+`--world.optimum left`, `--ssd.train.batch_size 8`. `run` and `compare` start from a preset.
 
 Every user-facing error is a `SiamgraspError`; it is printed on one line and the command exits
 with status 2, leaving no half-written version behind (stages publish atomically).

@@ -1,7 +1,7 @@
 """Command-line options generated from the config dataclasses, with draccus (as LeRobot does).
 
 Every field of a command's config is an option named by its dotted path (`--n_env 10`,
-`--ssd.batch_size 8`, `--world.optimum left`), its help taken from the field's comment. A
+`--ssd.train.batch_size 8`, `--world.optimum left`), its help taken from the field's comment. A
 preset is the base the options override: draccus merges the options into it exactly as into
 a config file given with `--config_path`.
 """

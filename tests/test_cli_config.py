@@ -13,12 +13,12 @@ from siamgrasp.pipeline.run_config import MEDIUM, PRESETS, RunConfig
 
 
 def test_options_override_the_preset_and_keep_the_rest():
-    args = ["--n_env", "10", "--ssd.batch_size", "8", "--world.optimum", "left"]
+    args = ["--n_env", "10", "--ssd.train.batch_size", "8", "--world.optimum", "left"]
     config = parse_config(RunConfig, args, base=MEDIUM)
-    assert (config.n_env, config.ssd.batch_size, config.world.optimum) == (10, 8, "left")
+    assert (config.n_env, config.ssd.train.batch_size, config.world.optimum) == (10, 8, "left")
     assert config.ssd_iterations_per_scene == MEDIUM.ssd_iterations_per_scene
     assert config.sn.train_steps == MEDIUM.sn.train_steps  # a nested preset value stays
-    assert config.ssd.lr == MEDIUM.ssd.lr
+    assert config.ssd.train.lr == MEDIUM.ssd.train.lr
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
@@ -57,12 +57,12 @@ def test_print_config_is_a_config_file_for_the_same_run(tmp_path, capsys):
 def test_help_lists_every_field_with_its_comment(capsys):
     assert main(["run", "--help"]) == 0
     out = capsys.readouterr().out
-    assert "--ssd.augment.max_rotation_deg" in out and "--world.physics.timestep" in out
+    assert "--ssd.train.augment.max_rotation_deg" in out and "--world.physics.timestep" in out
     assert "N_env: scenes of the online loop" in out
 
 
 def test_the_method_is_set_in_one_place(tmp_path, capsys):
-    argv = ["run", "--root", str(tmp_path), "--ssd.potential_alpha", "false"]
+    argv = ["run", "--root", str(tmp_path), "--ssd.loss.potential_alpha", "false"]
     assert main(argv) == 2
     assert "set method instead" in capsys.readouterr().err
     argv = ["compare", "--root", str(tmp_path), "--method", "baseline"]

@@ -1,6 +1,5 @@
 """Grasp candidates from an SSD checkpoint, as table poses (Algorithm 1, line 6)."""
 
-import dataclasses
 from collections.abc import Callable
 
 import numpy as np
@@ -32,8 +31,8 @@ def ssd_proposer(
     """
     model, cfg = load_ssd(checkpoint.path, device)
     if conf_threshold is not None:
-        cfg = dataclasses.replace(cfg, conf_threshold=conf_threshold)
-    most_confident = dataclasses.replace(cfg, conf_threshold=0.0, rank_by="conf")
+        cfg = cfg.replace(conf_threshold=conf_threshold)
+    most_confident = cfg.replace(conf_threshold=0.0, rank_by="conf")
 
     def propose(top: np.ndarray) -> list[GraspPose]:
         candidates = predict(model, top, cfg, top_k=top_k)

@@ -71,8 +71,9 @@ class RunConfig:
         ):
             positive(owner, name, getattr(self, name))
         require(
-            self.ssd.potential_alpha and self.ssd.use_score_weight,
-            "ssd.potential_alpha and ssd.use_score_weight follow the method: set method instead",
+            self.ssd.loss.potential_alpha and self.ssd.loss.use_score_weight,
+            "ssd.loss.potential_alpha and ssd.loss.use_score_weight follow the method: set "
+            "method instead",
         )
         require(
             self.n_obj <= self.world.max_objects,
@@ -142,7 +143,7 @@ TINY = RunConfig(
     eval_trials_per_setup=1,
     schedule="sequential",
     sn=SiameseConfig(input_size=32, pretrain_steps=5, train_steps=3, batch_pairs=8),
-    ssd=SSDConfig(batch_size=4),
+    ssd=SSDConfig.of(batch_size=4),
 )
 PRESETS = {"paper": PAPER, "medium": MEDIUM, "quick": QUICK, "tiny": TINY}
 

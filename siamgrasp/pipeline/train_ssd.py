@@ -6,7 +6,6 @@ publishes an `ssd` checkpoint version. Online learning continues from the previo
 and S = 1.
 """
 
-import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,7 +36,9 @@ METHODS = get_args(Method)
 
 @dataclass(frozen=True)
 class TrainSSDConfig:
-    iterations: int = 200  # SSD training iterations run by this stage (batches of ssd.batch_size)
+    iterations: int = (
+        200  # SSD training iterations run by this stage (batches of ssd.train.batch_size)
+    )
     method: Method = "proposed"  # "proposed" (S and alpha_k, Eq. 1-2) or "baseline" (S = alpha = 1)
     ssd: SSDConfig = field(default_factory=SSDConfig)  # detector design and optimiser
     # CPU threads torch uses while training: float sums (hence the weights' bytes) are
@@ -50,8 +51,9 @@ class TrainSSDConfig:
         one_of("TrainSSDConfig", "method", self.method, METHODS)
         # The method decides Eq. 1-2's switches (detector_config): set `method`, not these.
         require(
-            self.ssd.potential_alpha and self.ssd.use_score_weight,
-            "ssd.potential_alpha and ssd.use_score_weight follow the method: set method instead",
+            self.ssd.loss.potential_alpha and self.ssd.loss.use_score_weight,
+            "ssd.loss.potential_alpha and ssd.loss.use_score_weight follow the method: set "
+            "method instead",
         )
 
     @property
@@ -65,10 +67,8 @@ class TrainSSDConfig:
         its s head is taught no order.
         """
         if not self.baseline:
-            return dataclasses.replace(self.ssd, potential_alpha=True, use_score_weight=True)
-        return dataclasses.replace(
-            self.ssd, potential_alpha=False, use_score_weight=False, rank_by="conf"
-        )
+            return self.ssd.replace(potential_alpha=True, use_score_weight=True)
+        return self.ssd.replace(potential_alpha=False, use_score_weight=False, rank_by="conf")
 
 
 def training_samples(trials: VersionInfo, baseline: bool) -> list[GraspSample]:

@@ -40,7 +40,7 @@ DEVICES = ["cpu"] + (["cuda"] if HAS_CUDA else [])
 
 @pytest.mark.parametrize("device", DEVICES)
 def test_checkpoints_load_onto_the_device_asked_for(tmp_path, device):
-    ssd_cfg = SSDConfig(width=8)
+    ssd_cfg = SSDConfig.of(width=8)
     save_ssd(tmp_path / "ssd", build_ssd(ssd_cfg, seed=1), ssd_cfg)
     model, _ = load_ssd(tmp_path / "ssd", device)
     assert {p.device.type for p in model.parameters()} == {device}

@@ -18,12 +18,12 @@ from siamgrasp.models.ssd.box_coder import (
 from siamgrasp.models.ssd.config import SSDConfig
 
 # 32 px input -> stride-8 map of 4x4, then 2x2; scales 0.2, 0.5 (+0.9 for s'_k).
-TINY = SSDConfig(input_size=32, anchor_scales=(0.2, 0.5, 0.9), aspect_ratios=((2.0,), ()))
+TINY = SSDConfig.of(input_size=32, anchor_scales=(0.2, 0.5, 0.9), aspect_ratios=((2.0,), ()))
 
 
 def test_tiny_default_boxes_match_hand_computed_values() -> None:
     anchors = default_boxes(TINY)
-    assert TINY.feature_map_sizes == (4, 2)
+    assert TINY.arch.feature_map_sizes == (4, 2)
     assert anchors_per_location(TINY) == [4, 2]
     assert anchors.shape == (4 * 4 * 4 + 2 * 2 * 2, 4)
     r2 = math.sqrt(2.0)
@@ -60,19 +60,22 @@ def test_ssd300_has_8732_default_boxes_with_sizes_clipped_to_the_image() -> None
 
 def test_config_rejects_mismatched_anchor_settings() -> None:
     with pytest.raises(ConfigError, match="anchor_scales"):
-        SSDConfig(anchor_scales=(0.1, 0.2))
+        SSDConfig.of(anchor_scales=(0.1, 0.2))
     with pytest.raises(ConfigError, match="input_size must be 300"):
-        SSDConfig(backbone="vgg16", input_size=128)
+        SSDConfig.of(backbone="vgg16", input_size=128)
     with pytest.raises(ConfigError, match="backbone"):
-        SSDConfig(backbone="resnet")
+        SSDConfig.of(backbone="resnet")
 
 
 def test_backbone_defaults_resolve_in_post_init() -> None:
-    assert SSDConfig(backbone="vgg16") == SSDConfig.ssd300()
-    assert SSDConfig.ssd300().input_size == 300 and len(SSDConfig.ssd300().anchor_scales) == 7
+    assert SSDConfig.of(backbone="vgg16") == SSDConfig.ssd300()
+    assert (
+        SSDConfig.ssd300().arch.input_size == 300
+        and len(SSDConfig.ssd300().arch.anchor_scales) == 7
+    )
     small = SSDConfig()
-    assert small.input_size == 128 and small.feature_map_sizes == (16, 8, 4, 2)
-    assert SSDConfig(input_size=96).feature_map_sizes == (12, 6, 3, 2)
+    assert small.arch.input_size == 128 and small.arch.feature_map_sizes == (16, 8, 4, 2)
+    assert SSDConfig.of(input_size=96).arch.feature_map_sizes == (12, 6, 3, 2)
 
 
 def test_config_round_trips_through_a_dict() -> None:

@@ -1,6 +1,5 @@
 """The feedback loss of Eq. 1-2: alpha_k by hand, the S weighting, and the baseline."""
 
-import dataclasses
 import math
 
 import pytest
@@ -12,7 +11,7 @@ from siamgrasp.models.ssd.loss import SSDTargets, hard_negative_mask, potential_
 from siamgrasp.models.ssd.network import SSDOutput
 
 CFG = SSDConfig()
-BASELINE = dataclasses.replace(CFG, potential_alpha=False, use_score_weight=False)
+BASELINE = CFG.replace(potential_alpha=False, use_score_weight=False)
 
 # Six well separated anchors; the ground truth coincides with anchor 0 (IoU 1, others 0).
 ANCHORS = torch.tensor(
@@ -119,7 +118,7 @@ def test_doubling_s_doubles_the_positive_terms_only() -> None:
     assert f_high["L_neg"] == pytest.approx(f_low["L_neg"], rel=1e-6)
     assert f_high["L_s"] != pytest.approx(f_low["L_s"])  # the s head's target moved
     # Without the S weight, S has no effect on the positive terms.
-    no_weight = dataclasses.replace(CFG, use_score_weight=False)
+    no_weight = CFG.replace(use_score_weight=False)
     _, g_low = ssd_loss(output, low, _random_anchors(), no_weight)
     _, g_high = ssd_loss(output, high, _random_anchors(), no_weight)
     assert g_low == g_high

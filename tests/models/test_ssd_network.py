@@ -1,6 +1,5 @@
 """Network outputs, post-processing, golden outputs, checkpoints and batch-1 prediction."""
 
-import dataclasses
 import math
 import time
 
@@ -26,7 +25,7 @@ from siamgrasp.models.ssd.network import count_parameters, images_to_tensor
 
 torch.set_num_threads(1)
 
-GOLDEN_CFG = SSDConfig(width=4, input_size=64, conf_threshold=0.0, max_candidates=3)
+GOLDEN_CFG = SSDConfig.of(width=4, input_size=64, conf_threshold=0.0, max_candidates=3)
 GOLDEN_SEED = 1234
 GOLDEN_ANCHORS = [0, 97, 300, 379]
 # Recorded from build_ssd(GOLDEN_CFG, 1234) on _golden_image() (eval mode).
@@ -100,7 +99,7 @@ def test_same_seed_same_weights_other_seed_other_weights() -> None:
 def test_golden_outputs_of_a_seeded_tiny_model() -> None:
     model = build_ssd(GOLDEN_CFG, GOLDEN_SEED).eval()
     with torch.no_grad():
-        out = model(images_to_tensor([_golden_image()], GOLDEN_CFG.input_size))
+        out = model(images_to_tensor([_golden_image()], GOLDEN_CFG.arch.input_size))
     for name, expected in GOLDEN_RAW.items():
         got = getattr(out, name)[0, GOLDEN_ANCHORS].tolist()
         assert np.allclose(got, expected, rtol=1e-3, atol=2e-6), name
@@ -113,7 +112,7 @@ def test_golden_outputs_of_a_seeded_tiny_model() -> None:
 
 
 def test_detect_decodes_suppresses_and_ranks_by_s() -> None:
-    cfg = SSDConfig(
+    cfg = SSDConfig.of(
         input_size=32,
         anchor_scales=(0.2, 0.5, 0.9),
         aspect_ratios=((2.0,), ()),
@@ -141,22 +140,22 @@ def test_detect_decodes_suppresses_and_ranks_by_s() -> None:
     assert dets.s.tolist() == pytest.approx([1 / (1 + math.exp(-2.0)), 0.5])
     assert dets.conf.tolist() == pytest.approx([1 / (1 + math.exp(-1.0)), 1 / (1 + math.exp(-3.0))])
     # A candidate pool of the most confident box: s orders only the pool.
-    pooled = dataclasses.replace(cfg, candidate_pool=1)
+    pooled = cfg.replace(candidate_pool=1)
     assert detect(output, anchors, pooled, (300, 300))[0].conf.tolist() == pytest.approx(
         [1 / (1 + math.exp(-3.0))]
     )
-    by_conf = detect(output, anchors, dataclasses.replace(cfg, rank_by="conf"), (300, 300))[0]
+    by_conf = detect(output, anchors, cfg.replace(rank_by="conf"), (300, 300))[0]
     assert by_conf.boxes[0] == pytest.approx(dets.boxes[1])
     # A 150 px original halves the pixel boxes (edges aligned: (37 + 0.5) / 2 - 0.5 = 18.25).
     small = detect(output, anchors, cfg, (150, 150))[0]
     assert small.boxes[1] == pytest.approx([18.25, 18.25, 30.0, 30.0, 0.3], abs=1e-4)
     # Nothing above the threshold: no candidates (Algorithm 1 then tries random poses).
-    strict = dataclasses.replace(cfg, conf_threshold=0.99)
+    strict = cfg.replace(conf_threshold=0.99)
     assert detect(output, anchors, strict, (300, 300))[0].candidates() == []
 
 
 def test_checkpoint_round_trip_gives_identical_predictions(tmp_path) -> None:
-    cfg = dataclasses.replace(GOLDEN_CFG, lr=2e-4, potential_alpha=False)
+    cfg = GOLDEN_CFG.replace(lr=2e-4, potential_alpha=False)
     model = build_ssd(cfg, 5)
     save_ssd(tmp_path / "ckpt", model, cfg, extra={"iterations": 0})
     assert not list((tmp_path / "ckpt").glob("*.pt")) and not list(
@@ -170,7 +169,7 @@ def test_checkpoint_round_trip_gives_identical_predictions(tmp_path) -> None:
     save_checkpoint(tmp_path / "other", model.state_dict(), {"model": "siamese"})
     with pytest.raises(DatasetError, match="not a grasp-ssd"):
         load_ssd(tmp_path / "other")
-    bigger = dataclasses.replace(cfg, width=8)
+    bigger = cfg.replace(width=8)
     save_checkpoint(
         tmp_path / "bad", model.state_dict(), {"model": "grasp-ssd", "ssd": bigger.to_dict()}
     )
@@ -180,10 +179,10 @@ def test_checkpoint_round_trip_gives_identical_predictions(tmp_path) -> None:
 
 def test_predict_restores_the_training_mode_and_checks_the_architecture() -> None:
     model = build_ssd(GOLDEN_CFG, 0).train()
-    predict(model, _golden_image(), dataclasses.replace(GOLDEN_CFG, nms_iou=0.3))
+    predict(model, _golden_image(), GOLDEN_CFG.replace(nms_iou=0.3))
     assert model.training
     with pytest.raises(ConfigError, match="another architecture"):
-        predict(model, _golden_image(), dataclasses.replace(GOLDEN_CFG, width=8))
+        predict(model, _golden_image(), GOLDEN_CFG.replace(width=8))
 
 
 def test_rotated_nms_keeps_another_angle_at_the_same_place() -> None:
@@ -200,7 +199,7 @@ def test_rotated_nms_keeps_another_angle_at_the_same_place() -> None:
         ]
     )
     scores = torch.tensor([0.9, 0.8, 0.7, 0.6])
-    envelope = SSDConfig(nms_iou=0.45)
-    rotated = dataclasses.replace(envelope, nms="rotated")
+    envelope = SSDConfig.of(nms_iou=0.45)
+    rotated = envelope.replace(nms="rotated")
     assert _nms(boxes, scores, envelope).tolist() == [0, 3]
     assert _nms(boxes, scores, rotated).tolist() == [0, 1, 3]

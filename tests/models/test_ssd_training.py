@@ -1,6 +1,5 @@
 """Training: determinism, divergence, continued (online) training, and learning on bars."""
 
-import dataclasses
 import math
 
 import cv2
@@ -23,7 +22,7 @@ from siamgrasp.models.ssd.geometry import angle_difference
 
 torch.set_num_threads(1)
 
-TINY = SSDConfig(width=4, input_size=64, batch_size=4)
+TINY = SSDConfig.of(width=4, input_size=64, batch_size=4)
 
 
 def bar_sample(rng: np.random.Generator, size: int = 128) -> GraspSample:
@@ -102,7 +101,7 @@ def test_malformed_samples_are_refused() -> None:
 
 
 def test_loss_halves_within_a_short_run() -> None:
-    cfg = SSDConfig(width=8, batch_size=8)
+    cfg = SSDConfig.of(width=8, batch_size=8)
     model = build_ssd(cfg, seed=0)
     history = train_ssd(model, bar_set(3, 20), cfg, iterations=80, seed=0)
     first = np.mean([h["loss"] for h in history[:3]])
@@ -111,7 +110,7 @@ def test_loss_halves_within_a_short_run() -> None:
 
 
 def test_small_ssd_learns_to_grasp_bars_on_held_out_images() -> None:
-    cfg = SSDConfig(width=16)
+    cfg = SSDConfig.of(width=16)
     model = build_ssd(cfg, seed=0)
     train_ssd(model, bar_set(0, 20), cfg, iterations=180, seed=0)
     held_out = bar_set(100, 20)  # other seeds than the training images
@@ -129,9 +128,9 @@ def test_small_ssd_learns_to_grasp_bars_on_held_out_images() -> None:
 
 def test_config_validates_training_settings() -> None:
     with pytest.raises(Exception, match="batch_size"):
-        dataclasses.replace(TINY, batch_size=0)
+        TINY.replace(batch_size=0)
     with pytest.raises(Exception, match="neg_pos_ratio"):
-        dataclasses.replace(TINY, neg_pos_ratio=0)
+        TINY.replace(neg_pos_ratio=0)
 
 
 def test_saved_optimizer_state_continues_adam_exactly(tmp_path) -> None:
@@ -139,7 +138,7 @@ def test_saved_optimizer_state_continues_adam_exactly(tmp_path) -> None:
     from siamgrasp.models.ssd.checkpoint import load_optimizer_state
     from siamgrasp.models.ssd.training import prepare_samples
 
-    prepared = prepare_samples(bar_set(3, 6, size=80), TINY.input_size)
+    prepared = prepare_samples(bar_set(3, 6, size=80), TINY.arch.input_size)
     model = build_ssd(TINY, seed=2)
     trainer = SSDTrainer(model, TINY, seed=4)
     trainer.train(bar_set(3, 6, size=80), 2)
@@ -169,7 +168,7 @@ def test_optimizer_state_of_another_shape_is_refused(tmp_path) -> None:
 
 
 def test_bf16_training_is_deterministic_and_learns() -> None:
-    cfg = dataclasses.replace(TINY, train_precision="bf16")
+    cfg = TINY.replace(train_precision="bf16")
     samples = bar_set(0, 6, size=80)
     weights = []
     for _ in range(2):

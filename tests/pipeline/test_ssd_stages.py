@@ -177,7 +177,7 @@ def test_collect_with_an_ssd_tries_its_candidates_first(trained: Path, tmp_path:
     shutil.copytree(trained, root)
     store = RunStore(root)
     # Any box passes (conf_threshold 0), so the SSD proposes whatever its training made of it.
-    config = TrainSSDConfig(iterations=2, method="baseline", ssd=SSDConfig(conf_threshold=0.0))
+    config = TrainSSDConfig(iterations=2, method="baseline", ssd=SSDConfig.of(conf_threshold=0.0))
     ssd = train_ssd(store, seed=5, config=config, trials=store.resolve("trials@1"), log=print)
     ref = ssd.version.ref.replace("@v", "@")
     assert cli("collect", "--episodes", "1", "--n_obj", "2", "--n_trial", "2", "--max_attempts",
@@ -218,7 +218,7 @@ def test_a_diverging_loss_is_a_one_line_error_and_no_version(trained: Path, tmp_
     assert version_refs(root) == before
     # An absurd learning rate through the stage's config: NaN within a few steps.
     store = RunStore(root)
-    config = TrainSSDConfig(iterations=5, method="baseline", ssd=SSDConfig(lr=1e30))
+    config = TrainSSDConfig(iterations=5, method="baseline", ssd=SSDConfig.of(lr=1e30))
     with pytest.raises(TrainingDiverged, match="loss"):
         train_ssd(store, seed=5, config=config, trials=store.resolve("trials@1"), log=print)
     assert version_refs(root) == before

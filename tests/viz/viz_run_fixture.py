@@ -202,7 +202,7 @@ def build_ssd_run(root: Path) -> dict[str, VersionInfo]:
     from siamgrasp.models.ssd import SSDConfig
 
     store = RunStore(root)
-    cfg = SSDConfig(input_size=64, width=8, conf_threshold=0.0, max_candidates=3)
+    cfg = SSDConfig.of(input_size=64, width=8, conf_threshold=0.0, max_candidates=3)
     records = [trial(k, *row) for k, row in enumerate(TRIALS)]
     scene0 = [r for r in records if r.scene_index == 0]
     scene1 = [r for r in records if r.scene_index == 1]

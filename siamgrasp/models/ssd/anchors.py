@@ -15,10 +15,10 @@ from siamgrasp.models.ssd.config import SSDConfig
 def anchor_shapes(cfg: SSDConfig, level: int) -> list[tuple[float, float]]:
     """(w, h) pairs of one feature map's cell: s_k square, sqrt(s_k s_k+1) square, then
     (s_k sqrt(r), s_k / sqrt(r)) and its transpose for every aspect ratio r."""
-    s_k = cfg.anchor_scales[level]
-    s_next = math.sqrt(s_k * cfg.anchor_scales[level + 1])
+    s_k = cfg.arch.anchor_scales[level]
+    s_next = math.sqrt(s_k * cfg.arch.anchor_scales[level + 1])
     shapes = [(s_k, s_k), (s_next, s_next)]
-    for ratio in cfg.aspect_ratios[level]:
+    for ratio in cfg.arch.aspect_ratios[level]:
         root = math.sqrt(ratio)
         shapes += [(s_k * root, s_k / root), (s_k / root, s_k * root)]
     # Sizes beyond the image are clipped, as in SSD300.
@@ -27,13 +27,13 @@ def anchor_shapes(cfg: SSDConfig, level: int) -> list[tuple[float, float]]:
 
 def anchors_per_location(cfg: SSDConfig) -> list[int]:
     """Number of default boxes per cell on each feature map: 2 + 2 * len(ratios)."""
-    return [2 + 2 * len(ratios) for ratios in cfg.aspect_ratios]
+    return [2 + 2 * len(ratios) for ratios in cfg.arch.aspect_ratios]
 
 
 def default_boxes(cfg: SSDConfig) -> torch.Tensor:
     """All default boxes `(A, 4)` float32 as (cx, cy, w, h) in [0, 1] input units."""
     boxes = []
-    for level, side in enumerate(cfg.feature_map_sizes):
+    for level, side in enumerate(cfg.arch.feature_map_sizes):
         centres = (torch.arange(side, dtype=torch.float64) + 0.5) / side
         cy, cx = torch.meshgrid(centres, centres, indexing="ij")
         cells = torch.stack([cx.reshape(-1), cy.reshape(-1)], dim=1)  # (H*W, 2)

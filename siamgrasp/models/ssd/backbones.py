@@ -139,7 +139,7 @@ def _index_after_conv4_3(vgg: nn.Sequential) -> int:
 
 
 def build_backbone(cfg: SSDConfig) -> SmallBackbone | VGG16Backbone:
-    """The backbone named by `cfg.backbone`; `.out_channels` lists each map's channels."""
-    if cfg.backbone == "vgg16":
+    """The backbone named by `cfg.arch.backbone`; `.out_channels` lists each map's channels."""
+    if cfg.arch.backbone == "vgg16":
         return VGG16Backbone()
-    return SmallBackbone(cfg.width, len(cfg.feature_map_sizes))
+    return SmallBackbone(cfg.arch.width, len(cfg.arch.feature_map_sizes))

@@ -1,10 +1,18 @@
 """Configuration of the SSD grasp detector (Section III-A, Table I) and its training.
 
-Two backbones are settings of one `SSDConfig`: `"vgg16"` is the paper's SSD300 (VGG16 at
-300x300, GPU territory: ~24M parameters), `"small"` a CPU-trainable network (~1.9M parameters
-at 128x128). `SSDConfig.ssd300()` returns the paper's configuration with SSD300's default
-boxes (the same as `SSDConfig(backbone="vgg16")`); `SSDConfig()` the small one. Fields
-left None take their backbone's default (`_DEFAULTS`) in `__post_init__`.
+`SSDConfig` has four parts, one per concern: `arch` (what fixes the weights: backbone, input
+size, default boxes), `loss` (Eq. 1-2 and SSD's matching), `post` (post-processing:
+threshold, NMS, candidate order) and `train` (optimiser, batch, precision, augmentation).
+Only `arch` must match between training and inference; the rest may change.
+
+Two backbones are settings of one `SSDArchitecture`: `"vgg16"` is the paper's SSD300 (VGG16
+at 300x300, GPU territory: ~24M parameters), `"small"` a CPU-trainable network (~1.9M
+parameters at 128x128). `SSDConfig.ssd300()` returns the paper's configuration with SSD300's
+default boxes; `SSDConfig()` the small one. Fields left None take their backbone's default
+(`_DEFAULTS`) in `__post_init__`.
+
+A checkpoint stores the config flat (`to_dict`: the fields of the four parts in order), as
+it did before the split, so checkpoints and their content hashes are unchanged.
 """
 
 import dataclasses
@@ -17,18 +25,6 @@ BACKBONES = ("small", "vgg16")
 PRECISIONS = ("fp32", "bf16")
 NMS_KINDS = ("envelope", "rotated")
 RANK_KEYS = ("s", "conf")
-# Fields that fix the weights' shapes or their meaning; the rest may change between
-# training and inference (thresholds, ranking, loss and optimiser settings).
-ARCHITECTURE_FIELDS = (
-    "backbone",
-    "input_size",
-    "width",
-    "anchor_scales",
-    "aspect_ratios",
-    "variances",
-)
-
-
 # Per-backbone defaults of the fields left None. Small: maps of 16, 8, 4, 2 cells at 128 px,
 # smallest boxes 0.1 * 128 = 13 px (a grasp box at 300 px is ~20-60 px). vgg16: SSD300's own
 # default boxes (Liu et al. 2016) at 300 px.
@@ -70,8 +66,8 @@ class AugmentConfig:
 
 
 @dataclass(frozen=True)
-class SSDConfig:
-    """Everything that builds, trains and post-processes one SSD grasp detector.
+class SSDArchitecture:
+    """What fixes the weights' shapes and their meaning: the backbone and the default boxes.
 
     Default boxes: feature map k has side `feature_map_sizes[k]` (fixed by the backbone and
     `input_size`), boxes of scale `anchor_scales[k]` (fraction of the input side) with aspect
@@ -86,41 +82,10 @@ class SSDConfig:
     anchor_scales: tuple[float, ...] | None = None  # s_k per map (+1 for s'_k); None: _DEFAULTS
     aspect_ratios: tuple[tuple[float, ...], ...] | None = None  # per map; None: _DEFAULTS
     variances: tuple[float, float] = (0.1, 0.2)  # SSD box-coder variances (centre, size)
-    match_iou: float = 0.5  # anchor is positive when IoU(envelope of the grasp box) >= this
-    neg_pos_ratio: int = 3  # SSD hard-negative mining: negatives kept per positive
-    potential_alpha: bool = True  # Eq. 2: alpha_k for the top K-1 negatives; False: alpha_k = 1
-    use_score_weight: bool = True  # Eq. 1: S weights the positive terms; False: S = 1 (baseline)
-    theta_loss_weight: float = 1.0  # weight of the angle term inside L_pos (not in the paper)
-    s_loss_weight: float = 1.0  # weight of the s-head regression term L_s (not in the paper)
-    # Post-processing: boxes need p(grasp) >= this to be candidates; 0 = Algorithm 1's own rule
-    # (the max_candidates most confident boxes after NMS, whatever their p(grasp)).
-    conf_threshold: float = 0.0
-    pre_nms_top_n: int = 200  # post-processing: highest-p(grasp) boxes passed to NMS
-    nms_iou: float = 0.45  # post-processing: NMS IoU threshold
-    # NMS overlap of "envelope" (the rotated boxes' axis-aligned envelopes) or "rotated" (the
-    # rotated boxes themselves: another angle at the same place survives as a candidate).
-    nms: str = "envelope"
-    # Order of the candidates: "conf" (p(grasp), which Eq. 1's S-weighted positives make the
-    # optimality score) or "s" (Algorithm 1's literal rule: measured worse here, README).
-    rank_by: str = "conf"
-    # The most confident NMS survivors that rank_by orders (None: all of them).
-    candidate_pool: int | None = None
-    # Candidates per image when the caller asks for no number (collect asks for N_trial).
-    max_candidates: int = 5
-    # Training arithmetic: "fp32", or "bf16" autocast of the network's forward pass (weights,
-    # loss and Adam stay fp32; ~2x faster where the CPU has AMX/AVX512-BF16, other weights).
-    train_precision: str = "fp32"
-    lr: float = 1e-3  # Adam learning rate (Section IV-C names Adam; the rate is not given)
-    weight_decay: float = 0.0  # Adam L2 weight decay
-    batch_size: int = 16  # images per training iteration
-    augment: AugmentConfig = field(default_factory=AugmentConfig)  # training augmentation
 
     def __post_init__(self) -> None:
-        owner = "SSDConfig"
+        owner = "SSDArchitecture"
         one_of(owner, "backbone", self.backbone, BACKBONES)
-        one_of(owner, "rank_by", self.rank_by, RANK_KEYS)
-        one_of(owner, "train_precision", self.train_precision, PRECISIONS)
-        one_of(owner, "nms", self.nms, NMS_KINDS)
         for name, default in _DEFAULTS[self.backbone].items():
             if getattr(self, name) is None:  # resolve the backbone's default (frozen: setattr)
                 object.__setattr__(self, name, default)
@@ -150,25 +115,6 @@ class SSDConfig:
                 positive(owner, "aspect_ratios[i][j]", ratio)
         for variance in self.variances:
             positive(owner, "variances[i]", variance)
-        in_range(owner, "match_iou", self.match_iou, 0.0, 1.0)
-        require(
-            isinstance(self.neg_pos_ratio, int) and self.neg_pos_ratio >= 1,
-            f"{owner}.neg_pos_ratio must be an int >= 1, got {self.neg_pos_ratio!r}",
-        )
-        non_negative(owner, "theta_loss_weight", self.theta_loss_weight)
-        non_negative(owner, "s_loss_weight", self.s_loss_weight)
-        in_range(owner, "conf_threshold", self.conf_threshold, 0.0, 1.0)
-        positive(owner, "pre_nms_top_n", self.pre_nms_top_n)
-        in_range(owner, "nms_iou", self.nms_iou, 0.0, 1.0)
-        positive(owner, "max_candidates", self.max_candidates)
-        if self.candidate_pool is not None:
-            positive(owner, "candidate_pool", self.candidate_pool)
-        positive(owner, "lr", self.lr)
-        non_negative(owner, "weight_decay", self.weight_decay)
-        require(
-            isinstance(self.batch_size, int) and self.batch_size >= 1,
-            f"{owner}.batch_size must be an int >= 1, got {self.batch_size!r}",
-        )
 
     @property
     def feature_map_sizes(self) -> tuple[int, ...]:
@@ -186,38 +132,152 @@ class SSDConfig:
             side = -(-side // 2)
         return tuple(sizes)
 
+
+@dataclass(frozen=True)
+class SSDLossConfig:
+    """SSD's matching and hard-negative mining, and the feedback terms of Eq. 1-2."""
+
+    match_iou: float = 0.5  # anchor is positive when IoU(envelope of the grasp box) >= this
+    neg_pos_ratio: int = 3  # SSD hard-negative mining: negatives kept per positive
+    potential_alpha: bool = True  # Eq. 2: alpha_k for the top K-1 negatives; False: alpha_k = 1
+    use_score_weight: bool = True  # Eq. 1: S weights the positive terms; False: S = 1 (baseline)
+    theta_loss_weight: float = 1.0  # weight of the angle term inside L_pos (not in the paper)
+    s_loss_weight: float = 1.0  # weight of the s-head regression term L_s (not in the paper)
+
+    def __post_init__(self) -> None:
+        owner = "SSDLossConfig"
+        in_range(owner, "match_iou", self.match_iou, 0.0, 1.0)
+        require(
+            isinstance(self.neg_pos_ratio, int) and self.neg_pos_ratio >= 1,
+            f"{owner}.neg_pos_ratio must be an int >= 1, got {self.neg_pos_ratio!r}",
+        )
+        non_negative(owner, "theta_loss_weight", self.theta_loss_weight)
+        non_negative(owner, "s_loss_weight", self.s_loss_weight)
+
     @property
     def baseline(self) -> bool:
         """True when Eq. 1-2 reduce to the plain SSD loss (alpha_k = 1 and S = 1)."""
         return not self.potential_alpha and not self.use_score_weight
 
+
+@dataclass(frozen=True)
+class SSDPostprocessConfig:
+    """From the heads' outputs to the ordered grasp candidates (`postprocess`)."""
+
+    # Boxes need p(grasp) >= this to be candidates; 0 = Algorithm 1's own rule (the
+    # max_candidates most confident boxes after NMS, whatever their p(grasp)).
+    conf_threshold: float = 0.0
+    pre_nms_top_n: int = 200  # highest-p(grasp) boxes passed to NMS
+    nms_iou: float = 0.45  # NMS IoU threshold
+    # NMS overlap of "envelope" (the rotated boxes' axis-aligned envelopes) or "rotated" (the
+    # rotated boxes themselves: another angle at the same place survives as a candidate).
+    nms: str = "envelope"
+    # Order of the candidates: "conf" (p(grasp), which Eq. 1's S-weighted positives make the
+    # optimality score) or "s" (Algorithm 1's literal rule: measured worse here, README).
+    rank_by: str = "conf"
+    # The most confident NMS survivors that rank_by orders (None: all of them).
+    candidate_pool: int | None = None
+    # Candidates per image when the caller asks for no number (collect asks for N_trial).
+    max_candidates: int = 5
+
+    def __post_init__(self) -> None:
+        owner = "SSDPostprocessConfig"
+        one_of(owner, "rank_by", self.rank_by, RANK_KEYS)
+        one_of(owner, "nms", self.nms, NMS_KINDS)
+        in_range(owner, "conf_threshold", self.conf_threshold, 0.0, 1.0)
+        positive(owner, "pre_nms_top_n", self.pre_nms_top_n)
+        in_range(owner, "nms_iou", self.nms_iou, 0.0, 1.0)
+        positive(owner, "max_candidates", self.max_candidates)
+        if self.candidate_pool is not None:
+            positive(owner, "candidate_pool", self.candidate_pool)
+
+
+@dataclass(frozen=True)
+class SSDTrainingConfig:
+    """The optimiser, the batch, the arithmetic and the augmentation of SSD training."""
+
+    # "fp32", or "bf16" autocast of the network's forward pass (weights, loss and Adam stay
+    # fp32; faster where the CPU has AMX/AVX512-BF16; other weights).
+    train_precision: str = "fp32"
+    lr: float = 1e-3  # Adam learning rate (Section IV-C names Adam; the rate is not given)
+    weight_decay: float = 0.0  # Adam L2 weight decay
+    batch_size: int = 16  # images per training iteration
+    augment: AugmentConfig = field(default_factory=AugmentConfig)  # training augmentation
+
+    def __post_init__(self) -> None:
+        owner = "SSDTrainingConfig"
+        one_of(owner, "train_precision", self.train_precision, PRECISIONS)
+        positive(owner, "lr", self.lr)
+        non_negative(owner, "weight_decay", self.weight_decay)
+        require(
+            isinstance(self.batch_size, int) and self.batch_size >= 1,
+            f"{owner}.batch_size must be an int >= 1, got {self.batch_size!r}",
+        )
+
+
+# The parts in the order their fields are stored flat in a checkpoint (`to_dict`).
+_PARTS = {
+    "arch": SSDArchitecture,
+    "loss": SSDLossConfig,
+    "post": SSDPostprocessConfig,
+    "train": SSDTrainingConfig,
+}
+
+
+@dataclass(frozen=True)
+class SSDConfig:
+    """Everything that builds, trains and post-processes one SSD grasp detector."""
+
+    arch: SSDArchitecture = field(default_factory=SSDArchitecture)  # fixes the weights
+    loss: SSDLossConfig = field(default_factory=SSDLossConfig)  # Eq. 1-2 and matching
+    post: SSDPostprocessConfig = field(default_factory=SSDPostprocessConfig)  # candidates
+    train: SSDTrainingConfig = field(default_factory=SSDTrainingConfig)  # optimiser, batch
+
     @classmethod
-    def ssd300(cls, **overrides: Any) -> "SSDConfig":
+    def of(cls, **fields: Any) -> "SSDConfig":
+        """A config from field names alone (each names one part's field: `batch_size`,
+        `conf_threshold`, ...); the rest keep their defaults."""
+        return cls.from_dict(fields)
+
+    def replace(self, **fields: Any) -> "SSDConfig":
+        """This config with the named fields (of any part) changed."""
+        return self.from_dict(self.to_dict() | fields)
+
+    @classmethod
+    def ssd300(cls, **fields: Any) -> "SSDConfig":
         """The paper's detector: SSD300 (VGG16, 300x300) with SSD300's default boxes."""
-        return cls(**{"backbone": "vgg16", **overrides})
+        return cls.of(backbone="vgg16", **fields)
 
     def same_architecture(self, other: "SSDConfig") -> bool:
         """Whether weights trained under `other` fit (and decode the same) under this config."""
-        return all(getattr(self, name) == getattr(other, name) for name in ARCHITECTURE_FIELDS)
+        return self.arch == other.arch
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict (tuples become lists); `from_dict` inverts it."""
-        return dataclasses.asdict(self)
+        """JSON-ready flat dict of every part's fields (a checkpoint's layout); `from_dict`
+        inverts it."""
+        flat: dict[str, Any] = {}
+        for name in _PARTS:
+            flat.update(dataclasses.asdict(getattr(self, name)))
+        return flat
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "SSDConfig":
         """Rebuild a config from `to_dict` output (as read back from JSON)."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
+        owners = {f.name: part for part, kind in _PARTS.items() for f in dataclasses.fields(kind)}
+        unknown = sorted(set(data) - set(owners))
         require(not unknown, f"SSDConfig has no field(s) {unknown}")
-        values = dict(data)
-        if "augment" in values:
-            values["augment"] = AugmentConfig(**values["augment"])
-        for name in ("anchor_scales", "variances"):
-            if name in values:
-                values[name] = tuple(float(v) for v in values[name])
-        if "aspect_ratios" in values:
-            values["aspect_ratios"] = tuple(
-                tuple(float(r) for r in ratios) for ratios in values["aspect_ratios"]
-            )
-        return cls(**values)
+        values: dict[str, dict[str, Any]] = {part: {} for part in _PARTS}
+        for name, value in data.items():
+            values[owners[name]][name] = _from_json(name, value)
+        return cls(**{part: _PARTS[part](**v) for part, v in values.items()})
+
+
+def _from_json(name: str, value: Any) -> Any:
+    """A field's value as JSON gave it back, with its tuples and nested config restored."""
+    if name == "augment":
+        return value if isinstance(value, AugmentConfig) else AugmentConfig(**value)
+    if name in ("anchor_scales", "variances") and value is not None:
+        return tuple(float(v) for v in value)
+    if name == "aspect_ratios" and value is not None:
+        return tuple(tuple(float(r) for r in ratios) for ratios in value)
+    return value

@@ -15,7 +15,7 @@ def predict(
     """Candidates (best first) for one uint8 (H, W, 3) image, boxes in that image's pixels.
 
     `cfg` may change post-processing settings (thresholds, ranking); its architecture must be
-    the model's. Empty when no box reaches cfg.conf_threshold (Algorithm 1 then tries random
+    the model's. Empty when no box reaches cfg.post.conf_threshold (Algorithm 1 then tries random
     poses). The model's train/eval mode is restored afterwards.
     """
     cfg = model.cfg if cfg is None else cfg
@@ -25,7 +25,7 @@ def predict(
     model.eval()
     try:
         with torch.no_grad():
-            batch = images_to_tensor([image], cfg.input_size).to(model.anchors.device)
+            batch = images_to_tensor([image], cfg.arch.input_size).to(model.anchors.device)
             output = model(batch)
     finally:
         model.train(was_training)

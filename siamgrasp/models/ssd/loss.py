@@ -83,16 +83,18 @@ def ssd_loss(
     output: SSDOutput with A = anchors.shape[0]; anchors: (A, 4) default boxes.
     """
     n_images, n_anchors = output.conf_logits.shape[:2]
-    positive = match_anchors(targets.boxes, anchors, cfg.match_iou)  # (N, A)
+    positive = match_anchors(targets.boxes, anchors, cfg.loss.match_iou)  # (N, A)
     n_pos_total = max(1, int(positive.sum()))
     pos = positive.float()
     score = (
-        targets.score.to(pos) if cfg.use_score_weight else torch.ones_like(targets.score).to(pos)
+        targets.score.to(pos)
+        if cfg.loss.use_score_weight
+        else torch.ones_like(targets.score).to(pos)
     )
     weight = score[:, None] * pos  # S on every positive anchor, 0 elsewhere
 
     gt = targets.boxes[:, None, :].expand(n_images, n_anchors, 5)
-    loc_target = encode_loc(gt, anchors, cfg.variances)  # (N, A, 4)
+    loc_target = encode_loc(gt, anchors, cfg.arch.variances)  # (N, A, 4)
     theta_target = encode_theta(gt[..., 4])  # (N, A, 2)
     loc_loss = F.smooth_l1_loss(output.loc, loc_target, reduction="none").sum(-1)  # (N, A)
     theta_loss = F.smooth_l1_loss(output.theta, theta_target, reduction="none").sum(-1)
@@ -100,9 +102,9 @@ def ssd_loss(
         output.conf_logits.reshape(-1, 2), positive.reshape(-1).long(), reduction="none"
     ).view(n_images, n_anchors)  # -log p(grasp) at positives, -log p(background) elsewhere
 
-    mined = hard_negative_mask(class_loss, positive, cfg.neg_pos_ratio)
+    mined = hard_negative_mask(class_loss, positive, cfg.loss.neg_pos_ratio)
     p_grasp = torch.softmax(output.conf_logits, dim=-1)[..., 1]
-    alpha = potential_alpha(p_grasp, ~positive, targets.n_objects, cfg.potential_alpha)
+    alpha = potential_alpha(p_grasp, ~positive, targets.n_objects, cfg.loss.potential_alpha)
     s_loss = F.binary_cross_entropy_with_logits(
         output.s_logit, score[:, None].expand(n_images, n_anchors), reduction="none"
     )
@@ -117,8 +119,8 @@ def ssd_loss(
     total = (
         terms["L_pos_loc"]
         + terms["L_pos_conf"]
-        + cfg.theta_loss_weight * terms["L_pos_theta"]
-        + cfg.s_loss_weight * terms["L_s"]
+        + cfg.loss.theta_loss_weight * terms["L_pos_theta"]
+        + cfg.loss.s_loss_weight * terms["L_s"]
         + terms["L_neg"]
     )
     figures = {name: float(value.detach()) for name, value in terms.items()}

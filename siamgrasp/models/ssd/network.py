@@ -55,14 +55,16 @@ class GraspSSD(nn.Module):
         self.register_buffer("std", torch.tensor(_STD).view(1, 3, 1, 1), persistent=False)
 
     def forward(self, images: torch.Tensor) -> SSDOutput:
-        """images: (N, 3, S, S) float in [0, 1], S = cfg.input_size -> SSDOutput."""
-        side = self.cfg.input_size
+        """images: (N, 3, S, S) float in [0, 1], S = cfg.arch.input_size -> SSDOutput."""
+        side = self.cfg.arch.input_size
         if images.shape[1:] != (3, side, side):
             raise ValueError(f"expected images (N, 3, {side}, {side}), got {tuple(images.shape)}")
         features = self.backbone((images - self.mean) / self.std)
         sizes = tuple(f.shape[-1] for f in features)
-        if sizes != self.cfg.feature_map_sizes:  # anchors were laid out for these sizes
-            raise AssertionError(f"feature maps {sizes} != config {self.cfg.feature_map_sizes}")
+        if sizes != self.cfg.arch.feature_map_sizes:  # anchors were laid out for these sizes
+            raise AssertionError(
+                f"feature maps {sizes} != config {self.cfg.arch.feature_map_sizes}"
+            )
         return SSDOutput(
             loc=self.loc_head(features),
             conf_logits=self.conf_head(features),

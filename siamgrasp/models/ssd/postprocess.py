@@ -61,14 +61,14 @@ def detect(
 ) -> list[Detections]:
     """Ranked candidates per image; boxes are mapped back to an `image_size` (H, W) original.
 
-    output: a batch of N; anchors: (A, 4). `top_k` defaults to cfg.max_candidates.
+    output: a batch of N; anchors: (A, 4). `top_k` defaults to cfg.post.max_candidates.
     """
-    top_k = cfg.max_candidates if top_k is None else top_k
+    top_k = cfg.post.max_candidates if top_k is None else top_k
     with torch.no_grad():
         boxes = decode_boxes(output, anchors, cfg)  # (N, A, 5) normalised
         p_grasp = torch.softmax(output.conf_logits.float(), dim=-1)[..., 1]
         s = torch.sigmoid(output.s_logit.float())
-    to_original = _input_to_original(cfg.input_size, image_size)
+    to_original = _input_to_original(cfg.arch.input_size, image_size)
     return [
         _detect_one(boxes[i], p_grasp[i], s[i], cfg, top_k, to_original)
         for i in range(boxes.shape[0])
@@ -77,7 +77,7 @@ def detect(
 
 def decode_boxes(output: SSDOutput, anchors: torch.Tensor, cfg: SSDConfig) -> torch.Tensor:
     """(N, A, 5) normalised grasp boxes (cx, cy, w, h, theta) from the loc and theta heads."""
-    loc = decode_loc(output.loc.float(), anchors, cfg.variances)
+    loc = decode_loc(output.loc.float(), anchors, cfg.arch.variances)
     return torch.cat([loc, decode_theta(output.theta.float())[..., None]], dim=-1)
 
 
@@ -89,17 +89,19 @@ def _detect_one(
     top_k: int,
     to_original: np.ndarray,
 ) -> Detections:
-    keep = torch.nonzero(p_grasp >= cfg.conf_threshold).squeeze(1)
+    keep = torch.nonzero(p_grasp >= cfg.post.conf_threshold).squeeze(1)
     # Highest p(grasp) first; stable sort keeps anchor order on ties (deterministic).
-    order = torch.sort(p_grasp[keep], descending=True, stable=True).indices[: cfg.pre_nms_top_n]
+    order = torch.sort(p_grasp[keep], descending=True, stable=True).indices[
+        : cfg.post.pre_nms_top_n
+    ]
     keep = keep[order]
     kept = _nms(boxes[keep], p_grasp[keep], cfg)
-    keep = keep[kept][: cfg.candidate_pool]  # nms returns them by decreasing p(grasp)
-    if cfg.rank_by == "s":
+    keep = keep[kept][: cfg.post.candidate_pool]  # nms returns them by decreasing p(grasp)
+    if cfg.post.rank_by == "s":
         keep = keep[torch.sort(s[keep], descending=True, stable=True).indices]
     keep = keep[:top_k]
     return Detections(
-        boxes=_to_pixels(boxes[keep].cpu().double().numpy(), cfg.input_size, to_original),
+        boxes=_to_pixels(boxes[keep].cpu().double().numpy(), cfg.arch.input_size, to_original),
         conf=p_grasp[keep].cpu().double().numpy(),
         s=s[keep].cpu().double().numpy(),
     )
@@ -107,17 +109,17 @@ def _detect_one(
 
 def _nms(boxes: torch.Tensor, scores: torch.Tensor, cfg: SSDConfig) -> torch.Tensor:
     """Indices of the boxes NMS keeps, by decreasing score."""
-    if cfg.nms == "envelope":
-        return nms(rotated_envelope_xyxy(boxes), scores, cfg.nms_iou)
+    if cfg.post.nms == "envelope":
+        return nms(rotated_envelope_xyxy(boxes), scores, cfg.post.nms_iou)
     # OpenCV's rotated IoU, in input pixels (its angle sign convention is the same for every
     # box, so overlaps are unaffected by it); ties keep the anchor order (stable sort first).
-    side = float(cfg.input_size)
+    side = float(cfg.arch.input_size)
     rects = [
         ((float(b[0]) * side, float(b[1]) * side), (float(b[2]) * side, float(b[3]) * side),
          math.degrees(float(b[4])))
         for b in boxes.cpu().double()
     ]  # fmt: skip
-    kept = cv2.dnn.NMSBoxesRotated(rects, scores.cpu().tolist(), 0.0, cfg.nms_iou)
+    kept = cv2.dnn.NMSBoxesRotated(rects, scores.cpu().tolist(), 0.0, cfg.post.nms_iou)
     kept = np.asarray(kept, dtype=np.int64).reshape(-1)
     order = torch.from_numpy(kept)
     return order[torch.sort(scores[order], descending=True, stable=True).indices]

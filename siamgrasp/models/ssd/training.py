@@ -59,7 +59,7 @@ class SSDTrainer:
         self.cfg = cfg
         self.rng = np.random.default_rng(seed)
         self.optimizer = torch.optim.Adam(
-            model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay
+            model.parameters(), lr=cfg.train.lr, weight_decay=cfg.train.weight_decay
         )
         if optimizer_state is not None:
             self._load_optimizer_state(optimizer_state)
@@ -80,7 +80,7 @@ class SSDTrainer:
         Raises TrainingDiverged when the loss is not finite (the weights of that step are not
         applied), DatasetError for an empty or malformed sample list.
         """
-        prepared = prepare_samples(samples, self.cfg.input_size)
+        prepared = prepare_samples(samples, self.cfg.arch.input_size)
         history = []
         for _ in range(iterations):
             figures = self.step(self.draw_batch(prepared))
@@ -93,7 +93,7 @@ class SSDTrainer:
         device = self.model.anchors.device
         targets = SSDTargets(*(t.to(device) for t in targets))
         self.model.train()
-        bf16 = self.cfg.train_precision == "bf16"
+        bf16 = self.cfg.train.train_precision == "bf16"
         with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
             output = self.model(images.to(device))
         output = SSDOutput(*(t.float() for t in output))  # the loss in fp32
@@ -111,17 +111,17 @@ class SSDTrainer:
         return figures
 
     def draw_batch(self, prepared: list["_Prepared"]) -> tuple[torch.Tensor, SSDTargets]:
-        """A batch of cfg.batch_size samples (a shuffled pass, repeated if there are fewer)."""
+        """A batch of cfg.train.batch_size samples (a shuffled pass, repeated if too few)."""
         n = len(prepared)
-        repeats = -(-self.cfg.batch_size // n)
+        repeats = -(-self.cfg.train.batch_size // n)
         order = np.concatenate([self.rng.permutation(n) for _ in range(repeats)])
-        chosen = [prepared[i] for i in order[: self.cfg.batch_size]]
+        chosen = [prepared[i] for i in order[: self.cfg.train.batch_size]]
         images, boxes = [], []
         for sample in chosen:
-            image, box = augment(sample.image, sample.box, self.rng, self.cfg.augment)
+            image, box = augment(sample.image, sample.box, self.rng, self.cfg.train.augment)
             images.append(image)
             boxes.append(box)
-        side = self.cfg.input_size
+        side = self.cfg.arch.input_size
         targets = SSDTargets(
             boxes=torch.from_numpy(pixels_to_normalised(np.stack(boxes), side)).float(),
             score=torch.tensor([s.score for s in chosen], dtype=torch.float32),
