@@ -105,6 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_train_ssd(commands)
     _add_evaluate(commands)
     _add_versions(commands)
+    _add_push(commands)
+    _add_pull(commands)
     _add_compare(commands)
     _add_viz(commands)
     _add_report(commands)
@@ -268,6 +270,67 @@ def _add_versions(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--root", type=Path, required=True, help="run directory")
     sub.add_argument("--json", action="store_true", help="one JSON object per line")
     sub.set_defaults(handler=_run_versions)
+
+
+def _remote_option(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("--repo", required=True, help="dataset repo OWNER/NAME (one dataset name)")
+    sub.add_argument(
+        "--remote",
+        type=Path,
+        default=None,
+        help="a directory standing in for the Hub (DIR/OWNER/NAME/vNNNN); default: the Hub",
+    )
+
+
+def _add_push(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("push", help="share dataset versions, each as its Hub revision vNNNN")
+    sub.add_argument("--root", type=Path, required=True, help="run directory")
+    _remote_option(sub)
+    sub.add_argument("--version", default=None, help="one version, e.g. trials@8 (default: all)")
+    sub.add_argument("--name", default="trials", help="dataset whose versions to push (all)")
+    sub.add_argument("--private", action="store_true", help="create the Hub repo private")
+    sub.set_defaults(handler=_run_push)
+
+
+def _add_pull(commands: argparse._SubParsersAction) -> None:
+    sub = commands.add_parser("pull", help="bring one shared revision back as a new version")
+    _common(sub, seed=False)
+    _remote_option(sub)
+    sub.add_argument("--revision", required=True, help="the revision, vNNNN")
+    sub.set_defaults(handler=_run_pull)
+
+
+def _remote(args: argparse.Namespace):
+    from siamgrasp.datasets.remotes import DirectoryRemote, HubRemote
+
+    return DirectoryRemote(args.remote) if args.remote is not None else HubRemote()
+
+
+def _run_push(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets import RunStore
+    from siamgrasp.pipeline.share import push
+
+    if not args.root.is_dir():
+        raise DatasetError(f"no run directory at {args.root}")
+    store = RunStore(args.root)
+    if args.version:
+        versions = [store.resolve(args.version)]
+    else:
+        versions = store.versions(args.name, kind="dataset")
+        if not versions:
+            raise DatasetError(f"no {args.name} dataset in {args.root}")
+    for revision in push(store, args.repo, versions, _remote(args), private=args.private):
+        args.result(f"{args.repo}@{revision}")
+    return 0
+
+
+def _run_pull(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets import RunStore
+    from siamgrasp.pipeline.share import pull
+
+    version = pull(RunStore(args.root), args.repo, args.revision, _remote(args), redo=args.redo)
+    args.result(version.ref)
+    return 0
 
 
 def _add_run(commands: argparse._SubParsersAction) -> None:
