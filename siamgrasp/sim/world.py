@@ -89,6 +89,11 @@ class PickingWorld:
         self._obj_body = [m.body(f"obj{i}").id for i in range(n)]
         self._obj_q = [qadr(f"obj{i}_free") for i in range(n)]
         self._obj_d = [dadr(f"obj{i}_free") for i in range(n)]
+        # Each slot's geoms and their collision masks, to switch collisions off while parked.
+        self._obj_geoms = [np.flatnonzero(m.geom_bodyid == b) for b in self._obj_body]
+        self._obj_collide = [
+            (m.geom_contype[g].copy(), m.geom_conaffinity[g].copy()) for g in self._obj_geoms
+        ]
 
     # ----------------------------------------------------------------- public API
     @property
@@ -264,8 +269,12 @@ class PickingWorld:
         self.data.qpos[q : q + 3] = pos
         self.data.qpos[q + 3 : q + 7] = quat
         self.data.qvel[d : d + 6] = 0.0
-        # A parked object floats (gravity compensated) far below the table, out of all views.
+        # A parked object floats (gravity compensated, collisions off) far below the table, out
+        # of all views: it takes no part in the physics of the scene above.
         self.model.body_gravcomp[self._obj_body[i]] = 0.0 if gravity else 1.0
+        geoms, (contype, conaffinity) = self._obj_geoms[i], self._obj_collide[i]
+        self.model.geom_contype[geoms] = contype if gravity else 0
+        self.model.geom_conaffinity[geoms] = conaffinity if gravity else 0
 
     def _park_object(self, i: int) -> None:
         self._set_object(i, _parked(i), _yaw_quat(0.0), gravity=False)

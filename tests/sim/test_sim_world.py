@@ -187,3 +187,21 @@ def test_as_held_errors_follow_the_hold(cylinder_world: PickingWorld) -> None:
     cylinder_world.reset(seed=3, n_objects=1)
     missed = cylinder_world.grasp(0.6, 0.6, 0.0)  # nothing there: nothing held
     assert not missed.success and math.isnan(missed.held_position_error_cm)
+
+
+def test_parked_slots_neither_collide_nor_move(cylinder_world: PickingWorld) -> None:
+    """Unused object slots wait below the table without collisions or gravity: they take no
+    part in the physics (they used to be launched off the table plane at every reset)."""
+    world = cylinder_world
+    world.reset(seed=3, n_objects=2)
+    parked = [i for i in range(world.config.max_objects) if i not in world.object_indices_left]
+    assert parked
+    before = {i: world.data.qpos[world._obj_q[i] : world._obj_q[i] + 7].copy() for i in parked}
+    _grasp_first(world, seed=3, n_objects=2, offset=0.0)
+    for i in parked:
+        q, d = world._obj_q[i], world._obj_d[i]
+        assert np.array_equal(world.data.qpos[q : q + 7], before[i])
+        assert not world.data.qvel[d : d + 6].any()
+        assert not world.model.geom_contype[world._obj_geoms[i]].any()
+    for i in world.object_indices_left:
+        assert world.model.geom_contype[world._obj_geoms[i]].all()
