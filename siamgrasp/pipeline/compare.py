@@ -17,8 +17,7 @@ from siamgrasp.pipeline.executors import run_jobs
 from siamgrasp.pipeline.run_config import METHODS, RunConfig
 from siamgrasp.sim import WorldConfig
 from siamgrasp.statistics import t_interval, wilson_interval
-from siamgrasp.viz.figures import figure4
-from siamgrasp.viz.plot import save_png
+from siamgrasp.viz.figures import figure4, save_figure
 from siamgrasp.viz.report import table2_markdown
 
 # Final figures summarised over seeds: the two conditions, then condition (1)'s two halves.
@@ -92,7 +91,7 @@ def write_comparison(root: Path, events: list[dict]) -> dict:
     (root / "compare_events.jsonl").write_text(
         "".join(json.dumps(e, sort_keys=True) + "\n" for e in events)
     )
-    save_png(figure4(events), root / "fig4_compare.png")
+    save_figure(figure4(events, "cylinder"), root / "fig4_compare.png")
     table = table2_markdown(events, default_object="cylinder")
     (root / "table2.md").write_text(table + "\n")
     summary = summarise(events)

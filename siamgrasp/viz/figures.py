@@ -1,17 +1,20 @@
-"""The paper's figures as RGB images: Fig. 4 (success rates), Fig. 5 (SSD predictions), Fig. 6
-(the SN feature space). Each `figureN` takes plain data and returns an (H, W, 3) uint8 canvas;
-report.py gathers the data from a run directory.
+"""The paper's figures with matplotlib: Fig. 4 (success rates, both methods and conditions,
+bands over seeds), Fig. 5 (SSD predictions on camera 1), Fig. 6 (the SN feature space). Each
+`figureN` takes plain data and returns a `matplotlib.figure.Figure` (no pyplot state);
+`save_figure` writes it as PNG and PDF. report.py gathers the data from a run directory.
 """
 
 from collections import defaultdict
 from dataclasses import dataclass
+from pathlib import Path
 
-import cv2
 import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
 
 from siamgrasp.datasets.metrics import EVAL_EVENT, events_of
-from siamgrasp.robot.conditions import STRICT_POSITION_CM
-from siamgrasp.viz import plot
+from siamgrasp.robot.conditions import STRICT_ANGLE_DEG, STRICT_POSITION_CM
+from siamgrasp.statistics import CONFIDENCE, t_interval
 from siamgrasp.viz.candidates import Candidates
 from siamgrasp.viz.colors import (
     BLACK,
@@ -28,65 +31,134 @@ from siamgrasp.viz.colors import (
 )
 from siamgrasp.viz.geometry import box_outline
 
-PANEL = 300  # side of a camera-1 panel in Fig. 5 (px)
-THUMB = 140  # side of a camera-2 thumbnail in Fig. 6 (px)
+DPI = 100  # pixels per inch of the PNGs
+METHOD_ORDER = ("baseline", "proposed")  # the paper's Fig. 4: baseline blue, proposed red
+CONDITIONS = {
+    "cond1": (f"cond. (1): within {STRICT_ANGLE_DEG:g} deg and {STRICT_POSITION_CM:g} cm", "-"),
+    "cond2": ("cond. (2): any successful grasp", "--"),
+}
 
 
-def no_data(title: str, reason: str, size: tuple[int, int] = (240, 900)) -> np.ndarray:
+def rgb(color: tuple[int, int, int]) -> tuple[float, float, float]:
+    """A colour of `colors` (0-255) as matplotlib's (0-1)."""
+    return tuple(c / 255.0 for c in color)
+
+
+def save_figure(figure: Figure, png: Path) -> None:
+    """The figure as `png` and, beside it, the same as a vector PDF."""
+    png = Path(png)
+    figure.savefig(png, dpi=DPI)
+    figure.savefig(png.with_suffix(".pdf"))
+
+
+def no_data(title: str, reason: str) -> Figure:
     """A figure that says why it is empty (the report links it either way)."""
-    image = plot.canvas(*size)
-    plot.text(image, title, (size[1] // 2, 60), plot.TITLE_SCALE, anchor="center")
-    plot.text(image, reason, (size[1] // 2, 130), plot.LABEL_SCALE, anchor="center")
-    return image
+    figure = Figure(figsize=(9.0, 2.4), dpi=DPI)
+    figure.text(0.5, 0.65, title, ha="center", fontsize=14)
+    figure.text(0.5, 0.35, reason, ha="center", fontsize=11)
+    return figure
+
+
+def method_color(method: str, methods: list[str]) -> tuple[float, float, float]:
+    """A method's colour whatever else is drawn: baseline blue, proposed red (the paper's)."""
+    order = list(METHOD_ORDER) + sorted(m for m in methods if m not in METHOD_ORDER)
+    return rgb(SERIES[order.index(method) % len(SERIES)])
 
 
 # ---- Fig. 4 ------------------------------------------------------------------------------
 
 
-def success_curves(events: list[dict]) -> tuple[dict[tuple[str, str], np.ndarray], str]:
-    """{(method, condition): (K, 2) [x, rate %]} averaged over repeats, and the x quantity.
+@dataclass(frozen=True)
+class Curve:
+    """One method's rate (%) under one condition at each x: mean over seeds and its band."""
 
-    x is `ssd_iterations` when every eval event has it, else `scene`.
+    x: np.ndarray
+    mean: np.ndarray
+    low: np.ndarray  # the t interval's bounds over seeds (the mean itself with one seed)
+    high: np.ndarray
+    n: np.ndarray  # seeds at each x
+
+
+def object_label(event: dict, default: str = "") -> str:
+    """An eval event's object (and non-centre optimum), else `default` (the run's own)."""
+    if "object" not in event:
+        return default
+    optimum = event.get("optimum")
+    return str(event["object"]) + (
+        f" ({optimum} optimum)" if optimum not in (None, "center") else ""
+    )
+
+
+def success_curves(
+    events: list[dict], default_object: str = ""
+) -> tuple[dict[tuple[str, str, str], Curve], str]:
+    """{(object, method, condition): Curve} over the eval events' seeds, and the x quantity.
+
+    x is `ssd_iterations` when every eval event has it, else `scene`. Objects (and designs)
+    are kept apart: seeds of one object and design are what a band averages.
     """
     evals = events_of(events, EVAL_EVENT)
     key = "ssd_iterations" if all("ssd_iterations" in e for e in evals) else "scene"
-    grouped: dict[tuple[str, str], dict[float, list[float]]] = defaultdict(
+    grouped: dict[tuple[str, str, str], dict[float, list[float]]] = defaultdict(
         lambda: defaultdict(list)
     )
     for event in evals:
-        for condition in ("cond1", "cond2"):
+        for condition in CONDITIONS:
             if isinstance(event.get(condition), int | float) and key in event:
                 method = str(event.get("method", "proposed"))
-                grouped[(method, condition)][float(event[key])].append(100.0 * event[condition])
-    curves = {
-        name: np.array([[x, float(np.mean(v))] for x, v in sorted(points.items())])
-        for name, points in sorted(grouped.items())
-    }
+                name = (object_label(event, default_object), method, condition)
+                grouped[name][float(event[key])].append(100.0 * event[condition])
+    curves = {}
+    for name, points in sorted(grouped.items()):
+        xs = sorted(points)
+        stats = [t_interval(points[x]) for x in xs]
+        curves[name] = Curve(
+            x=np.array(xs),
+            mean=np.array([s["mean"] for s in stats]),
+            low=np.clip([s["low"] for s in stats], 0.0, 100.0),
+            high=np.clip([s["high"] for s in stats], 0.0, 100.0),
+            n=np.array([s["n"] for s in stats]),
+        )
     return curves, key
 
 
-def figure4(events: list[dict]) -> np.ndarray:
-    """Success rate (%) against SSD training iterations, per method and condition."""
-    curves, key = success_curves(events)
+def figure4(events: list[dict], default_object: str = "") -> Figure:
+    """Success rate (%) against SSD training iterations, one panel per object and design:
+    each method in its colour, condition (1) solid and (2) dashed, the mean over seeds with
+    its t interval as a band."""
+    curves, key = success_curves(events, default_object)
     title = "Fig. 4: success rate during training"
     if not curves:
         return no_data(title, "no evaluation events in metrics.jsonl")
-    image = plot.canvas(620, 960)
-    xs = np.concatenate([c[:, 0] for c in curves.values()])
-    # Training starts at iteration 0, so the axis does too (as in the paper's Fig. 4).
-    xlim = (0.0, 1.05 * xs.max()) if xs.min() >= 0 and xs.max() > 0 else plot.padded_limits(xs)
-    axes = plot.Axes(image, (110, 60, 930, 520), xlim, (0.0, 100.0))
-    xlabel = "SSD training iterations" if key == "ssd_iterations" else "scenes collected"
-    axes.frame(title, xlabel, "success rate (%)")
-    methods = sorted({m for m, _ in curves})
-    for (method, condition), points in curves.items():
-        color = SERIES[methods.index(method) % len(SERIES)]
-        cond = "cond. 1 (optimum)" if condition == "cond1" else "cond. 2 (any grasp)"
-        line, mark = ("solid", "circle") if condition == "cond1" else ("dashed", "square")
-        axes.plot(points[:, 0], points[:, 1], plot.Series(f"{method}, {cond}", color, mark, line))
-    # Condition (2) curves run high and condition (1) curves low: the middle is freest.
-    axes.legend("center right")
-    return image
+    objects = sorted({o for o, _, _ in curves})
+    figure = Figure(figsize=(max(9.6, 6.0 * len(objects)), 6.2), dpi=DPI, layout="constrained")
+    panels = figure.subplots(1, len(objects), sharey=True, squeeze=False)[0]
+    methods = sorted({m for _, m, _ in curves})
+    xs = np.concatenate([c.x for c in curves.values()])
+    for axes, obj in zip(panels, objects, strict=True):
+        for (name, method, condition), curve in curves.items():
+            if name == obj:
+                _plot_curve(axes, curve, method_color(method, methods), method, condition)
+        axes.set_xlim(0.0 if xs.min() >= 0 else xs.min(), 1.03 * max(xs.max(), 1.0))
+        axes.set_ylim(0.0, 100.0)
+        axes.set_xlabel("SSD training iterations" if key == "ssd_iterations" else "scenes")
+        axes.set_title(obj or "the run's object", fontsize=11)
+        axes.grid(alpha=0.3)
+        axes.legend(loc="center right", fontsize=8)
+    panels[0].set_ylabel("success rate (%)")
+    if any(c.n.max() > 1 for c in curves.values()):
+        title += f"; bands: {CONFIDENCE:.0%} t interval of the mean over seeds"
+    figure.suptitle(title)
+    return figure
+
+
+def _plot_curve(axes, curve: Curve, color, method: str, condition: str) -> None:
+    label, style = CONDITIONS[condition]
+    seeds = int(curve.n.max())
+    name = f"{method}, {label} (n = {seeds} seed{'s' * (seeds > 1)})"
+    axes.plot(curve.x, curve.mean, style, color=color, lw=2.5, marker="o", ms=5, label=name)
+    if seeds > 1:
+        axes.fill_between(curve.x, curve.low, curve.high, color=color, alpha=0.15, lw=0)
 
 
 # ---- Fig. 5 ------------------------------------------------------------------------------
@@ -103,52 +175,42 @@ class Fig5Panel:
     caption: tuple[str, str]  # two lines under the panel
 
 
-def _draw_box(image: np.ndarray, box: np.ndarray, scale: float, color, thickness: int) -> None:
-    corners = np.round(box_outline(box)[:4] * scale + (scale - 1) / 2).astype(np.int32)
-    cv2.polylines(image, [corners], True, color, thickness, cv2.LINE_AA)
+def _draw_box(axes, box: np.ndarray, color, width: float) -> None:
+    axes.add_patch(Polygon(box_outline(box)[:4], closed=True, fill=False, ec=color, lw=width))
 
 
-def _panel(panel: Fig5Panel) -> np.ndarray:
-    """The camera-1 image at PANEL px with numbered candidates and the trial's box."""
-    scale = PANEL / panel.image.shape[1]
-    image = cv2.resize(panel.image, (PANEL, PANEL), interpolation=cv2.INTER_NEAREST)
+def _panel(axes, panel: Fig5Panel) -> None:
+    """The camera-1 image with numbered candidates and the trial's box."""
+    axes.imshow(panel.image, interpolation="nearest")
     found = panel.candidates
     for k, box in enumerate([] if found is None else found.boxes):
-        _draw_box(image, box, scale, CANDIDATE, 1)
-        u, v = box[0] * scale, box[1] * scale
-        origin = (round(u) + 4, round(v) - 4)
-        plot.text(image, str(k + 1), origin, 0.55, BLACK, thickness=4)  # dark halo
-        plot.text(image, str(k + 1), origin, 0.55, CANDIDATE, thickness=2)
-    _draw_box(image, panel.box, scale, SUCCESS if panel.success else FAILURE, 2)
-    return image
+        _draw_box(axes, box, rgb(CANDIDATE), 1.2)
+        halo = {"fc": "black", "alpha": 0.5, "pad": 0.5, "lw": 0}
+        number = {"color": rgb(CANDIDATE), "fontsize": 9, "fontweight": "bold", "bbox": halo}
+        axes.text(box[0] + 3, box[1] - 3, str(k + 1), **number)
+    _draw_box(axes, panel.box, rgb(SUCCESS if panel.success else FAILURE), 2.2)
+    axes.set_xticks([])
+    axes.set_yticks([])
+    axes.set_xlabel("\n".join(panel.caption), fontsize=8)
 
 
-def figure5(panels: list[Fig5Panel]) -> np.ndarray:
-    """Camera-1 panels side by side, each with two caption lines, and a legend line."""
+def figure5(panels: list[Fig5Panel]) -> Figure:
+    """Camera-1 panels side by side, each with its two caption lines; the legend names only
+    what is drawn."""
     title = "Fig. 5: SSD predictions during training"
     if not panels:
         return no_data(title, "no trials")
-    gap, top = 40, 60
-    width = len(panels) * (PANEL + gap) + gap
-    image = plot.canvas(top + PANEL + 130, max(width, 760))
-    plot.text(image, title, (image.shape[1] // 2, 36), plot.TITLE_SCALE, anchor="center")
+    figure = Figure(figsize=(max(3.3 * len(panels), 9.0), 4.6), dpi=DPI, layout="constrained")
     for k, panel in enumerate(panels):
-        u = gap + k * (PANEL + gap)
-        image[top : top + PANEL, u : u + PANEL] = _panel(panel)
-        for line, caption in enumerate(panel.caption):
-            plot.text(image, caption, (u, top + PANEL + 24 + 20 * line))
-    legend = (
-        "yellow: SSD candidates, numbered by conf (1 = highest)",
-        "green: the trial's grasp (its ground truth); red: a failed grasp",
-    )
-    for line, words in enumerate(legend):
-        plot.text(image, words, (gap, image.shape[0] - 36 + 20 * line), 0.5)
-    return image
+        _panel(figure.add_subplot(1, len(panels), k + 1), panel)
+    legend = ["green: the trial's grasp (its ground truth); red: a failed grasp"]
+    if any(p.candidates is not None and len(p.candidates.boxes) for p in panels):
+        legend.insert(0, "yellow: SSD candidates, numbered by p(grasp) (1 = highest)")
+    figure.suptitle(title + "\n" + "; ".join(legend), fontsize=11)
+    return figure
 
 
 # ---- Fig. 6 ------------------------------------------------------------------------------
-
-
 @dataclass(frozen=True)
 class Fig6Data:
     """SN points of successful trials and of the pre-samples, with their ground truth."""
@@ -183,54 +245,52 @@ def offset_groups(offset_cm: np.ndarray) -> np.ndarray:
     return np.where(np.isnan(d), 3, groups)
 
 
-def figure6(data: Fig6Data) -> np.ndarray:
-    """Scatter of the feature space (trials by group, pre-samples) above camera-2 thumbnails."""
+def figure6(data: Fig6Data) -> Figure:
+    """Scatter of the feature space (trials by group, pre-samples, the optimum centre) with
+    the legend beside it, above one camera-2 thumbnail per group."""
     title = f"Fig. 6: SN feature space ({data.sn_ref})"
     if len(data.points) == 0:
         return no_data(title, "no successful trial, or no SN checkpoint")
-    image = plot.canvas(900, 1160)
-    everything = np.concatenate([data.points, data.presample_points.reshape(-1, 2)])
-    xlim, ylim = (plot.padded_limits(everything[:, k], 0.08) for k in (0, 1))
-    axes = plot.Axes(image, (130, 60, 770, 560), xlim, ylim)
-    axes.frame(title, "SN feature f1 (dimensionless)", "SN feature f2 (dimensionless)")
+    figure = Figure(figsize=(11.6, 9.0), dpi=DPI, layout="constrained")
+    top, bottom = figure.subfigures(2, 1, height_ratios=(2.6, 1.0))
+    axes = top.add_subplot()
     _scatter_presamples(axes, data)
     _scatter_trials(axes, data)
-    _legend_outside(image, axes)
-    _thumbnails(image, data, top=665)
-    return image
+    axes.set_xlabel("SN feature f1 (dimensionless)")
+    axes.set_ylabel("SN feature f2 (dimensionless)")
+    axes.set_title(title)
+    axes.grid(alpha=0.3)
+    axes.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=9, markerscale=1.3)
+    _thumbnails(bottom, data)
+    return figure
 
 
-def _scatter_presamples(axes: plot.Axes, data: Fig6Data) -> None:
+_MARKERS = {"circle": "o", "triangle": "^", "square": "s"}
+
+
+def _scatter_presamples(axes, data: Fig6Data) -> None:
     """Pre-samples (drawn first, under the trials) and the optimum centre of Eq. 6."""
     optimal = data.presample_optimal.astype(bool)
     for flag, name, color, mark in (
-        (True, "optimum pre-sample", OPTIMUM, "star"),
-        (False, "sub-optimum pre-sample", SUBOPTIMUM, "cross"),
+        (True, "optimum pre-sample", OPTIMUM, "*"),
+        (False, "sub-optimum pre-sample", SUBOPTIMUM, "x"),
     ):
         chosen = optimal == flag
         if chosen.any():
             pts = data.presample_points[chosen]
-            axes.scatter(pts[:, 0], pts[:, 1], plot.Series(name, color, mark), size=14)
+            axes.scatter(pts[:, 0], pts[:, 1], s=110, marker=mark, color=rgb(color), label=name)
     if optimal.any():
         centre = data.presample_points[optimal].mean(axis=0)
-        series = plot.Series("optimum centre (Eq. 6)", BLACK, "diamond")
-        axes.scatter([centre[0]], [centre[1]], series, size=16)
+        axes.scatter(*centre, s=140, marker="D", color=rgb(BLACK), label="optimum centre (Eq. 6)")
 
 
-def _scatter_trials(axes: plot.Axes, data: Fig6Data) -> None:
+def _scatter_trials(axes, data: Fig6Data) -> None:
     groups = offset_groups(data.offset_cm)
     for k, (name, color, mark) in enumerate(GROUPS):
         chosen = groups == k
         if chosen.any():
-            series = plot.Series(f"trials {name}", color, mark)
-            axes.scatter(data.points[chosen, 0], data.points[chosen, 1], series, size=11)
-
-
-def _legend_outside(image: np.ndarray, axes: plot.Axes) -> None:
-    """Move the legend to the right of the axes (the scatter fills its own corners)."""
-    entries = list(dict.fromkeys(axes.legend_entries))
-    side = plot.Axes(image, (780, 60, 1150, 90 + 22 * len(entries)), (0, 1), (0, 1), entries)
-    side.legend("upper left")
+            style = {"s": 45, "alpha": 0.8, "marker": _MARKERS[mark], "color": rgb(color)}
+            axes.scatter(*data.points[chosen].T, label=f"trials {name}", **style)
 
 
 def representatives(points: np.ndarray, offset_cm: np.ndarray) -> dict[int, int]:
@@ -245,20 +305,22 @@ def representatives(points: np.ndarray, offset_cm: np.ndarray) -> dict[int, int]
     return chosen
 
 
-def _thumbnails(image: np.ndarray, data: Fig6Data, top: int) -> None:
+def _thumbnails(subfigure, data: Fig6Data) -> None:
     """The camera-2 image of each group's representative, framed in the group's colour."""
-    u = 130
-    plot.text(image, "camera 2, one trial per group (nearest its group's mean):", (u, top - 14))
-    for k, thumb in sorted(data.thumbnails.items()):
-        name, color, _ = GROUPS[k]
-        row = representatives(data.points, data.offset_cm)[k]
-        thumb = cv2.resize(thumb, (THUMB, THUMB), interpolation=cv2.INTER_AREA)
-        image[top : top + THUMB, u : u + THUMB] = thumb
-        cv2.rectangle(image, (u - 3, top - 3), (u + THUMB + 2, top + THUMB + 2), color, 3)
+    subfigure.suptitle("camera 2, one trial per group (nearest its group's mean)", fontsize=10)
+    chosen = representatives(data.points, data.offset_cm)
+    items = sorted(data.thumbnails.items())
+    for k, (group, thumb) in enumerate(items):
+        name, color, _ = GROUPS[group]
+        axes = subfigure.add_subplot(1, max(len(items), 4), k + 1)
+        axes.imshow(thumb)
+        axes.set_xticks([])
+        axes.set_yticks([])
+        for spine in axes.spines.values():
+            spine.set(color=rgb(color), lw=3)
+        row = chosen[group]
         d = data.offset_cm[row]
         detail = f"trial {int(data.trial_index[row])}, " + (
-            "d unknown" if np.isnan(d) else f"d={d:+.1f} cm"
+            "d unknown" if np.isnan(d) else f"d = {d:+.1f} cm"
         )
-        plot.text(image, name.split(" (")[0], (u, top + THUMB + 22), 0.45)
-        plot.text(image, detail, (u, top + THUMB + 40), 0.45)
-        u += THUMB + 60
+        axes.set_xlabel(f"{name.split(' (')[0]}\n{detail}", fontsize=8)

@@ -1,7 +1,8 @@
 """`siamgrasp report`: the paper's figures and Table II for one run, gathered in report.md.
 
-Writes into `out_dir` (default R/report): fig4_success_rate.png, fig5_ssd_predictions.png,
-fig6_feature_space.png and report.md, which names the versions and seeds behind each figure.
+Writes into `out_dir` (default R/report): fig4_success_rate, fig5_ssd_predictions and
+fig6_feature_space (each as .png and .pdf) and report.md, which names the versions and seeds
+behind each figure.
 Reads the run read-only; a part without data (no metrics, no SN) gets a figure saying so
 and "n/a" in Table II.
 """
@@ -16,7 +17,6 @@ from siamgrasp.datasets import RunStore, VersionInfo, read_side_images, read_top
 from siamgrasp.datasets.features import BOX, OPTIMUM_POSE, POSE, SIM_KNOWN, SUCCESS
 from siamgrasp.datasets.metrics import COLLECT_EVENT, EVAL_EVENT, events_of
 from siamgrasp.statistics import t_interval
-from siamgrasp.viz import plot
 from siamgrasp.viz.candidates import CandidatePredictor
 from siamgrasp.viz.eval_events import complete_events
 from siamgrasp.viz.figures import (
@@ -26,8 +26,10 @@ from siamgrasp.viz.figures import (
     figure4,
     figure5,
     figure6,
+    object_label,
     offset_groups,
     representatives,
+    save_figure,
 )
 from siamgrasp.viz.geometry import signed_offset_cm
 from siamgrasp.viz.run_data import (
@@ -55,13 +57,13 @@ def write_report(root: Path, out_dir: Path | None = None) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     history = load_history(store)
     events = complete_events(store, load_metrics(store.root))
-    plot.save_png(figure4(events), out_dir / FIG4)
+    save_figure(figure4(events, run_object(history)), out_dir / FIG4)
     panels = fig5_panels(store, history)
-    plot.save_png(figure5(panels), out_dir / FIG5)
+    save_figure(figure5(panels), out_dir / FIG5)
     sn = load_sn(store)
     presample_info, presamples = load_presamples(store)
     fig6 = fig6_data(history, sn, presamples)
-    plot.save_png(figure6(fig6), out_dir / FIG6)
+    save_figure(figure6(fig6), out_dir / FIG6)
     sections = [
         _header(store, history),
         _fig4_section(events),
@@ -155,7 +157,7 @@ def final_rates(events: list[dict], condition: str, default_object: str) -> dict
         if event.get("event") != "eval" or not isinstance(event.get(condition), int | float):
             continue
         key = (
-            _object_label(event, default_object),
+            object_label(event, default_object),
             str(event.get("method", "proposed")),
             event.get("seed"),
         )
@@ -166,16 +168,6 @@ def final_rates(events: list[dict], condition: str, default_object: str) -> dict
     for (label, method, _), (_, rate) in sorted(last.items(), key=lambda kv: str(kv[0])):
         rates[(label, method)].append(rate)
     return rates
-
-
-def _object_label(event: dict, default: str) -> str:
-    """The event's object (and non-centre optimum), else the run's own label."""
-    if "object" not in event:
-        return default
-    optimum = event.get("optimum")
-    return str(event["object"]) + (
-        f" ({optimum} optimum)" if optimum not in (None, "center") else ""
-    )
 
 
 def _cell(values: list[float] | None) -> str:
@@ -237,7 +229,9 @@ def _fig4_section(events: list[dict]) -> str:
         f"## Fig. 4: success rate against SSD training iterations\n\n![Fig. 4]({FIG4})\n\n"
         "Solid: condition (1), a successful grasp within 5 deg and 1.0 cm of the designed "
         "optimum; dashed: condition (2), any successful grasp. Each point is the mean over "
-        f"the evaluations at that iteration. {_metrics_sources(events)}"
+        "the seeds evaluated at that iteration; with several seeds the band is the 95 % t "
+        f"interval of that mean. Vector copy: {Path(FIG4).with_suffix('.pdf')}. "
+        f"{_metrics_sources(events)}"
     )
 
 

@@ -7,7 +7,6 @@ import numpy as np
 from siamgrasp.viz.colors import score_colors
 from siamgrasp.viz.figures import offset_groups, success_curves
 from siamgrasp.viz.geometry import box_outline, signed_offset_cm
-from siamgrasp.viz.plot import nice_ticks
 from siamgrasp.viz.run_data import first_versions
 
 
@@ -50,12 +49,26 @@ def test_success_curves_average_repeats():
     ]
     curves, key = success_curves(events)
     assert key == "ssd_iterations"
-    np.testing.assert_allclose(curves[("a", "cond1")], [[5, 30.0]])
-    np.testing.assert_allclose(curves[("a", "cond2")], [[5, 40.0]])
+    cond1, cond2 = curves[("", "a", "cond1")], curves[("", "a", "cond2")]
+    assert (cond1.x.tolist(), cond1.mean.tolist(), cond1.n.tolist()) == ([5.0], [30.0], [2])
+    # Two seeds at 20 and 40 %: the 95 % t interval is 30 +- 12.71 * 10 / sqrt(2), clipped.
+    assert cond1.low.tolist() == [0.0] and cond1.high.tolist() == [100.0]
+    assert (cond2.mean.tolist(), cond2.low.tolist(), cond2.high.tolist()) == (
+        [40.0],
+        [40.0],
+        [40.0],
+    )
 
 
-def test_nice_ticks_and_score_colours():
-    np.testing.assert_allclose(nice_ticks(0, 100), [0, 20, 40, 60, 80, 100])
-    np.testing.assert_allclose(nice_ticks(0.013, 0.049, 4), [0.02, 0.03, 0.04])
+def test_score_colours():
     low, high = score_colors(np.array([0.0, 1.0]))
     assert low[2] > low[1] and high[0] > 200 and high[1] > 200  # viridis: purple -> yellow
+
+
+def test_each_method_keeps_its_colour_alone_or_together():
+    from siamgrasp.viz.figures import method_color
+
+    assert method_color("proposed", ["proposed"]) == method_color(
+        "proposed", ["baseline", "proposed"]
+    )
+    assert method_color("baseline", ["baseline"]) != method_color("proposed", ["proposed"])
