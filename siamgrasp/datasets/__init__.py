@@ -6,6 +6,7 @@
 - Pre-samples: `write_presamples`, `read_presamples` (presamples.py).
 - `content_hash`: sha256 of a dataset's decoded values (hashing.py).
 - `TrialJournal`: the crash-safe, fsync'd journal of completed trials (journal.py).
+- `open_lerobot(path)`: a version as a `LeRobotDataset`, quietly (lerobot_writer.py).
 Every user-facing failure is a one-line `DatasetError` naming the file.
 """
 
@@ -19,6 +20,7 @@ from siamgrasp.datasets.features import (
 )
 from siamgrasp.datasets.hashing import content_hash, files_hash
 from siamgrasp.datasets.journal import TrialJournal
+from siamgrasp.datasets.lerobot_writer import open_lerobot
 from siamgrasp.datasets.presamples import read_presamples, write_presamples
 from siamgrasp.datasets.store import METRICS_FILE, RunStore, VersionInfo, input_ref, provenance_key
 from siamgrasp.datasets.trials import (
@@ -40,6 +42,7 @@ __all__ = [
     "content_hash",
     "files_hash",
     "input_ref",
+    "open_lerobot",
     "presample_features",
     "provenance_key",
     "read_presamples",

@@ -52,6 +52,12 @@ def lerobot_dataset_class() -> Any:
     return LeRobotDataset
 
 
+def open_lerobot(path: Path, repo_id: str = "siamgrasp/trials", **kwargs: Any) -> Any:
+    """A published version opened as a `LeRobotDataset` (root=path, offline), without
+    LeRobot's torchcodec/FFmpeg warning; `kwargs` go to LeRobotDataset (delta_timestamps...)."""
+    return lerobot_dataset_class()(repo_id, root=Path(path), **kwargs)
+
+
 @contextlib.contextmanager
 def _no_progress_bars() -> Iterator[None]:
     """Hide `datasets`' progress bars (LeRobot's own guard re-enables them when it exits)."""

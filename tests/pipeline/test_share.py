@@ -104,3 +104,17 @@ def test_bad_requests_are_one_line_errors(shared, tmp_path, capsys, monkeypatch)
         capsys.readouterr()
         assert cli(*argv) == 2, argv
         assert len(capsys.readouterr().err.strip().splitlines()) == 1, argv
+
+
+def test_open_lerobot_opens_a_version_without_the_video_decoder_noise(shared) -> None:
+    """LeRobot warns (a ~90-line traceback) when torchcodec finds no FFmpeg; our datasets
+    hold no video, and `open_lerobot` opens a version without that noise."""
+    import subprocess
+    import sys
+
+    root, _ = shared
+    path = RunStore(root).get("trials", 1).path
+    code = f"from siamgrasp.datasets import open_lerobot; print(open_lerobot({str(path)!r}).num_episodes)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "1"
+    assert "torchcodec" not in out.stderr and "Traceback" not in out.stderr
