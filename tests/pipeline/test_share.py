@@ -114,7 +114,9 @@ def test_open_lerobot_opens_a_version_without_the_video_decoder_noise(shared) ->
 
     root, _ = shared
     path = RunStore(root).get("trials", 1).path
-    code = f"from siamgrasp.datasets import open_lerobot; print(open_lerobot({str(path)!r}).num_episodes)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    code = "import sys; from siamgrasp.datasets import open_lerobot; "
+    code += "print(open_lerobot(sys.argv[1]).num_episodes)"
+    argv = [sys.executable, "-c", code, str(path)]
+    out = subprocess.run(argv, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "1"
     assert "torchcodec" not in out.stderr and "Traceback" not in out.stderr
