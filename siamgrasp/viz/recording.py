@@ -48,7 +48,9 @@ from siamgrasp.viz.run_data import (
 )
 
 APPLICATION_ID = "siamgrasp"
-POINT_RADIUS = 0.015  # feature-space point radius, in feature units (the space is [-1, 1]^2)
+# Feature-space point sizes in screen points, so that they read at any zoom: trials, the
+# pre-samples drawn under them, the optimum centre above all.
+TRIAL_RADIUS, PRESAMPLE_RADIUS, CENTRE_RADIUS = (rr.Radius.ui_points(r) for r in (4.0, 6.0, 8.0))
 
 
 def write_recording(root: Path, out: Path, *, spawn: bool = False, serve: bool = False) -> Path:
@@ -117,17 +119,23 @@ def blueprint() -> rrb.Blueprint:
             name="SN feature space (Fig. 6)",
             origin="feature_space",
             time_ranges=grow,
-            visual_bounds=rrb.VisualBounds2D(x_range=[-1.05, 1.05], y_range=[-1.05, 1.05]),
+            # The SN's outputs lie in [-1, 1]^2; the margin keeps edge points and the centre's
+            # label inside the view.
+            visual_bounds=rrb.VisualBounds2D(x_range=[-1.2, 1.2], y_range=[-1.2, 1.2]),
         ),
         rrb.TextDocumentView(name="Dataset version of the trial", origin="trial/version"),
         row_shares=[4, 1],
     )
+    # The three plots share one x range (the trial timeline), whatever each one's data spans.
+    shared = rrb.TimeAxis(link=rrb.components.LinkAxis.LinkToGlobal)
     plots = rrb.Vertical(
-        rrb.TimeSeriesView(name="S and y per trial", origin="scores"),
+        rrb.TimeSeriesView(name="S and y per trial", origin="scores", axis_x=shared),
         rrb.TimeSeriesView(
-            name="Success rates (1), (2); share of SSD-proposed trials", origin="metrics"
+            name="Success rates (1), (2); share of SSD-proposed trials",
+            origin="metrics",
+            axis_x=shared,
         ),
-        rrb.TimeSeriesView(name="Training losses", origin="train"),
+        rrb.TimeSeriesView(name="Training losses", origin="train", axis_x=shared),
     )
     return rrb.Blueprint(
         rrb.Horizontal(cameras, features, plots, column_shares=[2, 2, 2]),
@@ -156,8 +164,7 @@ def _log_presamples(rec: rr.RecordingStream, sn: Any, presamples: list) -> None:
         rr.Points2D(
             points,
             colors=[OPTIMUM if o else SUBOPTIMUM for o in optimal],
-            radii=2 * POINT_RADIUS,
-            labels=[f"pre-sample {p.index} ({p.offset_cm:+.1f} cm)" for p in presamples],
+            radii=PRESAMPLE_RADIUS,  # no labels: 30 of them would cover the cloud
         ),
         static=True,
     )
@@ -165,7 +172,7 @@ def _log_presamples(rec: rr.RecordingStream, sn: Any, presamples: list) -> None:
         centre = points[optimal].mean(axis=0, keepdims=True)
         rec.log(
             "feature_space/optimum_centre",
-            rr.Points2D(centre, colors=[0, 0, 0], radii=3 * POINT_RADIUS, labels=["optimum"]),
+            rr.Points2D(centre, colors=[0, 0, 0], radii=CENTRE_RADIUS, labels=["optimum"]),
             static=True,
         )
 
@@ -234,8 +241,7 @@ def _log_scores(rec: rr.RecordingStream, table: dict, row: int, point: Any) -> N
             rr.Points2D(
                 [point],
                 colors=score_colors(np.array([score])),
-                radii=POINT_RADIUS,
-                labels=[f"trial {int(table['index'][row])}: S={score:.2f}"],
+                radii=TRIAL_RADIUS,  # the trial and its S are the time cursor's, not a label
             ),
         )
 
