@@ -637,9 +637,13 @@ def _run_report(args: argparse.Namespace) -> int:
 
 
 def _run_main(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets.metrics import EVAL_EVENT, events_of
     from siamgrasp.pipeline.main_job import main_job
 
-    main_job(args.root, args.config, seed=args.seed, live=args.live)
+    state = main_job(args.root, args.config, seed=args.seed, live=args.live)
+    evals = events_of(state.events, EVAL_EVENT)
+    if evals:  # the result: the final evaluation's figures, as `evaluate` prints them
+        args.result(json.dumps(evals[-1], sort_keys=True))
     return 0
 
 

@@ -66,9 +66,16 @@ def test_run_metrics_have_both_conditions(finished: Path) -> None:
     assert sorted(p.name for p in (finished / "images").glob("*.png"))
 
 
-def test_pipelined_schedule_gives_the_same_versions(finished: Path, tmp_path: Path) -> None:
+def test_pipelined_schedule_gives_the_same_versions(finished: Path, tmp_path: Path, capsys) -> None:
+    capsys.readouterr()
     assert main([*RUN, "--root", str(tmp_path), "--schedule", "pipelined"]) == 0
     assert final_hashes(tmp_path) == final_hashes(finished)
+    # stdout holds the result alone: the final evaluation, as metrics.jsonl logged it.
+    result = json.loads(capsys.readouterr().out)
+    events = [json.loads(line) for line in (finished / "metrics.jsonl").read_text().splitlines()]
+    last_eval = [e for e in events if e["event"] == "eval"][-1]
+    assert result["eval"] == RunStore(tmp_path).latest("eval").ref
+    assert (result["cond1"], result["cond2"]) == (last_eval["cond1"], last_eval["cond2"])
 
 
 def test_killed_run_resumes_to_the_same_hashes(finished: Path, tmp_path: Path) -> None:
