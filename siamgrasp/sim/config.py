@@ -6,11 +6,15 @@ Lengths are metres, forces newtons, angles radians, durations physics steps.
 """
 
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 from siamgrasp.config_checks import in_range, one_of, positive, require
 
-OBJECT_KINDS = ("cylinder", "pen", "scissors", "ladle", "rice_paddle")
-# "center" is also accepted for every kind: it names that kind's default design.
+ObjectKind = Literal["cylinder", "pen", "scissors", "ladle", "rice_paddle"]
+OBJECT_KINDS = get_args(ObjectKind)
+# Every design name of any kind (objects.py says which kind has which); "center" is also
+# accepted for every kind: it names that kind's default design.
+Design = Literal["center", "left", "right", "default"]
 DEFAULT_DESIGN = "center"
 
 
@@ -150,8 +154,8 @@ class WorldConfig:
     one design, "default". "center" is accepted for every kind and means its default design.
     """
 
-    object: str = "cylinder"  # object kind: one of OBJECT_KINDS
-    optimum: str = DEFAULT_DESIGN  # designed optimum grasp of that kind (see above)
+    object: ObjectKind = "cylinder"  # object kind
+    optimum: Design = DEFAULT_DESIGN  # designed optimum grasp of that kind (see above)
     image_size: int = 300  # side of camera 1 and camera 2 images (px), as in the paper
     gripper: GripperConfig = field(default_factory=GripperConfig)  # the parallel-jaw gripper
     scene: SceneConfig = field(default_factory=SceneConfig)  # table, workspace, cameras

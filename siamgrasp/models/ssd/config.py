@@ -17,14 +17,16 @@ it did before the split, so checkpoints and their content hashes are unchanged.
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal, get_args
 
 from siamgrasp.config_checks import in_range, non_negative, one_of, positive, require
 
-BACKBONES = ("small", "vgg16")
-PRECISIONS = ("fp32", "bf16")
-NMS_KINDS = ("envelope", "rotated")
-RANK_KEYS = ("s", "conf")
+Backbone = Literal["small", "vgg16"]
+Precision = Literal["fp32", "bf16"]
+NmsKind = Literal["envelope", "rotated"]
+RankKey = Literal["s", "conf"]
+BACKBONES, PRECISIONS = get_args(Backbone), get_args(Precision)
+NMS_KINDS, RANK_KEYS = get_args(NmsKind), get_args(RankKey)
 # Per-backbone defaults of the fields left None. Small: maps of 16, 8, 4, 2 cells at 128 px,
 # smallest boxes 0.1 * 128 = 13 px (a grasp box at 300 px is ~20-60 px). vgg16: SSD300's own
 # default boxes (Liu et al. 2016) at 300 px.
@@ -76,7 +78,7 @@ class SSDArchitecture:
     than the number of feature maps.
     """
 
-    backbone: str = "small"  # "small" (CPU, default) or "vgg16" (the paper's SSD300, Table I)
+    backbone: Backbone = "small"  # "small" (CPU, default) or "vgg16" (the paper's SSD300, Table I)
     input_size: int | None = None  # square input side (px); None: 128 small, 300 vgg16 (SSD300)
     width: int = 32  # small backbone: channels of its first stage (x2, x4, x5 later); vgg16 ignores
     anchor_scales: tuple[float, ...] | None = None  # s_k per map (+1 for s'_k); None: _DEFAULTS
@@ -171,10 +173,10 @@ class SSDPostprocessConfig:
     nms_iou: float = 0.45  # NMS IoU threshold
     # NMS overlap of "envelope" (the rotated boxes' axis-aligned envelopes) or "rotated" (the
     # rotated boxes themselves: another angle at the same place survives as a candidate).
-    nms: str = "envelope"
+    nms: NmsKind = "envelope"
     # Order of the candidates: "conf" (p(grasp), which Eq. 1's S-weighted positives make the
     # optimality score) or "s" (Algorithm 1's literal rule: measured worse here, README).
-    rank_by: str = "conf"
+    rank_by: RankKey = "conf"
     # The most confident NMS survivors that rank_by orders (None: all of them).
     candidate_pool: int | None = None
     # Candidates per image when the caller asks for no number (collect asks for N_trial).
@@ -198,7 +200,7 @@ class SSDTrainingConfig:
 
     # "fp32", or "bf16" autocast of the network's forward pass (weights, loss and Adam stay
     # fp32; faster where the CPU has AMX/AVX512-BF16; other weights).
-    train_precision: str = "fp32"
+    train_precision: Precision = "fp32"
     lr: float = 1e-3  # Adam learning rate (Section IV-C names Adam; the rate is not given)
     weight_decay: float = 0.0  # Adam L2 weight decay
     batch_size: int = 16  # images per training iteration
