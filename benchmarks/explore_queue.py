@@ -1,0 +1,57 @@
+"""The exploration ablation of issue 10 as one queue, most informative runs first.
+
+`medium` preset, +-10 deg random policy (d_rand's angle spread) and SSD candidates tried
+displaced by up to +-1.5 cm (`policy.candidate_jitter_cm`, outside the paper), cylinder left
+and right designs: the proposed method on 3 seeds per design, the baseline on `--baseline-
+seeds`. The runs sit where `siamgrasp compare` puts them (ROOT/cylinder-<design>/<method>/
+seed<k>), each resumable; at the end compare.json, table2.md and Fig. 4 are written for
+every run there, exactly as `compare` writes them.
+
+    .venv/bin/python benchmarks/explore_queue.py --workers 2 [--baseline-seeds 1]
+"""
+
+import argparse
+import dataclasses
+import os
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+from siamgrasp.pipeline.compare import run_name, write_comparison
+from siamgrasp.pipeline.executors import run_jobs
+from siamgrasp.pipeline.random_policy import RandomPolicyConfig
+from siamgrasp.pipeline.run_config import MEDIUM
+
+ROOT = Path(__file__).parent / "results" / "compare_medium" / "explore"
+POLICY = RandomPolicyConfig(angle_spread_deg=10.0, candidate_jitter_cm=1.5)
+
+
+def job(design: str, method: str, seed: int) -> tuple[Path, object, int]:
+    config = dataclasses.replace(
+        MEDIUM,
+        method=method,
+        schedule="sequential",
+        policy=POLICY,
+        world=dataclasses.replace(MEDIUM.world, object="cylinder", optimum=design),
+    )
+    return ROOT / run_name("cylinder", design, method, seed), config, seed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--baseline-seeds", type=int, default=1)
+    args = parser.parse_args()
+    order = [("right", "proposed", s) for s in range(3)] + [
+        ("left", "proposed", s) for s in range(3)
+    ]
+    order += [(d, "baseline", s) for s in range(args.baseline_seeds) for d in ("right", "left")]
+    results = run_jobs([job(*j) for j in order], workers=args.workers)
+    summary = write_comparison(ROOT, [event for events in results for event in events])
+    print(summary)
+
+
+if __name__ == "__main__":
+    main()
