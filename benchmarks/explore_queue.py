@@ -7,7 +7,7 @@ seeds`. The runs sit where `siamgrasp compare` puts them (ROOT/cylinder-<design>
 seed<k>), each resumable; at the end compare.json, table2.md and Fig. 4 are written for
 every run there, exactly as `compare` writes them.
 
-    .venv/bin/python benchmarks/explore_queue.py --workers 2 [--baseline-seeds 1]
+    .venv/bin/python benchmarks/explore_queue.py --workers 2 [--baseline-seeds 1] [--root R]
 """
 
 import argparse
@@ -28,7 +28,7 @@ ROOT = Path(__file__).parent / "results" / "compare_medium" / "explore"
 POLICY = RandomPolicyConfig(angle_spread_deg=10.0, candidate_jitter_cm=1.5)
 
 
-def job(design: str, method: str, seed: int) -> tuple[Path, object, int]:
+def job(root: Path, design: str, method: str, seed: int) -> tuple[Path, object, int]:
     config = dataclasses.replace(
         MEDIUM,
         method=method,
@@ -36,20 +36,21 @@ def job(design: str, method: str, seed: int) -> tuple[Path, object, int]:
         policy=POLICY,
         world=dataclasses.replace(MEDIUM.world, object="cylinder", optimum=design),
     )
-    return ROOT / run_name("cylinder", design, method, seed), config, seed
+    return root / run_name("cylinder", design, method, seed), config, seed
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--baseline-seeds", type=int, default=1)
+    parser.add_argument("--root", type=Path, default=ROOT)
     args = parser.parse_args()
     order = [("right", "proposed", s) for s in range(3)] + [
         ("left", "proposed", s) for s in range(3)
     ]
     order += [(d, "baseline", s) for s in range(args.baseline_seeds) for d in ("right", "left")]
-    results = run_jobs([job(*j) for j in order], workers=args.workers)
-    summary = write_comparison(ROOT, [event for events in results for event in events])
+    results = run_jobs([job(args.root, *j) for j in order], workers=args.workers)
+    summary = write_comparison(args.root, [event for events in results for event in events])
     print(summary)
 
 
