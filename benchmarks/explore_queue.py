@@ -1,11 +1,11 @@
 """The exploration ablation of issue 10 as one queue, most informative runs first.
 
 `medium` preset, +-10 deg random policy (d_rand's angle spread) and SSD candidates tried
-displaced by up to +-1.5 cm (`policy.candidate_jitter_cm`, outside the paper), cylinder left
-and right designs: the proposed method on 3 seeds per design, the baseline on `--baseline-
-seeds`. The runs sit where `siamgrasp compare` puts them (ROOT/cylinder-<design>/<method>/
-seed<k>), each resumable; at the end compare.json, table2.md and Fig. 4 are written for
-every run there, exactly as `compare` writes them.
+displaced by up to +-1.5 cm (`policy.candidate_jitter_cm`, outside the paper), cylinder
+designs (`--designs`, default right and left): the proposed method on 3 seeds per design, the
+baseline on `--baseline-seeds`. The runs sit where `siamgrasp compare` puts them
+(ROOT/cylinder-<design>/<method>/seed<k>), each resumable; at the end compare.json,
+table2.md and Fig. 4 are written for every run there, exactly as `compare` writes them.
 
     .venv/bin/python benchmarks/explore_queue.py --workers 2 [--baseline-seeds 1] [--root R]
 """
@@ -44,6 +44,7 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--baseline-seeds", type=int, default=1)
     parser.add_argument("--root", type=Path, default=ROOT)
+    parser.add_argument("--designs", default="right,left", help="cylinder designs, in order")
     args = parser.parse_args()
     order = [("right", "proposed", s) for s in range(3)] + [
         ("left", "proposed", s) for s in range(3)
