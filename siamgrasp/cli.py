@@ -34,16 +34,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ConfigError(f"unrecognized arguments: {' '.join(rest)}")
         if getattr(args, "help", False):
             return _print_help(args.subparser, base)
-        _required(args, "root")
         if base is not None:
             from siamgrasp.cli_config import parse_config
 
             args.config = parse_config(type(base), rest, base=base)
-            if args.print_config:
+            if args.print_config:  # needs no run directory: it only resolves the options
                 import draccus
 
                 draccus.dump(args.config, sys.stdout)  # the result: stdout
                 return 0
+        _required(args, "root")
         # The result (JSON, a listing, a path) is stdout; every log line goes to stderr, so
         # `siamgrasp evaluate ... | python -c 'import json, sys; json.load(sys.stdin)'` works.
         args.result = _printer(sys.stdout)

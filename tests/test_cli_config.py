@@ -1,5 +1,6 @@
 """The generated command-line options: every config field, over a preset, one-line errors."""
 
+import io
 import json
 
 import draccus
@@ -52,6 +53,9 @@ def test_print_config_is_a_config_file_for_the_same_run(tmp_path, capsys):
         loaded = draccus.load(RunConfig, stream)
     assert loaded == parse_config(RunConfig, ["--n_env", "7"], base=MEDIUM)
     assert not (tmp_path / "runs").exists() and list(tmp_path.iterdir()) == [printed]
+    # It only resolves the options, so it needs no run directory.
+    assert main(["run", "--preset", "medium", "--n_env", "7", "--print-config"]) == 0
+    assert draccus.load(RunConfig, io.StringIO(capsys.readouterr().out)) == loaded
 
 
 def test_help_lists_every_field_with_its_comment(capsys):
