@@ -8,6 +8,7 @@ same three operations: `HubRemote` (the Hugging Face Hub, through `huggingface_h
 """
 
 import contextlib
+import json
 import re
 import shutil
 import tempfile
@@ -15,7 +16,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Protocol
 
-from siamgrasp.datasets.store import VersionInfo
+from siamgrasp.datasets.store import PROVENANCE, VersionInfo
 from siamgrasp.errors import DatasetError
 
 _REPO_ID = re.compile(r"^[A-Za-z0-9][\w.-]*/[A-Za-z0-9][\w.-]*$")
@@ -49,6 +50,8 @@ class Remote(Protocol):
     def download(self, repo: str, revision: str, into: Path) -> None: ...
 
     def revisions(self, repo: str) -> list[str]: ...
+
+    def provenance(self, repo: str, revision: str) -> dict: ...
 
 
 class DirectoryRemote:
@@ -86,6 +89,9 @@ class DirectoryRemote:
         if not parent.is_dir():
             return []
         return sorted(p.name for p in parent.iterdir() if _REVISION.match(p.name))
+
+    def provenance(self, repo: str, revision: str) -> dict:
+        return _read_provenance(self._revision_dir(repo, revision) / PROVENANCE, repo, revision)
 
 
 class HubRemote:
@@ -125,6 +131,20 @@ class HubRemote:
                 return []  # a first push creates the repo
             raise
         return sorted(b.name for b in refs.branches if _REVISION.match(b.name))
+
+    def provenance(self, repo: str, revision: str) -> dict:
+        from huggingface_hub import hf_hub_download
+
+        with _hub_errors(repo):
+            path = hf_hub_download(repo, PROVENANCE, repo_type="dataset", revision=revision)
+        return _read_provenance(Path(path), repo, revision)
+
+
+def _read_provenance(path: Path, repo: str, revision: str) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        raise DatasetError(f"{repo}@{revision} has no readable {PROVENANCE}") from None
 
 
 @contextlib.contextmanager

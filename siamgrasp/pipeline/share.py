@@ -39,8 +39,14 @@ def push(
     for version in versions:
         store.verify(version)
         revision = revision_of(version)
-        if revision in done:
-            log(f"push: {repo}@{revision} is there already; skipped")
+        if revision in done:  # the same version again, or another root's: never overwritten
+            there = remote.provenance(repo, revision).get("content_hash")
+            if there != version.content_hash:
+                raise DatasetError(
+                    f"{repo}@{revision} holds another {version.name} version ({there}); "
+                    f"{version.ref} is {version.content_hash}: push it to another repo"
+                )
+            log(f"push: {repo}@{revision} holds {version.ref} already; skipped")
             continue
         message = f"{version.ref} ({version.content_hash}, stage {version.stage})"
         remote.upload(repo, revision, version.path, message, private)

@@ -55,6 +55,18 @@ def test_each_version_is_its_own_revision_with_card_and_provenance(shared, capsy
     assert capsys.readouterr().out == ""
 
 
+def test_a_revision_holding_another_version_is_never_overwritten(shared, tmp_path, capsys) -> None:
+    _, remote = shared
+    other = tmp_path / "other"  # another root whose trials@v1 is a different collection
+    argv = ["collect", "--root", other, "--episodes", "1", "--n_obj", "1", "--seed", 7]
+    assert cli(*argv, "--max_attempts", "2") == 0
+    before = (remote / REPO / "v0001" / "provenance.json").read_text()
+    capsys.readouterr()
+    assert cli("push", "--root", other, "--repo", REPO, "--remote", remote) == 2
+    assert "holds another trials version" in capsys.readouterr().err
+    assert (remote / REPO / "v0001" / "provenance.json").read_text() == before
+
+
 def test_a_pulled_revision_is_a_version_with_the_source_hash(shared, tmp_path: Path) -> None:
     root, remote = shared
     source = RunStore(root).get("trials", 2)
