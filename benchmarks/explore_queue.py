@@ -46,10 +46,9 @@ def main() -> None:
     parser.add_argument("--root", type=Path, default=ROOT)
     parser.add_argument("--designs", default="right,left", help="cylinder designs, in order")
     args = parser.parse_args()
-    order = [("right", "proposed", s) for s in range(3)] + [
-        ("left", "proposed", s) for s in range(3)
-    ]
-    order += [(d, "baseline", s) for s in range(args.baseline_seeds) for d in ("right", "left")]
+    designs = args.designs.split(",")
+    order = [(d, "proposed", s) for d in designs for s in range(3)]
+    order += [(d, "baseline", s) for s in range(args.baseline_seeds) for d in designs]
     results = run_jobs([job(args.root, *j) for j in order], workers=args.workers)
     summary = write_comparison(args.root, [event for events in results for event in events])
     print(summary)
