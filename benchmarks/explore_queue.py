@@ -19,7 +19,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
-from siamgrasp.pipeline.compare import run_name, write_comparison
+from siamgrasp.pipeline.compare import design_config, run_name, write_comparison
 from siamgrasp.pipeline.executors import run_jobs
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.run_config import MEDIUM
@@ -29,13 +29,8 @@ POLICY = RandomPolicyConfig(angle_spread_deg=10.0, candidate_jitter_cm=1.5)
 
 
 def job(root: Path, design: str, method: str, seed: int) -> tuple[Path, object, int]:
-    config = dataclasses.replace(
-        MEDIUM,
-        method=method,
-        schedule="sequential",
-        policy=POLICY,
-        world=dataclasses.replace(MEDIUM.world, object="cylinder", optimum=design),
-    )
+    base = dataclasses.replace(MEDIUM, policy=POLICY)
+    config = design_config(base, "cylinder", design, method, sequential=True)
     return root / run_name("cylinder", design, method, seed), config, seed
 
 

@@ -24,10 +24,10 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 from bench_ladder import LadderSettings, run_rung
 
+from siamgrasp.pipeline.compare import design_config
 from siamgrasp.pipeline.executors import run_job
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.run_config import MEDIUM
-from siamgrasp.sim import WorldConfig
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -35,12 +35,7 @@ RESULTS = Path(__file__).parent / "results"
 def compare_job(
     root: Path, optimum: str, method: str, seed: int, spread_deg: float | None = None
 ) -> dict:
-    config = dataclasses.replace(
-        MEDIUM,
-        method=method,
-        schedule="sequential",
-        world=WorldConfig(object="cylinder", optimum=optimum),
-    )
+    config = design_config(MEDIUM, "cylinder", optimum, method, sequential=True)
     if spread_deg is not None:  # the random policy's angle spread (d_rand), an ablation
         config = dataclasses.replace(config, policy=RandomPolicyConfig(angle_spread_deg=spread_deg))
     started = time.perf_counter()

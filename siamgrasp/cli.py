@@ -307,12 +307,9 @@ def _remote(args: argparse.Namespace):
 
 
 def _run_push(args: argparse.Namespace) -> int:
-    from siamgrasp.datasets import RunStore
     from siamgrasp.pipeline.share import push
 
-    if not args.root.is_dir():
-        raise DatasetError(f"no run directory at {args.root}")
-    store = RunStore(args.root)
+    store = _existing_store(args)
     if args.version:
         versions = [store.resolve(args.version)]
     else:
@@ -579,12 +576,17 @@ def _run_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_versions(args: argparse.Namespace) -> int:
+def _existing_store(args: argparse.Namespace):
+    """The RunStore of `--root` for a command that only reads it (it must exist)."""
     from siamgrasp.datasets import RunStore
 
     if not args.root.is_dir():
         raise DatasetError(f"no run directory at {args.root}")
-    for version in RunStore(args.root).versions():
+    return RunStore(args.root)
+
+
+def _run_versions(args: argparse.Namespace) -> int:
+    for version in _existing_store(args).versions():
         if args.json:
             args.result(json.dumps(version.to_json(), sort_keys=True))
         else:

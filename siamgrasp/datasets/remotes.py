@@ -91,7 +91,7 @@ class DirectoryRemote:
         return sorted(p.name for p in parent.iterdir() if _REVISION.match(p.name))
 
     def provenance(self, repo: str, revision: str) -> dict:
-        return _read_provenance(self._revision_dir(repo, revision) / PROVENANCE, repo, revision)
+        return read_provenance(self._revision_dir(repo, revision), repo, revision)
 
 
 class HubRemote:
@@ -123,13 +123,11 @@ class HubRemote:
     def revisions(self, repo: str) -> list[str]:
         from huggingface_hub.errors import RepositoryNotFoundError
 
-        try:
-            with _hub_errors(repo):
+        with _hub_errors(repo):
+            try:
                 refs = self.api.list_repo_refs(repo, repo_type="dataset")
-        except DatasetError as error:
-            if isinstance(error.__cause__, RepositoryNotFoundError):
+            except RepositoryNotFoundError:
                 return []  # a first push creates the repo
-            raise
         return sorted(b.name for b in refs.branches if _REVISION.match(b.name))
 
     def provenance(self, repo: str, revision: str) -> dict:
@@ -137,14 +135,18 @@ class HubRemote:
 
         with _hub_errors(repo):
             path = hf_hub_download(repo, PROVENANCE, repo_type="dataset", revision=revision)
-        return _read_provenance(Path(path), repo, revision)
+        return read_provenance(Path(path).parent, repo, revision)
 
 
-def _read_provenance(path: Path, repo: str, revision: str) -> dict:
+def read_provenance(folder: Path, repo: str, revision: str) -> dict:
+    """The provenance.json of a revision's files in `folder`, as a dict (one-line error)."""
     try:
-        return json.loads(path.read_text())
+        record = json.loads((folder / PROVENANCE).read_text())
     except (OSError, ValueError):
-        raise DatasetError(f"{repo}@{revision} has no readable {PROVENANCE}") from None
+        record = None
+    if not isinstance(record, dict):
+        raise DatasetError(f"{repo}@{revision} has no readable {PROVENANCE}")
+    return record
 
 
 @contextlib.contextmanager

@@ -58,12 +58,7 @@ def compare(
     for obj, optimum in designs:
         for method in methods:
             for seed in seeds:
-                config = dataclasses.replace(
-                    base,
-                    method=method,
-                    schedule="sequential" if parallel else base.schedule,
-                    world=dataclasses.replace(base.world, object=obj, optimum=optimum),
-                )
+                config = design_config(base, obj, optimum, method, sequential=parallel)
                 jobs.append((root / run_name(obj, optimum, method, seed), config, seed))
     bar = tqdm(total=len(jobs), desc=f"compare ({executor})", unit="run")
 
@@ -79,6 +74,19 @@ def compare(
     )
     bar.close()
     return write_comparison(root, [event for events in results for event in events])
+
+
+def design_config(
+    base: RunConfig, obj: str, optimum: str, method: str, sequential: bool
+) -> RunConfig:
+    """One run of a sweep: the base with its object, design and method (and the sequential
+    schedule when runs share the cores, one core each)."""
+    return dataclasses.replace(
+        base,
+        method=method,
+        schedule="sequential" if sequential else base.schedule,
+        world=dataclasses.replace(base.world, object=obj, optimum=optimum),
+    )
 
 
 def run_name(obj: str, optimum: str, method: str, seed: int) -> str:

@@ -6,14 +6,19 @@ a run root as a new version (stage "pull", naming its source), after checking th
 decoded values still have the content hash its provenance.json records.
 """
 
-import json
 import shutil
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 from siamgrasp.datasets import RunStore, VersionInfo, content_hash
-from siamgrasp.datasets.remotes import Remote, check_repo_id, check_revision, revision_of
+from siamgrasp.datasets.remotes import (
+    Remote,
+    check_repo_id,
+    check_revision,
+    read_provenance,
+    revision_of,
+)
 from siamgrasp.datasets.store import PROVENANCE
 from siamgrasp.errors import DatasetError
 from siamgrasp.pipeline.stage import run_stage
@@ -100,12 +105,11 @@ def pull(
 
 def _source_record(path: Path, repo: str, revision: str) -> dict:
     """What the pulled revision's provenance says it is (name, version, stage, hash)."""
-    record_path = path / PROVENANCE
+    record = read_provenance(path, repo, revision)
     try:
-        record = json.loads(record_path.read_text())
         source = {k: record[k] for k in ("name", "version", "stage", "content_hash")}
-    except (OSError, ValueError, KeyError, TypeError):
-        raise DatasetError(f"{repo}@{revision} has no readable {PROVENANCE}") from None
+    except KeyError:
+        raise DatasetError(f"{repo}@{revision}: its {PROVENANCE} lacks a field") from None
     if record.get("kind") != "dataset":
         raise DatasetError(f"{repo}@{revision} is not a dataset version")
     return source
