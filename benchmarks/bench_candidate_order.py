@@ -21,8 +21,10 @@ import numpy as np
 
 from siamgrasp.datasets import RunStore
 from siamgrasp.pipeline import proposer
-from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluation_trials
+from siamgrasp.pipeline.evaluate import EvaluateConfig, Protocol, evaluation_trials
+from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
+from siamgrasp.sim import WorldConfig
 
 RULES = {
     "p(grasp) order (default)": {"rank_by": "conf"},
@@ -45,7 +47,13 @@ def evaluate_rule(root: Path, overrides: dict, trials_per_setup: int) -> dict:
 
     proposer.load_ssd = load_with_rule
     try:
-        setups = evaluation_trials(checkpoint, 0, EvaluateConfig(trials_per_setup=trials_per_setup))
+        protocol = Protocol(
+            0,
+            EvaluateConfig(trials_per_setup=trials_per_setup),
+            WorldConfig(),
+            RandomPolicyConfig(),
+        )
+        setups = evaluation_trials(checkpoint, protocol)
     finally:
         proposer.load_ssd = load
     trials = [t for setup in setups for t in setup]

@@ -47,7 +47,8 @@ from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.pipeline.collect import CollectConfig, collect
 from siamgrasp.pipeline.compare import FIGURES
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
-from siamgrasp.pipeline.presample import PresampleConfig, presample
+from siamgrasp.pipeline.presample import presample
+from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.run import run
 from siamgrasp.pipeline.run_config import MEDIUM, PAPER, RunConfig
 from siamgrasp.pipeline.score import score
@@ -82,8 +83,9 @@ class LadderSettings:
 
 def collect_random_trials(store: RunStore, s: LadderSettings) -> VersionInfo:
     """The shared random-policy trial set: `collect` without an SSD (every pose random)."""
-    config = CollectConfig(n_obj=s.n_obj, world=s.world)
-    return collect(store, episodes=s.scenes, seed=s.seed, config=config, log=_quiet).version
+    config = CollectConfig(n_obj=s.n_obj)
+    cell = {"world": s.world, "policy": RandomPolicyConfig()}
+    return collect(store, episodes=s.scenes, seed=s.seed, config=config, **cell, log=_quiet).version
 
 
 def true_scores(store: RunStore, trials: VersionInfo, margin: float) -> VersionInfo:
@@ -123,8 +125,9 @@ def run_rung(rung: str, root: Path, s: LadderSettings, online_root: Path | None 
         extra = _online(rung, _online_path(rung, root, s, online_root), s)
     else:
         ssd, extra = _offline(rung, store, s)
-        eval_cfg = EvaluateConfig(trials_per_setup=s.eval_trials_per_setup, world=s.world)
-        _, figures = evaluate(store, ssd=ssd, seed=s.seed, config=eval_cfg, log=_quiet)
+        eval_cfg = EvaluateConfig(trials_per_setup=s.eval_trials_per_setup)
+        cell = {"world": s.world, "policy": RandomPolicyConfig()}
+        _, figures = evaluate(store, ssd=ssd, seed=s.seed, config=eval_cfg, **cell, log=_quiet)
         extra["figures"] = figures
     figures = extra.pop("figures")
     n = figures["trials"]
@@ -151,11 +154,10 @@ def _offline(rung: str, store: RunStore, s: LadderSettings) -> tuple[VersionInfo
     elif rung == "R2":
         trials = _sn_scores(store, trials, s)
         extra["sn_ranking"] = _ranking(trials)
-    config = TrainSSDConfig(
-        iterations=s.iterations, method="baseline" if baseline else "proposed", ssd=PAPER.ssd
-    )
-    ssd = train_ssd(store, seed=s.seed, config=config, trials=trials, log=_quiet).version
-    return ssd, extra
+    config = TrainSSDConfig(iterations=s.iterations)
+    detector = {"method": "baseline" if baseline else "proposed", "ssd": PAPER.ssd}
+    ssd = train_ssd(store, seed=s.seed, config=config, **detector, trials=trials, log=_quiet)
+    return ssd.version, extra
 
 
 def _sn_scores(store: RunStore, trials: VersionInfo, s: LadderSettings) -> VersionInfo:
@@ -165,7 +167,8 @@ def _sn_scores(store: RunStore, trials: VersionInfo, s: LadderSettings) -> Versi
     pre = presample(
         store,
         seed=s.seed,
-        config=PresampleConfig(n_presamples=PAPER.n_presamples, world=s.world),
+        config=PAPER.presample,
+        world=s.world,
         log=_quiet,
     ).version
     sn_cfg = dataclasses.replace(s.sn, train_steps=s.sn.train_steps * s.scenes)
@@ -187,9 +190,9 @@ def online_config(rung: str, s: LadderSettings) -> RunConfig:
         MEDIUM,
         method="proposed" if rung == "R4" else "baseline",
         n_env=s.online_scenes,
-        n_obj=s.n_obj,
-        ssd_iterations_per_scene=max(1, s.iterations // s.online_scenes),
-        eval_trials_per_setup=s.eval_trials_per_setup,
+        collect=dataclasses.replace(MEDIUM.collect, n_obj=s.n_obj),
+        train_ssd=TrainSSDConfig(iterations=max(1, s.iterations // s.online_scenes)),
+        evaluate=EvaluateConfig(trials_per_setup=s.eval_trials_per_setup),
         schedule="sequential",
         world=s.world,
         sn=s.sn,
@@ -213,7 +216,7 @@ def _online(rung: str, root: Path, s: LadderSettings) -> dict:
         "figures": evals[-1],
         "trial_set": _describe(state.trials),
         "ssd_share_per_scene": [round(e["ssd_share"], 3) for e in scenes],
-        "iterations": config.ssd_iterations_per_scene * config.n_env,
+        "iterations": config.train_ssd.iterations * config.n_env,
     }
 
 

@@ -42,7 +42,7 @@ from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
 from siamgrasp.pipeline.run import run
 from siamgrasp.pipeline.run_config import PAPER, preset
 from siamgrasp.pipeline.threads import STAGE_THREADS
-from siamgrasp.pipeline.train_ssd import TrainSSDConfig
+from siamgrasp.pipeline.train_ssd import detector_config
 
 
 def measure(config, seed: int, root: Path) -> dict:
@@ -50,7 +50,7 @@ def measure(config, seed: int, root: Path) -> dict:
     state = run(root, config, seed=seed, log=lambda _line: None)
     wall = time.perf_counter() - started
     trials = len(read_trial_table(state.trials.path)["grasp.success"])
-    iterations = config.ssd_iterations_per_scene * len(state.checkpoints)
+    iterations = config.train_ssd.iterations * len(state.checkpoints)
     evals = [e for e in state.events if e["event"] == "eval"]
     return {
         "schedule": config.schedule,
@@ -92,7 +92,7 @@ def peak_memory_mb() -> dict:
 def ssd_step_s(config, steps: int = 30) -> float:
     """Median seconds of one bare SSD training step on one fixed batch (no data pipeline)."""
     torch.set_num_threads(STAGE_THREADS)
-    cfg = TrainSSDConfig(ssd=config.ssd).detector_config()
+    cfg = detector_config(config.ssd, config.method)
     model = build_ssd(cfg, seed=0)
     rng = np.random.default_rng(0)
     side = config.world.image_size
@@ -167,11 +167,19 @@ def evaluation_workers(root: Path, seed: int) -> dict:
     store = RunStore(root)
     ssd = store.latest(SSD, kind="checkpoint")
     config = EvaluateConfig()  # 5 setups x 20 trials
+    cell = {"world": PAPER.world, "policy": PAPER.policy}
     out = {}
     for workers in (1, 2):
         started = time.perf_counter()
         result, _ = evaluate(
-            store, ssd=ssd, seed=seed, config=config, workers=workers, redo=True, log=lambda _: None
+            store,
+            ssd=ssd,
+            seed=seed,
+            config=config,
+            **cell,
+            workers=workers,
+            redo=True,
+            log=lambda _: None,
         )
         out[f"workers_{workers}"] = {
             "wall_s": round(time.perf_counter() - started, 2),
@@ -184,7 +192,7 @@ def evaluation_workers(root: Path, seed: int) -> dict:
 
 def paper_measured(seed: int, root: Path, floor_step_s: float) -> dict:
     figures = measure(PAPER, seed, root)
-    iterations = PAPER.n_env * PAPER.ssd_iterations_per_scene
+    iterations = PAPER.n_env * PAPER.train_ssd.iterations
     floor = floor_step_s * iterations
     return {
         **figures,

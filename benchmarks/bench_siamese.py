@@ -198,8 +198,8 @@ def sim_ranking(quick: bool, work: Path) -> dict[str, Any]:
     for design in SIM_DESIGNS:
         world = WorldConfig(optimum=design)
         wide, narrow = (
-            PresampleConfig(world=world),
-            PresampleConfig(world=world, suboptimal_max_cm=3.5),
+            PresampleConfig(),
+            PresampleConfig(suboptimal_max_cm=3.5),
         )
         start = time.perf_counter()
         figures = _sim_design(work / design, world, wide, sn, episodes)
@@ -216,13 +216,15 @@ def _sim_design(
 ) -> dict[str, Any]:
     store = RunStore(root)
     quiet = lambda _: None  # noqa: E731
-    presample(store, seed=0, config=pre_cfg, log=quiet)
+    presample(store, seed=0, config=pre_cfg, world=world, log=quiet)
     policy = RandomPolicyConfig(angle_spread_deg=SIM_ANGLE_SPREAD_DEG)
     collect(
         store,
         episodes=episodes,
         seed=1,
-        config=CollectConfig(world=world, policy=policy),
+        config=CollectConfig(),
+        world=world,
+        policy=policy,
         log=quiet,
     )
     start = time.perf_counter()

@@ -47,12 +47,14 @@ def design_figures(
     store = RunStore(root)
     quiet = lambda _line: None  # noqa: E731
     world = WorldConfig(optimum=design)
-    presample(store, seed=SEEDS["presample"], config=PresampleConfig(world=world), log=quiet)
+    presample(store, seed=SEEDS["presample"], config=PresampleConfig(), world=world, log=quiet)
     trials = collect(
         store,
         episodes=scenes,
         seed=SEEDS["collect"],
-        config=CollectConfig(world=world, policy=policy),
+        config=CollectConfig(),
+        world=world,
+        policy=policy,
         log=quiet,
     ).version
     out = {"trials": trials.ref, "trials_content_hash": trials.content_hash}

@@ -33,9 +33,10 @@ from siamgrasp.datasets.records import LABEL_SAME, SOURCE_RANDOM, TrialRecord
 from siamgrasp.models.ssd import SSDConfig
 from siamgrasp.pipeline.collect import TRIALS, task_text, trial_record
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
+from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
-from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
+from siamgrasp.pipeline.train_ssd import Method, TrainSSDConfig, train_ssd
 from siamgrasp.sim import PickingWorld, WorldConfig
 
 TARGET_COND1 = 0.9  # issue 5: at least 90 % condition-(1) success on 100 evaluation trials
@@ -61,7 +62,8 @@ class SupervisedCheckConfig:
     train_scenes: int = 60  # oracle scenes collected (each gives n_obj trials: 300)
     n_obj: int = 5  # objects per oracle scene (trials see K = n_obj .. 1)
     iterations: int = 1000  # SSD training iterations (batches of ssd.train.batch_size = 16)
-    baseline: bool = False  # False: Eq. 2's alpha_k with S = 1; True: alpha_k = 1 and S = 1
+    # "proposed": Eq. 2's alpha_k with S = 1; "baseline": alpha_k = 1 and S = 1
+    method: Method = "proposed"
     eval_trials_per_setup: int = 20  # Section IV-D: 20 trials per object count (100 in all)
     world: WorldConfig = field(default_factory=WorldConfig)  # the robot cell (object kind)
     ssd: SSDConfig = field(default_factory=supervised_ssd_config)  # detector and optimiser
@@ -72,9 +74,10 @@ class SupervisedCheckConfig:
         positive(owner, "iterations", self.iterations)
         positive(owner, "eval_trials_per_setup", self.eval_trials_per_setup)
         require(
-            isinstance(self.n_obj, int) and 1 <= self.n_obj <= self.world.max_objects,
-            f"{owner}.n_obj must be an int in [1, {self.world.max_objects}], got {self.n_obj!r}",
+            isinstance(self.n_obj, int) and self.n_obj >= 1,
+            f"{owner}.n_obj must be an int >= 1, got {self.n_obj!r}",
         )
+        self.world.require_room(owner, "n_obj", self.n_obj)
 
 
 def run_supervised_check(
@@ -110,15 +113,16 @@ def run_supervised_check(
     seconds["collect"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    train_config = TrainSSDConfig(
-        iterations=config.iterations, baseline=config.baseline, ssd=config.ssd
-    )
-    ssd = train_ssd(store, seed=seed, config=train_config, trials=trials, log=log).version
+    train_config = TrainSSDConfig(iterations=config.iterations)
+    detector = {"method": config.method, "ssd": config.ssd}
+    ssd = train_ssd(store, seed=seed, config=train_config, **detector, trials=trials, log=log)
+    ssd = ssd.version
     seconds["train"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    eval_config = EvaluateConfig(trials_per_setup=config.eval_trials_per_setup, world=config.world)
-    result, figures = evaluate(store, ssd=ssd, seed=seed, config=eval_config, log=log)
+    eval_config = EvaluateConfig(trials_per_setup=config.eval_trials_per_setup)
+    cell = {"world": config.world, "policy": RandomPolicyConfig()}
+    result, figures = evaluate(store, ssd=ssd, seed=seed, config=eval_config, **cell, log=log)
     seconds["evaluate"] = time.perf_counter() - start
     return _report(config, seed, root, trials, ssd, result.version, figures, seconds)
 
@@ -207,7 +211,9 @@ def _report(
         "seed": seed,
         "run_root": str(root),
         "settings": config_dict(config),
-        "mode": "baseline (alpha_k = 1, S = 1)" if config.baseline else "proposed, S = 1",
+        "mode": "baseline (alpha_k = 1, S = 1)"
+        if config.method == "baseline"
+        else "proposed, S = 1",
         "train_trials": len(table[SUCCESS]),
         "train_successes": int(table[SUCCESS].sum()),
         "versions": {"trials": trials.ref, "ssd": ssd.ref, "eval": eval_version.ref},

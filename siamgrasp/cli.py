@@ -424,15 +424,15 @@ def _run_scene(args: argparse.Namespace) -> int:
 
 
 def _presample(args: argparse.Namespace):
-    from siamgrasp.pipeline.presample import PresampleConfig
+    from siamgrasp.pipeline.presample import PresampleOptions
 
-    return PresampleConfig()
+    return PresampleOptions()
 
 
 def _collect(args: argparse.Namespace):
-    from siamgrasp.pipeline.collect import CollectConfig
+    from siamgrasp.pipeline.collect import CollectOptions
 
-    return CollectConfig()
+    return CollectOptions()
 
 
 def _sn(args: argparse.Namespace):
@@ -442,15 +442,15 @@ def _sn(args: argparse.Namespace):
 
 
 def _train_ssd(args: argparse.Namespace):
-    from siamgrasp.pipeline.train_ssd import TrainSSDConfig
+    from siamgrasp.pipeline.train_ssd import TrainSSDOptions
 
-    return TrainSSDConfig()
+    return TrainSSDOptions()
 
 
 def _evaluate(args: argparse.Namespace):
-    from siamgrasp.pipeline.evaluate import EvaluateConfig
+    from siamgrasp.pipeline.evaluate import EvaluateOptions
 
-    return EvaluateConfig()
+    return EvaluateOptions()
 
 
 def _preset(args: argparse.Namespace):
@@ -467,21 +467,26 @@ def _required(args: argparse.Namespace, *names: str) -> None:
 
 def _run_presample(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
-    from siamgrasp.pipeline.presample import presample
+    from siamgrasp.pipeline.presample import PresampleConfig, presample
+    from siamgrasp.pipeline.stage import settings_of
 
-    presample(RunStore(args.root), seed=args.seed, config=args.config, redo=args.redo)
+    config = settings_of(PresampleConfig, args.config)
+    world = args.config.world
+    presample(RunStore(args.root), seed=args.seed, config=config, world=world, redo=args.redo)
     return 0
 
 
 def _run_collect(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
-    from siamgrasp.pipeline.collect import TRIALS, collect, rerun_of
+    from siamgrasp.pipeline.collect import TRIALS, CollectConfig, collect, rerun_of
+    from siamgrasp.pipeline.stage import settings_of
 
     _required(args, "episodes")
     store = RunStore(args.root)
     ssd = store.resolve(args.ssd, kind="checkpoint") if args.ssd else None
-    call = {"episodes": args.episodes, "seed": args.seed, "config": args.config, "ssd": ssd}
-    call["device"] = _device(args)
+    call = {"episodes": args.episodes, "seed": args.seed, "ssd": ssd, "device": _device(args)}
+    call["config"] = settings_of(CollectConfig, args.config)
+    call |= {"world": args.config.world, "policy": args.config.policy}
     if args.fresh:
         base = None
     elif args.input:
@@ -530,7 +535,8 @@ def _run_rescore(args: argparse.Namespace) -> int:
 
 def _run_train_ssd(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
-    from siamgrasp.pipeline.train_ssd import train_ssd
+    from siamgrasp.pipeline.stage import settings_of
+    from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
 
     store = RunStore(args.root)
     trials = store.resolve(args.input) if args.input else None
@@ -538,7 +544,9 @@ def _run_train_ssd(args: argparse.Namespace) -> int:
     train_ssd(
         store,
         seed=args.seed,
-        config=args.config,
+        config=settings_of(TrainSSDConfig, args.config),
+        method=args.config.method,
+        ssd=args.config.ssd,
         trials=trials,
         previous=previous,
         redo=args.redo,
@@ -549,8 +557,9 @@ def _run_train_ssd(args: argparse.Namespace) -> int:
 
 def _run_evaluate(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
-    from siamgrasp.pipeline.evaluate import append_metrics, eval_event, evaluate
+    from siamgrasp.pipeline.evaluate import EvaluateConfig, append_metrics, eval_event, evaluate
     from siamgrasp.pipeline.score import require_latest
+    from siamgrasp.pipeline.stage import settings_of
     from siamgrasp.pipeline.train_ssd import SSD
 
     store = RunStore(args.root)
@@ -563,7 +572,9 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         store,
         ssd=ssd,
         seed=args.seed,
-        config=args.config,
+        config=settings_of(EvaluateConfig, args.config),
+        world=args.config.world,
+        policy=args.config.policy,
         redo=args.redo,
         device=_device(args),
         workers=args.workers,

@@ -9,7 +9,7 @@ import pytest
 from siamgrasp.cli import main
 from siamgrasp.cli_config import parse_config
 from siamgrasp.errors import ConfigError
-from siamgrasp.pipeline.collect import CollectConfig
+from siamgrasp.pipeline.collect import CollectOptions
 from siamgrasp.pipeline.run_config import MEDIUM, PRESETS, RunConfig
 
 
@@ -17,7 +17,7 @@ def test_options_override_the_preset_and_keep_the_rest():
     args = ["--n_env", "10", "--ssd.train.batch_size", "8", "--world.optimum", "left"]
     config = parse_config(RunConfig, args, base=MEDIUM)
     assert (config.n_env, config.ssd.train.batch_size, config.world.optimum) == (10, 8, "left")
-    assert config.ssd_iterations_per_scene == MEDIUM.ssd_iterations_per_scene
+    assert config.train_ssd.iterations == MEDIUM.train_ssd.iterations
     assert config.sn.train_steps == MEDIUM.sn.train_steps  # a nested preset value stays
     assert config.ssd.train.lr == MEDIUM.ssd.train.lr
 
@@ -40,7 +40,7 @@ def test_a_preset_with_no_options_is_itself(name):
 )
 def test_bad_values_are_one_line_config_errors(args, message):
     with pytest.raises(ConfigError, match=message) as caught:
-        parse_config(CollectConfig, args)
+        parse_config(CollectOptions, args)
     assert "\n" not in str(caught.value)
 
 
@@ -63,6 +63,18 @@ def test_help_lists_every_field_with_its_comment(capsys):
     out = capsys.readouterr().out
     assert "--ssd.train.augment.max_rotation_deg" in out and "--world.physics.timestep" in out
     assert "N_env: scenes of the online loop" in out
+    # Every stage's own settings are reachable from `run` (the stage configs are nested).
+    for option in ("--presample.optimal_fraction", "--train_ssd.torch_threads", "--collect.n_obj"):
+        assert option in out
+
+
+def test_a_nested_stage_setting_reaches_its_stage():
+    args = ["--presample.max_retries", "3", "--evaluate.trials_per_setup", "2"]
+    config = parse_config(RunConfig, args, base=MEDIUM)
+    assert (config.presample.max_retries, config.evaluate.trials_per_setup) == (3, 2)
+    assert config.collect == MEDIUM.collect
+    with pytest.raises(ConfigError, match=r"collect\.n_obj must be <= world\.max_objects"):
+        parse_config(RunConfig, ["--collect.n_obj", "5", "--world.max_objects", "3"], base=MEDIUM)
 
 
 def test_the_method_is_set_in_one_place(tmp_path, capsys):

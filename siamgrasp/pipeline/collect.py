@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from siamgrasp.artifacts import TRIALS
-from siamgrasp.config_checks import positive, require
+from siamgrasp.config_checks import positive
 from siamgrasp.datasets import (
     RunStore,
     TrialJournal,
@@ -48,17 +48,23 @@ class CollectConfig:
     n_obj: int = 5  # N_obj (Algorithm 1): objects placed in each scene
     n_trial: int = 5  # N_trial (Algorithm 1): predicted candidates tried before random poses
     max_attempts: int = 40  # cap on grasp attempts per scene, so that every scene ends
-    world: WorldConfig = field(default_factory=WorldConfig)  # the simulated robot cell
-    policy: RandomPolicyConfig = field(default_factory=RandomPolicyConfig)  # d_rand of Alg. 1
 
     def __post_init__(self) -> None:
         positive("CollectConfig", "n_obj", self.n_obj)
         positive("CollectConfig", "n_trial", self.n_trial)
         positive("CollectConfig", "max_attempts", self.max_attempts)
-        require(
-            self.n_obj <= self.world.max_objects,
-            f"CollectConfig.n_obj must be <= {self.world.max_objects}, got {self.n_obj}",
-        )
+
+
+@dataclass(frozen=True)
+class CollectOptions(CollectConfig):
+    """The `collect` command's options: the stage's settings and the cell it runs in."""
+
+    world: WorldConfig = field(default_factory=WorldConfig)  # the simulated robot cell
+    policy: RandomPolicyConfig = field(default_factory=RandomPolicyConfig)  # d_rand of Alg. 1
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.world.require_room("collect", "n_obj", self.n_obj)
 
 
 def task_text(world: WorldConfig) -> str:
@@ -71,6 +77,8 @@ def collect(
     episodes: int,
     seed: int,
     config: CollectConfig,
+    world: WorldConfig,
+    policy: RandomPolicyConfig,
     base: VersionInfo | None = None,
     ssd: VersionInfo | None = None,
     redo: bool = False,
@@ -80,34 +88,36 @@ def collect(
 ) -> StageResult:
     """Run `episodes` scenes and publish base's trials followed by the new ones as a new version.
 
-    `device` runs the SSD proposing candidates (recorded in provenance unless the CPU);
-    `make_robot(config.world)` builds the cell the trials run on (the simulator by default;
-    anything implementing `GraspingRobot`, e.g. a real arm)."""
+    `policy` is d_rand (and the candidates' jitter); `device` runs the SSD proposing
+    candidates (recorded in provenance unless the CPU); `make_robot(world)` builds the cell
+    the trials run on (the simulator by default; anything implementing `GraspingRobot`, e.g.
+    a real arm)."""
     positive("collect", "episodes", episodes)
+    world.require_room("collect", "n_obj", config.n_obj)
     inputs = [v for v in (base, ssd) if v is not None]
-    cfg = _stage_config(episodes, config, device)
+    cfg = _stage_config(episodes, config, world, policy, device)
     first_scene = _episode_count(base)
     journal = TrialJournal(
         store.root / "journal" / f"collect-{provenance_key('collect', inputs, cfg, seed)[:16]}"
     )
 
     def build(out_dir: Path) -> None:
-        world = make_robot(config.world)
+        robot = make_robot(world)
         proposer = None
         if ssd is not None:  # N_trial is the one knob of how many candidates are tried
-            proposer = ssd_proposer(ssd, world.camera, device=device, top_k=config.n_trial)
-        scenes = []
+            proposer = ssd_proposer(ssd, robot.camera, device=device, top_k=config.n_trial)
+        loop = SceneLoop(robot, seed, config, policy, proposer)
         journaled = _group_by_scene(journal.records())
-        for scene_index in range(first_scene, first_scene + episodes):
-            scenes.append(
-                _collect_scene(world, scene_index, seed, config, proposer, journal, journaled, log)
-            )
+        scenes = [
+            _collect_scene(loop, scene_index, journal, journaled, log)
+            for scene_index in range(first_scene, first_scene + episodes)
+        ]
         write_trials(
             out_dir,
             scenes,
             base=base.path if base else None,
-            image_shape=(config.world.image_size, config.world.image_size, 3),
-            task=task_text(config.world),
+            image_shape=(world.image_size, world.image_size, 3),
+            task=task_text(world),
         )
 
     result = run_stage(
@@ -126,8 +136,15 @@ def collect(
     return result
 
 
-def _stage_config(episodes: int, config: CollectConfig, device: str) -> dict:
-    return {"episodes": episodes, **config_dict(config), **device_facts(device)}
+def _stage_config(
+    episodes: int,
+    config: CollectConfig,
+    world: WorldConfig,
+    policy: RandomPolicyConfig,
+    device: str,
+) -> dict:
+    cell = {"world": config_dict(world), "policy": config_dict(policy)}
+    return {"episodes": episodes, **config_dict(config), **cell, **device_facts(device)}
 
 
 def rerun_of(
@@ -136,6 +153,8 @@ def rerun_of(
     episodes: int,
     seed: int,
     config: CollectConfig,
+    world: WorldConfig,
+    policy: RandomPolicyConfig,
     ssd: VersionInfo | None = None,
     device: str = "cpu",
 ) -> bool:
@@ -148,17 +167,26 @@ def rerun_of(
     wanted = [input_ref(ssd)] if ssd is not None else []
     return (
         latest.seed == seed
-        and latest.config == config_dict(_stage_config(episodes, config, device))
+        and latest.config == config_dict(_stage_config(episodes, config, world, policy, device))
         and ssd_inputs == wanted
     )
 
 
+@dataclass(frozen=True)
+class SceneLoop:
+    """What Algorithm 1's scene loop (lines 4-19) runs on: the robot, the stage's seed and
+    settings, d_rand, and the SSD proposing candidates (None: random poses only)."""
+
+    robot: GraspingRobot
+    seed: int
+    config: CollectConfig
+    policy: RandomPolicyConfig
+    proposer: Proposer | None
+
+
 def _collect_scene(
-    world: GraspingRobot,
+    loop: SceneLoop,
     scene_index: int,
-    seed: int,
-    config: CollectConfig,
-    proposer: Proposer | None,
     journal: TrialJournal,
     journaled: dict[int, list[TrialRecord]],
     log: Callable[[str], None],
@@ -168,7 +196,7 @@ def _collect_scene(
     if done and scene_index < max(journaled):
         return done  # a later scene was started, so this one was completed before the crash
     trials: list[TrialRecord] = []
-    for record in scene_trials(world, scene_index, seed, config, proposer, log):
+    for record in scene_trials(loop, scene_index, log):
         if record.trial_index < len(done):
             _check_replay(done[record.trial_index], record)
             trials.append(done[record.trial_index])
@@ -179,14 +207,10 @@ def _collect_scene(
 
 
 def scene_trials(
-    world: GraspingRobot,
-    scene_index: int,
-    seed: int,
-    config: CollectConfig,
-    proposer: Proposer | None,
-    log: Callable[[str], None] = print,
+    loop: SceneLoop, scene_index: int, log: Callable[[str], None] = print
 ) -> Iterator[TrialRecord]:
     """Algorithm 1, lines 4-19, for one scene: yields each trial as it completes."""
+    world, seed, config = loop.robot, loop.seed, loop.config
     world.reset(seed=derive_seed(seed, "scene", scene_index), n_objects=config.n_obj)
     rng = rng_for(seed, "policy", scene_index)
     jitter_rng = rng_for(seed, "candidate-jitter", scene_index)
@@ -196,10 +220,10 @@ def scene_trials(
             return
         top = world.observe().top
         n_objects = world.n_objects_left
-        pose, source = _choose_grasp(top, world, proposer, j, config, rng)
+        pose, source = _choose_grasp(loop, top, j, rng)
         if source == SOURCE_SSD:
             j += 1
-            pose = jittered(pose, jitter_rng, config.policy)
+            pose = jittered(pose, jitter_rng, loop.policy)
         try:
             outcome = world.grasp(pose.x, pose.y, pose.theta)
         except PhysicsFault as fault:
@@ -211,19 +235,15 @@ def scene_trials(
 
 
 def _choose_grasp(
-    top: np.ndarray,
-    world: GraspingRobot,
-    proposer: Proposer | None,
-    j: int,
-    config: CollectConfig,
-    rng: np.random.Generator,
+    loop: SceneLoop, top: np.ndarray, j: int, rng: np.random.Generator
 ) -> tuple[GraspPose, int]:
     """Algorithm 1, lines 7-12: the j-th best candidate while j < N_trial, else a random pose."""
-    if proposer is not None and j < config.n_trial:
-        candidates = proposer(top)
+    if loop.proposer is not None and j < loop.config.n_trial:
+        candidates = loop.proposer(top)
         if j < len(candidates):
             return candidates[j], SOURCE_SSD
-    return random_grasp(top, world.camera, world.workspace, rng, config.policy), SOURCE_RANDOM
+    world = loop.robot
+    return random_grasp(top, world.camera, world.workspace, rng, loop.policy), SOURCE_RANDOM
 
 
 def trial_record(

@@ -14,7 +14,8 @@ from tqdm import tqdm
 
 from siamgrasp.datasets.metrics import COLLECT_EVENT, EVAL_EVENT, events_of
 from siamgrasp.pipeline.executors import run_jobs
-from siamgrasp.pipeline.run_config import METHODS, RunConfig
+from siamgrasp.pipeline.run_config import RunConfig
+from siamgrasp.pipeline.train_ssd import METHODS
 from siamgrasp.sim import WorldConfig
 from siamgrasp.statistics import t_interval, wilson_interval
 from siamgrasp.viz.figures import figure4, save_figure

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from siamgrasp.artifacts import EVAL
-from siamgrasp.config_checks import positive, require
+from siamgrasp.config_checks import positive
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, write_trials
 from siamgrasp.datasets.features import (
     ANGLE_ERROR,
@@ -52,16 +52,35 @@ MAX_REDRAWS = 3  # scenes drawn again when a trial's physics faults
 class EvaluateConfig:
     trials_per_setup: int = 20  # Section IV-D: 20 trials for each object count (100 in all)
     max_objects: int = 5  # setups of 1..max_objects objects (Section IV-D: 1 to 5)
-    world: WorldConfig = field(default_factory=WorldConfig)  # the robot cell
-    policy: RandomPolicyConfig = field(default_factory=RandomPolicyConfig)  # when no candidate
 
     def __post_init__(self) -> None:
         positive("EvaluateConfig", "trials_per_setup", self.trials_per_setup)
         positive("EvaluateConfig", "max_objects", self.max_objects)
-        require(
-            self.max_objects <= self.world.max_objects,
-            f"EvaluateConfig.max_objects must be <= {self.world.max_objects}",
-        )
+
+
+@dataclass(frozen=True)
+class EvaluateOptions(EvaluateConfig):
+    """The `evaluate` command's options: the protocol's settings and the cell it runs in."""
+
+    world: WorldConfig = field(default_factory=WorldConfig)  # the robot cell
+    policy: RandomPolicyConfig = field(default_factory=RandomPolicyConfig)  # when no candidate
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.world.require_room("evaluate", "max_objects", self.max_objects)
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """What every evaluation trial runs under: the stage's seed and settings, the cell, the
+    fallback policy, the device of the SSD and the robot factory (picklable, for workers)."""
+
+    seed: int
+    config: EvaluateConfig
+    world: WorldConfig
+    policy: RandomPolicyConfig
+    device: str = "cpu"
+    make_robot: RobotFactory = PickingWorld
 
 
 def evaluate(
@@ -70,6 +89,8 @@ def evaluate(
     ssd: VersionInfo,
     seed: int,
     config: EvaluateConfig,
+    world: WorldConfig,
+    policy: RandomPolicyConfig,
     redo: bool = False,
     device: str = "cpu",
     workers: int = 1,
@@ -78,18 +99,21 @@ def evaluate(
 ) -> tuple[StageResult, dict]:
     """Run the protocol; returns the published eval version and its figures.
 
-    `workers` processes share the trials (identical results, so not in provenance); `device`
-    runs the SSD (in provenance unless the CPU); `make_robot` builds each worker's cell (a
-    picklable factory: the simulator by default, a real arm with one worker)."""
+    `policy` poses a trial whose SSD detects nothing; `workers` processes share the trials
+    (identical results, so not in provenance); `device` runs the SSD (in provenance unless
+    the CPU); `make_robot` builds each worker's cell (a picklable factory: the simulator by
+    default, a real arm with one worker)."""
     positive("evaluate", "workers", workers)
+    world.require_room("evaluate", "max_objects", config.max_objects)
+    protocol = Protocol(seed, config, world, policy, device, make_robot)
 
     def build(out_dir: Path) -> None:
-        setups = evaluation_trials(ssd, seed, config, device, workers, make_robot)
+        setups = evaluation_trials(ssd, protocol, workers)
         write_trials(
             out_dir,
             setups,
-            image_shape=_image_shape(config.world),
-            task=task_text(config.world),
+            image_shape=_image_shape(world),
+            task=task_text(world),
             repo_id="siamgrasp/eval",
         )
 
@@ -99,7 +123,9 @@ def evaluate(
         kind="dataset",
         name=EVAL,
         inputs=[ssd],
-        config=config_dict(config) | device_facts(device),
+        config=config_dict(config)
+        | {"world": config_dict(world), "policy": config_dict(policy)}
+        | device_facts(device),
         seed=seed,
         build=build,
         redo=redo,
@@ -114,28 +140,23 @@ def evaluate(
 
 
 def evaluation_trials(
-    ssd: VersionInfo,
-    seed: int,
-    config: EvaluateConfig,
-    device: str = "cpu",
-    workers: int = 1,
-    make_robot: RobotFactory = PickingWorld,
+    ssd: VersionInfo, protocol: Protocol, workers: int = 1
 ) -> list[list[TrialRecord]]:
     """Every trial of the protocol, per setup of 1..max_objects objects.
 
     Each trial is its own seeded scene, so `workers` spawned processes, each with its own
     world and detector, produce exactly the trials of one process, in the same order."""
+    config = protocol.config
     keys = [
         (n, i) for n in range(1, config.max_objects + 1) for i in range(config.trials_per_setup)
     ]
     if workers == 1:
-        records = _trials_of(ssd, seed, config, device, make_robot, keys)
+        records = _trials_of(ssd, protocol, keys)
     else:
         chunks = [keys[w::workers] for w in range(workers)]  # interleaved: setups differ in cost
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(workers, mp_context=context) as pool:
-            job = (ssd, seed, config, device, make_robot)
-            parts = [pool.submit(_trials_of, *job, chunk) for chunk in chunks]
+            parts = [pool.submit(_trials_of, ssd, protocol, chunk) for chunk in chunks]
             by_key = {
                 key: record
                 for chunk, part in zip(chunks, parts, strict=True)
@@ -147,31 +168,22 @@ def evaluation_trials(
 
 
 def _trials_of(
-    ssd: VersionInfo,
-    seed: int,
-    config: EvaluateConfig,
-    device: str,
-    make_robot: RobotFactory,
-    keys: list[tuple[int, int]],
+    ssd: VersionInfo, protocol: Protocol, keys: list[tuple[int, int]]
 ) -> list[TrialRecord]:
     """The trials `keys` ((n_objects, i) pairs) in one process: one world, one detector."""
     pin_process_threads()
-    world = make_robot(config.world)
+    world = protocol.make_robot(protocol.world)
     # The SSD's first candidate; with none (only with a threshold), its most confident box.
-    propose = ssd_proposer(ssd, world.camera, fallback_to_best=True, device=device)
-    return [_evaluation_trial(world, propose, seed, n, i, config) for n, i in keys]
+    propose = ssd_proposer(ssd, world.camera, fallback_to_best=True, device=protocol.device)
+    return [_evaluation_trial(world, propose, protocol, n, i) for n, i in keys]
 
 
 def _evaluation_trial(
-    world: GraspingRobot,
-    propose: Proposer,
-    seed: int,
-    n_objects: int,
-    i: int,
-    config: EvaluateConfig,
+    world: GraspingRobot, propose: Proposer, protocol: Protocol, n_objects: int, i: int
 ) -> TrialRecord:
     """Trial i of a setup. A physics fault is never a trial result: the scene is drawn again
     from a derived seed (deterministically), at most MAX_REDRAWS times."""
+    seed = protocol.seed
     for redraw in range(MAX_REDRAWS + 1):
         scene = ("eval", n_objects, i) + ((redraw,) if redraw else ())
         world.reset(seed=derive_seed(seed, *scene), n_objects=n_objects)
@@ -181,7 +193,7 @@ def _evaluation_trial(
             pose, source = candidates[0], SOURCE_SSD
         else:  # the detector returned no box at all: Algorithm 1's random pose
             rng = rng_for(seed, "eval-policy", n_objects, i)
-            pose = random_grasp(top, world.camera, world.workspace, rng, config.policy)
+            pose = random_grasp(top, world.camera, world.workspace, rng, protocol.policy)
             source = SOURCE_RANDOM
         try:
             outcome = world.grasp(pose.x, pose.y, pose.theta)

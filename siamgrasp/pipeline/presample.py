@@ -47,7 +47,6 @@ class PresampleConfig:
     # New scenes (and a new offset) tried when a scripted grasp slips or misses: an offset
     # toward the near end of an end design can fall off the object (bounded, deterministic).
     max_retries: int = 20
-    world: WorldConfig = field(default_factory=WorldConfig)  # the robot cell
 
     def __post_init__(self) -> None:
         positive("PresampleConfig", "n_presamples", self.n_presamples)
@@ -63,30 +62,38 @@ class PresampleConfig:
         positive("PresampleConfig", "max_retries", self.max_retries)
 
 
+@dataclass(frozen=True)
+class PresampleOptions(PresampleConfig):
+    """The `presample` command's options: the stage's settings and the cell it runs in."""
+
+    world: WorldConfig = field(default_factory=WorldConfig)  # the robot cell and its optimum
+
+
 def presample(
     store: RunStore,
     *,
     seed: int,
     config: PresampleConfig,
+    world: WorldConfig,
     redo: bool = False,
     make_robot: RobotFactory = PickingWorld,
     log: Callable[[str], None] = print,
 ) -> StageResult:
     """Algorithm 1, line 1: grasps at the designed optimum (and near it), with camera 2's
-    pictures. `make_robot(config.world)` must also be an `OptimumOracle`: the simulator knows
-    the optimum; with a real arm, a person shows it."""
+    pictures. `make_robot(world)` must also be an `OptimumOracle`: the simulator knows the
+    optimum; with a real arm, a person shows it."""
 
     def build(out_dir: Path) -> None:
-        robot = make_robot(config.world)
+        robot = make_robot(world)
         if not isinstance(robot, OptimumOracle):
             raise ConfigError("presample needs a robot that reports the optimum (OptimumOracle)")
         records = make_presamples(robot, config, seed)
-        size = config.world.image_size
+        size = world.image_size
         write_presamples(
             out_dir,
             records,
             image_shape=(size, size, 3),
-            task=f"pre-samples of the {config.world.object} at its {config.world.optimum} grasp",
+            task=f"pre-samples of the {world.object} at its {world.optimum} grasp",
         )
 
     return run_stage(
@@ -95,7 +102,7 @@ def presample(
         kind="dataset",
         name=PRESAMPLES,
         inputs=[],
-        config=config_dict(config),
+        config=config_dict(config) | {"world": config_dict(world)},
         seed=seed,
         build=build,
         redo=redo,

@@ -39,7 +39,7 @@ from siamgrasp.pipeline.run_config import RunConfig
 from siamgrasp.pipeline.score import train_sn, write_scores
 from siamgrasp.pipeline.stage import StageResult
 from siamgrasp.pipeline.threads import pin_process_threads
-from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
+from siamgrasp.pipeline.train_ssd import train_ssd
 
 
 @dataclass
@@ -79,7 +79,8 @@ def run(
             store,
             seed=seed,
             log=log,
-            config=config.presample_config(),
+            config=config.presample,
+            world=config.world,
         ).version
     )
     scenes = tqdm(range(config.n_env), desc=f"run ({config.method})", unit="scene")
@@ -106,7 +107,7 @@ def progress(state: RunState, config: RunConfig) -> dict[str, object]:
     return {
         "trials": state.trials.ref if state.trials else "-",
         "ssd_share": f"{scenes[-1]['ssd_share']:.2f}" if scenes else "-",
-        "ssd_iterations": len(state.checkpoints) * config.ssd_iterations_per_scene,
+        "ssd_iterations": len(state.checkpoints) * config.train_ssd.iterations,
         "cond1": f"{latest['cond1']:.2f}" if latest else "-",
         "cond2": f"{latest['cond2']:.2f}" if latest else "-",
     }
@@ -117,13 +118,14 @@ def _collect_scene(
 ) -> None:
     """Lines 4-20 for scene n: trials with C[n-2], then (proposed) the SN's scores."""
     ssd = state.checkpoints[n - 2] if n >= 2 else None
-    cfg = config.collect_config()
     trials = state.timed(
         collect(
             store,
             episodes=1,
             seed=seed,
-            config=cfg,
+            config=config.collect,
+            world=config.world,
+            policy=config.policy,
             base=state.trials,
             ssd=ssd,
             device=config.device,
@@ -170,28 +172,28 @@ def _collect_scene(
 def _ssd_job(store: RunStore, config: RunConfig, state: RunState, seed: int) -> "_SSDJob":
     """C[m] = train-ssd(C[m-1], the trials so far): runnable here or in the trainer process."""
     previous = state.checkpoints[-1] if state.checkpoints else None
-    train = config.train_ssd_config()
-    return _SSDJob(store.root, train, state.trials, previous, seed, config.device)
+    return _SSDJob(store.root, config, state.trials, previous, seed)
 
 
 @dataclass(frozen=True)
 class _SSDJob:
     root: Path
-    config: TrainSSDConfig
+    config: RunConfig
     trials: VersionInfo
     previous: VersionInfo | None
     seed: int
-    device: str
 
     def __call__(self) -> StageResult:
         pin_process_threads()
         return train_ssd(
             RunStore(self.root),
             seed=self.seed,
-            config=self.config,
+            config=self.config.train_ssd,
+            method=self.config.method,
+            ssd=self.config.ssd,
             trials=self.trials,
             previous=self.previous,
-            device=self.device,
+            device=self.config.device,
             log=print,
         )
 
@@ -202,7 +204,7 @@ def _finish_training(
     checkpoint = state.timed(trained)
     state.checkpoints.append(checkpoint)
     m = len(state.checkpoints) - 1
-    iterations = (m + 1) * config.ssd_iterations_per_scene
+    iterations = (m + 1) * config.train_ssd.iterations
     state.events.append(
         {
             "event": TRAIN_EVENT,
@@ -215,12 +217,13 @@ def _finish_training(
         }
     )
     if (m + 1) % config.eval_every == 0 or m + 1 == config.n_env:
-        eval_cfg = config.evaluate_config()
         result, figures = evaluate(
             store,
             ssd=checkpoint,
             seed=seed,
-            config=eval_cfg,
+            config=config.evaluate,
+            world=config.world,
+            policy=config.policy,
             device=config.device,
             workers=config.eval_workers,
             log=log,

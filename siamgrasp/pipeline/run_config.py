@@ -4,7 +4,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Literal, get_args
 
-from siamgrasp.config_checks import one_of, positive, require
+from siamgrasp.config_checks import one_of, positive
 from siamgrasp.models.device import DEVICES, Device
 from siamgrasp.models.grasp_score import ScoreConfig
 from siamgrasp.models.siamese import SiameseConfig
@@ -13,7 +13,7 @@ from siamgrasp.pipeline.collect import CollectConfig
 from siamgrasp.pipeline.evaluate import EvaluateConfig
 from siamgrasp.pipeline.presample import PresampleConfig
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
-from siamgrasp.pipeline.train_ssd import METHODS, Method, TrainSSDConfig
+from siamgrasp.pipeline.train_ssd import Method, TrainSSDConfig, check_method
 from siamgrasp.sim import WorldConfig
 
 Schedule = Literal["pipelined", "sequential"]
@@ -22,23 +22,12 @@ SCHEDULES = get_args(Schedule)
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Algorithm 1 end to end. Parameter names follow the paper; each default is the stage
-    config's own (the stage configs below are derived from these fields)."""
+    """Algorithm 1 end to end: the run's own settings, the cell and the networks the stages
+    share, and each stage's own config (every field an option: `--collect.n_obj 3`)."""
 
-    method: Method = TrainSSDConfig.method  # "proposed" (S and alpha_k, Eq. 1-2) or "baseline"
-    n_presamples: int = PresampleConfig.n_presamples  # |d'| (Algorithm 1 parameters)
+    method: Method = "proposed"  # "proposed" (S and alpha_k, Eq. 1-2) or "baseline" (S = alpha = 1)
     n_env: int = 50  # N_env: scenes of the online loop
-    n_obj: int = CollectConfig.n_obj  # N_obj: objects per scene
-    n_trial: int = CollectConfig.n_trial  # N_trial: predicted candidates tried before random poses
-    max_attempts: int = (
-        CollectConfig.max_attempts
-    )  # grasp attempts per scene, so that a scene always ends
-    # SSD iterations after each scene: 10000 iterations over N_env = 50 scenes (Section V-A).
-    ssd_iterations_per_scene: int = TrainSSDConfig.iterations
     eval_every: int = 1  # evaluate the SSD after every this many scenes (Section IV-D)
-    eval_trials_per_setup: int = (
-        EvaluateConfig.trials_per_setup
-    )  # Section IV-D: 20 trials for each of 1..5 objects
     # "pipelined": scene n is collected with the SSD trained on scenes < n-1 while another
     # process trains on scene n-1 (parallel and deterministic); "sequential": the same
     # dependencies, computed in one process (for debugging); both give identical versions.
@@ -52,98 +41,57 @@ class RunConfig:
     sn: SiameseConfig = field(default_factory=SiameseConfig)  # Siamese networks (Table I)
     score: ScoreConfig = field(default_factory=ScoreConfig)  # S from SN distances (Eq. 6)
     ssd: SSDConfig = field(default_factory=SSDConfig)  # the grasp detector (Table I)
+    presample: PresampleConfig = field(default_factory=PresampleConfig)  # |d'| and its draws
+    collect: CollectConfig = field(default_factory=CollectConfig)  # N_obj, N_trial per scene
+    # SSD iterations after each scene: 10000 iterations over N_env = 50 scenes (Section V-A).
+    train_ssd: TrainSSDConfig = field(default_factory=TrainSSDConfig)
+    evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)  # Section IV-D's protocol
 
     def __post_init__(self) -> None:
         owner = "RunConfig"
-        one_of(owner, "method", self.method, METHODS)
         one_of(owner, "schedule", self.schedule, SCHEDULES)
         one_of(owner, "device", self.device, DEVICES)
-        for name in (
-            "n_presamples",
-            "n_env",
-            "n_obj",
-            "n_trial",
-            "max_attempts",
-            "ssd_iterations_per_scene",
-            "eval_every",
-            "eval_trials_per_setup",
-            "eval_workers",
-        ):
+        for name in ("n_env", "eval_every", "eval_workers"):
             positive(owner, name, getattr(self, name))
-        require(
-            self.ssd.loss.potential_alpha and self.ssd.loss.use_score_weight,
-            "ssd.loss.potential_alpha and ssd.loss.use_score_weight follow the method: set "
-            "method instead",
-        )
-        require(
-            self.n_obj <= self.world.max_objects,
-            f"{owner}.n_obj must be <= {self.world.max_objects}, got {self.n_obj}",
-        )
+        check_method(owner, self.method, self.ssd)
+        self.world.require_room(owner, "collect.n_obj", self.collect.n_obj)
+        self.world.require_room(owner, "evaluate.max_objects", self.evaluate.max_objects)
 
     @property
     def baseline(self) -> bool:
         return self.method == "baseline"
-
-    # The stage configs of one run, derived here and nowhere else.
-    def presample_config(self) -> PresampleConfig:
-        return PresampleConfig(n_presamples=self.n_presamples, world=self.world)
-
-    def collect_config(self) -> CollectConfig:
-        return CollectConfig(
-            n_obj=self.n_obj,
-            n_trial=self.n_trial,
-            max_attempts=self.max_attempts,
-            world=self.world,
-            policy=self.policy,
-        )
-
-    def train_ssd_config(self) -> TrainSSDConfig:
-        """One scene's SSD training; the method decides Eq. 1-2's feedback."""
-        return TrainSSDConfig(
-            iterations=self.ssd_iterations_per_scene, method=self.method, ssd=self.ssd
-        )
-
-    def evaluate_config(self) -> EvaluateConfig:
-        return EvaluateConfig(
-            trials_per_setup=self.eval_trials_per_setup,
-            max_objects=self.world.max_objects,
-            world=self.world,
-            policy=self.policy,
-        )
 
 
 PAPER = RunConfig()  # Algorithm 1's parameters: 30 pre-samples, N_env 50, N_trial 5, N_obj 5
 # The same loop sized to finish in a few minutes on a 2-core laptop, every artefact included.
 QUICK = RunConfig(
     n_env=4,
-    n_obj=3,
-    max_attempts=15,
-    ssd_iterations_per_scene=40,
     eval_every=2,
-    eval_trials_per_setup=4,
     sn=SiameseConfig(pretrain_steps=100, train_steps=30),
+    collect=CollectConfig(n_obj=3, max_attempts=15),
+    train_ssd=TrainSSDConfig(iterations=40),
+    evaluate=EvaluateConfig(trials_per_setup=4),
 )
 # The smallest loop on which the method's effect is measurable (issue 10), ~10 minutes a run
 # on one core: 20 scenes of 5 cylinders (100 picks), 2,000 SSD iterations (100 a scene),
 # 100 SN updates a scene, the paper's 100-trial evaluation after every 5 scenes.
 MEDIUM = RunConfig(
     n_env=20,
-    ssd_iterations_per_scene=100,
     eval_every=5,
     sn=SiameseConfig(train_steps=100),
+    train_ssd=TrainSSDConfig(iterations=100),
 )
 # The smallest loop that still runs every stage: for smoke tests and CI.
 TINY = RunConfig(
-    n_presamples=6,
     n_env=3,
-    n_obj=2,
-    max_attempts=5,
-    ssd_iterations_per_scene=3,
     eval_every=1,
-    eval_trials_per_setup=1,
     schedule="sequential",
     sn=SiameseConfig(input_size=32, pretrain_steps=5, train_steps=3, batch_pairs=8),
     ssd=SSDConfig.of(batch_size=4),
+    presample=PresampleConfig(n_presamples=6),
+    collect=CollectConfig(n_obj=2, max_attempts=5),
+    train_ssd=TrainSSDConfig(iterations=3),
+    evaluate=EvaluateConfig(trials_per_setup=1),
 )
 PRESETS = {"paper": PAPER, "medium": MEDIUM, "quick": QUICK, "tiny": TINY}
 

@@ -33,6 +33,13 @@ def config_dict(config: Any) -> dict[str, Any]:
     return json.loads(json.dumps(config, default=str))
 
 
+def settings_of[T](cls: type[T], options: T) -> T:
+    """The `cls` part of a command's options. A stage's config holds only the stage's own
+    settings; its command's options subclass it to add what the stage is handed beside it
+    (the cell, the detector, the method), exactly once."""
+    return cls(**{f.name: getattr(options, f.name) for f in dataclasses.fields(cls)})
+
+
 def run_stage(
     store: RunStore,
     *,

@@ -39,8 +39,6 @@ class TrainSSDConfig:
     iterations: int = (
         200  # SSD training iterations run by this stage (batches of ssd.train.batch_size)
     )
-    method: Method = "proposed"  # "proposed" (S and alpha_k, Eq. 1-2) or "baseline" (S = alpha = 1)
-    ssd: SSDConfig = field(default_factory=SSDConfig)  # detector design and optimiser
     # CPU threads torch uses while training: float sums (hence the weights' bytes) are
     # reproducible only for a fixed count, so it is part of the provenance.
     torch_threads: int = 1
@@ -48,27 +46,40 @@ class TrainSSDConfig:
     def __post_init__(self) -> None:
         positive("TrainSSDConfig", "iterations", self.iterations)
         positive("TrainSSDConfig", "torch_threads", self.torch_threads)
-        one_of("TrainSSDConfig", "method", self.method, METHODS)
-        # The method decides Eq. 1-2's switches (detector_config): set `method`, not these.
-        require(
-            self.ssd.loss.potential_alpha and self.ssd.loss.use_score_weight,
-            "ssd.loss.potential_alpha and ssd.loss.use_score_weight follow the method: set "
-            "method instead",
-        )
 
-    @property
-    def baseline(self) -> bool:
-        return self.method == "baseline"
 
-    def detector_config(self) -> SSDConfig:
-        """The SSD config with Eq. 1-2's feedback switched by the method.
+@dataclass(frozen=True)
+class TrainSSDOptions(TrainSSDConfig):
+    """The `train-ssd` command's options: the stage's settings, the method and the detector."""
 
-        The baseline's candidates are always ordered by p(grasp): with S = 1 for every success
-        its s head is taught no order.
-        """
-        if not self.baseline:
-            return self.ssd.replace(potential_alpha=True, use_score_weight=True)
-        return self.ssd.replace(potential_alpha=False, use_score_weight=False, rank_by="conf")
+    method: Method = "proposed"  # "proposed" (S and alpha_k, Eq. 1-2) or "baseline" (S = alpha = 1)
+    ssd: SSDConfig = field(default_factory=SSDConfig)  # detector design and optimiser
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_method("TrainSSDOptions", self.method, self.ssd)
+
+
+def check_method(owner: str, method: str, ssd: SSDConfig) -> None:
+    """The method is the one switch of Eq. 1-2's feedback: the detector's flags must not be
+    set apart from it (detector_config sets them)."""
+    one_of(owner, "method", method, METHODS)
+    require(
+        ssd.loss.potential_alpha and ssd.loss.use_score_weight,
+        "ssd.loss.potential_alpha and ssd.loss.use_score_weight follow the method: set "
+        "method instead",
+    )
+
+
+def detector_config(ssd: SSDConfig, method: Method) -> SSDConfig:
+    """The SSD config with Eq. 1-2's feedback switched by the method.
+
+    The baseline's candidates are always ordered by p(grasp): with S = 1 for every success
+    its s head is taught no order.
+    """
+    if method == "proposed":
+        return ssd.replace(potential_alpha=True, use_score_weight=True)
+    return ssd.replace(potential_alpha=False, use_score_weight=False, rank_by="conf")
 
 
 def training_samples(trials: VersionInfo, baseline: bool) -> list[GraspSample]:
@@ -95,6 +106,8 @@ def train_ssd(
     *,
     seed: int,
     config: TrainSSDConfig,
+    method: Method,
+    ssd: SSDConfig,
     trials: VersionInfo | None = None,
     previous: VersionInfo | None = None,
     redo: bool = False,
@@ -103,17 +116,19 @@ def train_ssd(
 ) -> StageResult:
     """Train on `trials` (default: the latest trials version) and publish an `ssd` checkpoint.
 
+    `method` decides Eq. 1-2's feedback on the detector `ssd` (detector_config).
     `previous` continues that checkpoint's weights and Adam state (same architecture; the
     paper never re-initialises), and its `iterations_total` accumulates. Raises DatasetError
     (no usable trials, unscored trials in proposed mode, another architecture) or
     TrainingDiverged (a non-finite loss); either way no version is published.
     """
+    check_method("train-ssd", method, ssd)
     trials = trials or require_latest(store, TRIALS, "collect")
     inputs = [v for v in (trials, previous) if v is not None]
-    cfg = config.detector_config()
+    cfg = detector_config(ssd, method)
 
     def build(out_dir: Path) -> None:
-        samples = training_samples(trials, config.baseline)
+        samples = training_samples(trials, baseline=method == "baseline")
         with torch_threads(config.torch_threads):
             model, done = _starting_model(previous, cfg, seed, device)
             state = load_optimizer_state(previous.path) if previous is not None else None
@@ -138,7 +153,9 @@ def train_ssd(
         kind="checkpoint",
         name=SSD,
         inputs=inputs,
-        config=config_dict(config) | device_facts(device),
+        config=config_dict(config)
+        | {"method": method, "ssd": config_dict(ssd)}
+        | device_facts(device),
         seed=seed,
         build=build,
         redo=redo,

@@ -186,3 +186,10 @@ class WorldConfig:
                 isinstance(value, cls),
                 f"{owner}.{name} must be a {cls.__name__}, got {type(value).__name__}",
             )
+
+    def require_room(self, owner: str, name: str, n_objects: int) -> None:
+        """Refuse a scene size the cell has no slots for (`owner.name` says whose it is)."""
+        require(
+            n_objects <= self.max_objects,
+            f"{owner}.{name} must be <= world.max_objects = {self.max_objects}, got {n_objects}",
+        )

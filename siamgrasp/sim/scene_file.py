@@ -6,7 +6,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from siamgrasp.config_checks import positive, require
+from siamgrasp.config_checks import positive
 from siamgrasp.sim.config import WorldConfig
 from siamgrasp.sim.world import PickingWorld
 
@@ -18,10 +18,7 @@ class SceneFileConfig:
 
     def __post_init__(self) -> None:
         positive("SceneFileConfig", "n_obj", self.n_obj)
-        require(
-            self.n_obj <= self.world.max_objects,
-            f"SceneFileConfig.n_obj must be <= {self.world.max_objects}, got {self.n_obj}",
-        )
+        self.world.require_room("SceneFileConfig", "n_obj", self.n_obj)
 
 
 def write_scene_file(out: Path, config: SceneFileConfig, seed: int) -> Path:

@@ -231,12 +231,14 @@ class ProtocolOnlyRobot:
 def test_collect_runs_on_any_grasping_robot(collected: Path, tmp_path: Path) -> None:
     """A stage handed a robot uses only the protocol: the same trials as the simulator."""
     from siamgrasp.pipeline.collect import CollectConfig, collect
+    from siamgrasp.pipeline.random_policy import RandomPolicyConfig
     from siamgrasp.sim import GraspingRobot, WorldConfig
 
     config = CollectConfig(n_obj=2, max_attempts=12)
     robot = ProtocolOnlyRobot(WorldConfig())
     assert isinstance(robot, GraspingRobot)
+    cell = {"world": WorldConfig(), "policy": RandomPolicyConfig()}
     result = collect(
-        RunStore(tmp_path), episodes=2, seed=3, config=config, make_robot=ProtocolOnlyRobot
+        RunStore(tmp_path), episodes=2, seed=3, config=config, **cell, make_robot=ProtocolOnlyRobot
     )
     assert result.version.content_hash == RunStore(collected).latest("trials").content_hash

@@ -97,3 +97,25 @@ def test_killed_run_resumes_to_the_same_hashes(finished: Path, tmp_path: Path) -
 def test_bad_preset_is_a_one_line_error(tmp_path: Path, capsys) -> None:
     assert main(["run", "--preset", "huge", "--root", str(tmp_path)]) == 2
     assert "preset" in capsys.readouterr().err
+
+
+def test_stage_provenance_keeps_the_layout_of_runs_made_before(finished: Path) -> None:
+    """Each stage config holds only its own settings and is handed the shared parts; the
+    provenance each stage records is the layout older run roots hold (same keys, so a run
+    made before nesting the configs resumes by its provenance keys)."""
+    store = RunStore(finished)
+    layouts = {
+        ("presamples", "dataset"): {
+            "n_presamples", "optimal_fraction", "optimal_jitter_cm", "angle_jitter_deg",
+            "suboptimal_min_cm", "suboptimal_max_cm", "max_retries", "world",
+        },
+        ("trials", "dataset"): {"episodes", "n_obj", "n_trial", "max_attempts", "world", "policy"},
+        ("ssd", "checkpoint"): {"iterations", "torch_threads", "method", "ssd"},
+        ("eval", "dataset"): {"trials_per_setup", "max_objects", "world", "policy"},
+    }  # fmt: skip
+    for (name, kind), keys in layouts.items():
+        stage_version = next(v for v in store.versions(name, kind=kind) if v.stage != "rescore")
+        assert set(stage_version.config) == keys, name
+    collected = next(v for v in store.versions("trials") if v.stage == "collect")
+    assert collected.config["world"]["object"] == "cylinder"
+    assert collected.config["n_obj"] == 2  # the tiny preset's collect.n_obj

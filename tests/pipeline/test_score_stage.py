@@ -46,11 +46,19 @@ def cli(*args: str | Path) -> int:
 
 def presample_and_collect(root: Path, optimum: str) -> None:
     assert cli("presample", "--root", root, "--seed", 0, "--world.optimum", optimum) == 0
-    world = WorldConfig(optimum=optimum)
-    config = CollectConfig(
-        world=world, policy=RandomPolicyConfig(angle_spread_deg=ANGLE_SPREAD_DEG)
+    cell = {
+        "world": WorldConfig(optimum=optimum),
+        "policy": RandomPolicyConfig(angle_spread_deg=ANGLE_SPREAD_DEG),
+    }
+    store = RunStore(root)
+    collect(
+        store,
+        episodes=EPISODES,
+        seed=COLLECT_SEED,
+        config=CollectConfig(),
+        **cell,
+        log=lambda _: None,
     )
-    collect(RunStore(root), episodes=EPISODES, seed=COLLECT_SEED, config=config, log=lambda _: None)
 
 
 def score_cli(root: Path) -> int:

@@ -177,8 +177,10 @@ def test_collect_with_an_ssd_tries_its_candidates_first(trained: Path, tmp_path:
     shutil.copytree(trained, root)
     store = RunStore(root)
     # Any box passes (conf_threshold 0), so the SSD proposes whatever its training made of it.
-    config = TrainSSDConfig(iterations=2, method="baseline", ssd=SSDConfig.of(conf_threshold=0.0))
-    ssd = train_ssd(store, seed=5, config=config, trials=store.resolve("trials@1"), log=print)
+    detector = {"method": "baseline", "ssd": SSDConfig.of(conf_threshold=0.0)}
+    trials = store.resolve("trials@1")
+    config = TrainSSDConfig(iterations=2)
+    ssd = train_ssd(store, seed=5, config=config, **detector, trials=trials, log=print)
     ref = ssd.version.ref.replace("@v", "@")
     assert cli("collect", "--episodes", "1", "--n_obj", "2", "--n_trial", "2", "--max_attempts",
                "4", "--fresh", "--ssd", ref, "--root", root, "--seed", "9") == 0  # fmt: skip
@@ -218,9 +220,10 @@ def test_a_diverging_loss_is_a_one_line_error_and_no_version(trained: Path, tmp_
     assert version_refs(root) == before
     # An absurd learning rate through the stage's config: NaN within a few steps.
     store = RunStore(root)
-    config = TrainSSDConfig(iterations=5, method="baseline", ssd=SSDConfig.of(lr=1e30))
+    config = TrainSSDConfig(iterations=5)
+    detector = {"method": "baseline", "ssd": SSDConfig.of(lr=1e30)}
     with pytest.raises(TrainingDiverged, match="loss"):
-        train_ssd(store, seed=5, config=config, trials=store.resolve("trials@1"), log=print)
+        train_ssd(store, seed=5, config=config, **detector, trials=store.resolve("trials@1"))
     assert version_refs(root) == before
     staging = root / ".staging"
     assert not staging.exists() or not any(staging.iterdir())  # nothing half-built left over
