@@ -136,6 +136,11 @@ def _config_command(
     return sub
 
 
+def _version_option(sub: argparse.ArgumentParser, flag: str, help: str) -> None:
+    """An option naming a version the command reads; absent (None), the command's default."""
+    sub.add_argument(flag, default=None, metavar="NAME@N", help=help)
+
+
 def _device_option(sub: argparse.ArgumentParser) -> None:
     sub.add_argument(
         "--device",
@@ -201,16 +206,12 @@ def _add_collect(commands: argparse._SubParsersAction) -> None:
     )
     _common(sub)
     sub.add_argument("--episodes", type=int, help="scenes to collect (required)")
-    sub.add_argument(
-        "--input",
-        default=None,
-        help="trials version to append to, e.g. trials@3 (default: the latest)",
+    _version_option(
+        sub, "--input", "trials version to append to, e.g. trials@3 (default: the latest)"
     )
     sub.add_argument("--fresh", action="store_true", help="start a new history (no base version)")
-    sub.add_argument(
-        "--ssd",
-        default=None,
-        help="SSD checkpoint proposing candidates, e.g. ssd@2 (default: random poses)",
+    _version_option(
+        sub, "--ssd", "SSD checkpoint proposing candidates, e.g. ssd@2 (default: random poses)"
     )
     _device_option(sub)
     sub.set_defaults(handler=_run_collect)
@@ -221,7 +222,7 @@ def _add_score(commands: argparse._SubParsersAction) -> None:
         commands, "score", "train/update the SN and give S and y to the unscored trials", _sn
     )
     _common(sub)
-    sub.add_argument("--input", default=None, help="trials version to score (default: latest)")
+    _version_option(sub, "--input", "trials version to score (default: latest)")
     _norm_option(sub)
     _device_option(sub)
     sub.set_defaults(handler=_run_score)
@@ -230,8 +231,8 @@ def _add_score(commands: argparse._SubParsersAction) -> None:
 def _add_rescore(commands: argparse._SubParsersAction) -> None:
     sub = commands.add_parser("rescore", help="recompute S and y of every trial (Alg. 1, l. 20)")
     _common(sub, seed=False)
-    sub.add_argument("--input", default=None, help="trials version to rescore (default: latest)")
-    sub.add_argument("--sn", default=None, help="SN checkpoint, e.g. sn@2 (default: latest)")
+    _version_option(sub, "--input", "trials version to rescore (default: latest)")
+    _version_option(sub, "--sn", "SN checkpoint, e.g. sn@2 (default: latest)")
     _norm_option(sub)
     _device_option(sub)
     sub.set_defaults(handler=_run_rescore)
@@ -242,11 +243,9 @@ def _add_train_ssd(commands: argparse._SubParsersAction) -> None:
         commands, "train-ssd", "train the SSD on a trials version (Eq. 1-2)", _train_ssd
     )
     _common(sub)
-    sub.add_argument("--input", default=None, help="trials version (default: the latest)")
-    sub.add_argument(
-        "--continue-from",
-        default=None,
-        help="SSD checkpoint to continue training, e.g. ssd@1 (default: fresh)",
+    _version_option(sub, "--input", "trials version (default: the latest)")
+    _version_option(
+        sub, "--continue-from", "SSD checkpoint to continue training, e.g. ssd@1 (default: fresh)"
     )
     _device_option(sub)
     sub.set_defaults(handler=_run_train_ssd)
@@ -257,7 +256,7 @@ def _add_evaluate(commands: argparse._SubParsersAction) -> None:
         commands, "evaluate", "the paper's test protocol for an SSD checkpoint", _evaluate
     )
     _common(sub)
-    sub.add_argument("--ssd", default=None, help="SSD checkpoint (default: the latest)")
+    _version_option(sub, "--ssd", "SSD checkpoint (default: the latest)")
     sub.add_argument(
         "--workers", type=int, default=1, help="processes sharing the trials (same results)"
     )
@@ -286,7 +285,7 @@ def _add_push(commands: argparse._SubParsersAction) -> None:
     sub = commands.add_parser("push", help="share dataset versions, each as its Hub revision vNNNN")
     sub.add_argument("--root", type=Path, required=True, help="run directory")
     _remote_option(sub)
-    sub.add_argument("--version", default=None, help="one version, e.g. trials@8 (default: all)")
+    _version_option(sub, "--version", "one version, e.g. trials@8 (default: all)")
     sub.add_argument("--name", default="trials", help="dataset whose versions to push (all)")
     sub.add_argument("--private", action="store_true", help="create the Hub repo private")
     sub.set_defaults(handler=_run_push)

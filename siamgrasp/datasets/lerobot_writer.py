@@ -163,45 +163,41 @@ def write_episodes(
         raise DatasetError(f"no episodes to write to {out_dir}")
     prepare_empty_dir(out_dir)
     try:
-        _write_episodes(out_dir, features, episodes, task, repo_id, base)
+        with _no_progress_bars():
+            dataset, linked = _open_for_writing(out_dir, features, repo_id, base)
+            try:
+                for frames in episodes:
+                    buffer = _episode_buffer(dataset, frames, task, out_dir / "images")
+                    _quiet()
+                    dataset.save_episode(episode_data=buffer)
+                    shutil.rmtree(out_dir / "images")
+            finally:
+                dataset.finalize()
+        _remove_empty_staging_images(out_dir)
+        _check_links_intact(linked)
     except BaseException:
         shutil.rmtree(out_dir, ignore_errors=True)  # nothing half-written stays behind
         raise
 
 
-def _write_episodes(
-    out_dir: Path,
-    features: dict[str, dict],
-    episodes: Sequence[Sequence[dict[str, Any]]],
-    task: str,
-    repo_id: str,
-    base: Path | None,
-) -> None:
+def _open_for_writing(
+    out_dir: Path, features: dict[str, dict], repo_id: str, base: Path | None
+) -> tuple[Any, dict[Path, tuple[int, int, int]]]:
+    """A new LeRobot dataset at `out_dir`, or base's episodes cloned there to append to (with
+    the files it hard-links, which must stay untouched)."""
     dataset_class = lerobot_dataset_class()
-    linked: dict[Path, tuple[int, int, int]] = {}
-    with _no_progress_bars():
-        if base is None:
-            dataset = dataset_class.create(
-                repo_id,
-                fps=FPS,
-                features=features,
-                root=out_dir,
-                robot_type=ROBOT_TYPE,
-                use_videos=False,
-            )
-        else:
-            linked = clone_for_append(Path(base), out_dir)
-            dataset = dataset_class.resume(repo_id, root=out_dir)
-        try:
-            for frames in episodes:
-                buffer = _episode_buffer(dataset, frames, task, out_dir / "images")
-                _quiet()
-                dataset.save_episode(episode_data=buffer)
-                shutil.rmtree(out_dir / "images")
-        finally:
-            dataset.finalize()
-    _remove_empty_staging_images(out_dir)
-    _check_links_intact(linked)
+    if base is None:
+        dataset = dataset_class.create(
+            repo_id,
+            fps=FPS,
+            features=features,
+            root=out_dir,
+            robot_type=ROBOT_TYPE,
+            use_videos=False,
+        )
+        return dataset, {}
+    linked = clone_for_append(Path(base), out_dir)
+    return dataset_class.resume(repo_id, root=out_dir), linked
 
 
 def _remove_empty_staging_images(out_dir: Path) -> None:

@@ -99,17 +99,25 @@ def input_ref(value: "VersionInfo | dict") -> dict[str, Any]:
     return dict(value)
 
 
-def provenance_key(
+def provenance_record(
     stage: str, inputs: list, config: dict, seed: int | None, package_version: str = __version__
-) -> str:
-    """A default key: sha256 of the stage, its inputs' refs, config, seed and package version."""
-    record = {
+) -> dict[str, Any]:
+    """What makes a version what it is: the stage, its inputs' refs, config, seed and package
+    version (a published provenance.json holds these and the key they hash to)."""
+    return {
         "stage": stage,
         "inputs": [input_ref(v) for v in inputs],
         "config": config,
         "seed": seed,
         "package_version": package_version,
     }
+
+
+def provenance_key(
+    stage: str, inputs: list, config: dict, seed: int | None, package_version: str = __version__
+) -> str:
+    """A default key: sha256 of the provenance record."""
+    record = provenance_record(stage, inputs, config, seed, package_version)
     return hashlib.sha256(_canonical(record).encode()).hexdigest()
 
 

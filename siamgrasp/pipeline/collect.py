@@ -31,14 +31,8 @@ from siamgrasp.pipeline.proposer import Proposer, ssd_proposer
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig, jittered, random_grasp
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, provenance_key, run_stage
-from siamgrasp.sim import (
-    GraspingRobot,
-    GraspOutcome,
-    GraspPose,
-    PickingWorld,
-    RobotFactory,
-    WorldConfig,
-)
+from siamgrasp.robot import GraspingRobot, GraspOutcome, GraspPose, RobotFactory
+from siamgrasp.sim import PickingWorld, WorldConfig
 
 
 @dataclass(frozen=True)

@@ -42,8 +42,9 @@ from siamgrasp.pipeline.random_policy import RandomPolicyConfig, random_grasp
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
 from siamgrasp.pipeline.threads import pin_process_threads
+from siamgrasp.robot import GraspingRobot, RobotFactory
 from siamgrasp.robot.conditions import STRICT_ANGLE_DEG, STRICT_POSITION_CM
-from siamgrasp.sim import GraspingRobot, PickingWorld, RobotFactory, WorldConfig
+from siamgrasp.sim import PickingWorld, WorldConfig
 
 MAX_REDRAWS = 3  # scenes drawn again when a trial's physics faults
 

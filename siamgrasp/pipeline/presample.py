@@ -20,15 +20,9 @@ from siamgrasp.datasets.records import PresampleRecord
 from siamgrasp.errors import ConfigError, SiamgraspError
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
+from siamgrasp.robot import GraspingRobot, GraspPose, OptimumOracle, RobotFactory
 from siamgrasp.robot.geometry import along_object
-from siamgrasp.sim import (
-    GraspingRobot,
-    GraspPose,
-    OptimumOracle,
-    PickingWorld,
-    RobotFactory,
-    WorldConfig,
-)
+from siamgrasp.sim import PickingWorld, WorldConfig
 
 
 @dataclass(frozen=True)

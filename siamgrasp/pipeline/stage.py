@@ -15,8 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from siamgrasp import __version__
-from siamgrasp.datasets import RunStore, VersionInfo, input_ref, provenance_key
+from siamgrasp.datasets import RunStore, VersionInfo
+from siamgrasp.datasets.store import provenance_key, provenance_record
 
 
 @dataclass(frozen=True)
@@ -67,14 +67,7 @@ def run_stage(
             "reusing it (pass --redo to rebuild)"
         )
         return StageResult(existing, reused=True)
-    provenance = {
-        "stage": stage,
-        "inputs": [input_ref(v) for v in inputs],
-        "config": config,
-        "seed": seed,
-        "package_version": __version__,
-        "provenance_key": key,
-    }
+    provenance = provenance_record(stage, inputs, config, seed) | {"provenance_key": key}
     started = time.perf_counter()
     with store.stage_dir(kind, name) as tmp:
         build(tmp)

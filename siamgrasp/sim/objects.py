@@ -125,33 +125,46 @@ def _scissors() -> ObjectKind:
     return ObjectKind("scissors", parts, footprint, designs, "default")
 
 
+def _utensil(
+    name: str,
+    head: Part,
+    handle: Part,
+    marking: Part,
+    design_x: float,
+) -> ObjectKind:
+    """A round head (a disc part) on +x and a box handle toward -x, seen from above as a
+    square and a bar; grasped across the handle at `design_x` (object frame, m)."""
+    head_r, head_x = head.size[0], head.pos[0]
+    handle_x, handle_hx, handle_hy = handle.pos[0], handle.size[0], handle.size[1]
+    footprint = (Rect(head_x, 0, head_r, head_r), Rect(handle_x, 0, handle_hx, handle_hy))
+    designs = {"default": GraspDesign(design_x, 0.0, _ACROSS)}
+    return ObjectKind(name, (head, handle, marking), footprint, designs, "default")
+
+
 def _ladle() -> ObjectKind:
     # A 24 cm ladle, ~140 g: a steel bowl (8 cm across) on +x and a black 16 cm handle, flat
     # bottomed so it lies still. Grasped across the handle next to the bowl, 6 mm from the
     # centre of mass (x = 11 mm), so the hold stays nearly level.
-    bowl_r, bowl_x = 0.04, 0.07
-    parts = (
-        Part("disc", (bowl_r, 0.012), (bowl_x, 0, 0.012), _STEEL, 600.0),
+    bowl_x = 0.07
+    return _utensil(
+        "ladle",
+        Part("disc", (0.04, 0.012), (bowl_x, 0, 0.012), _STEEL, 600.0),
         Part("box", (0.08, 0.008, 0.005), (-0.05, 0, 0.005), _DARK, 2700.0),
         Part("disc", (0.032, 0.0004), (bowl_x, 0, 0.024), (0.5, 0.52, 0.56, 1), collides=False),
+        design_x=0.005,
     )
-    footprint = (Rect(bowl_x, 0, bowl_r, bowl_r), Rect(-0.05, 0, 0.08, 0.008))
-    designs = {"default": GraspDesign(0.005, 0.0, _ACROSS)}
-    return ObjectKind("ladle", parts, footprint, designs, "default")
 
 
 def _rice_paddle() -> ObjectKind:
     # A 23 cm cream plastic rice paddle, ~85 g: an 8 cm blade on +x and a 15 cm handle.
     # Grasped across the handle where it meets the blade, 8 mm from the centre of mass.
-    blade_r, blade_x = 0.04, 0.06
-    parts = (
-        Part("disc", (blade_r, 0.004), (blade_x, 0, 0.004), _CREAM, 1000.0),
+    return _utensil(
+        "rice_paddle",
+        Part("disc", (0.04, 0.004), (0.06, 0, 0.004), _CREAM, 1000.0),
         Part("box", (0.075, 0.011, 0.006), (-0.045, 0, 0.006), _CREAM, 1000.0),
         Part("box", (0.01, 0.0111, 0.0061), (-0.11, 0, 0.006), _BROWN, collides=False),
+        design_x=0.0,
     )
-    footprint = (Rect(blade_x, 0, blade_r, blade_r), Rect(-0.045, 0, 0.075, 0.011))
-    designs = {"default": GraspDesign(0.0, 0.0, _ACROSS)}
-    return ObjectKind("rice_paddle", parts, footprint, designs, "default")
 
 
 KINDS: dict[str, ObjectKind] = {

@@ -77,6 +77,24 @@ def _gripper_xml(config: WorldConfig) -> str:
     palm_half = (half_open + g.finger_thickness + 0.005, 0.015, 0.01)
     # Camera 2 looks along +x of the hand at the pads' lower part, where objects are held.
     cam_z = min(0.015, g.finger_length / 2)
+
+    def finger(side: str, sign: int) -> str:
+        """One finger, closing along -sign * x: its rigid upper part and its hinged pad."""
+        rigid_x, pad_x = sign * (t + recess), sign * t
+        return f"""      <body name="finger_{side}" gravcomp="1">
+        <joint name="finger_{side}" type="slide" axis="{sign} 0 0" range="0 {half_open:.6g}"
+               limited="true" damping="60"/>
+        <geom type="box" size="{_fmt((t, w, 0.4 * h))}" pos="{rigid_x:.6g} 0 {1.6 * h:.6g}"
+              mass="0.05" rgba="0.3 0.3 0.32 1" {_GRIPPER_BITS}/>
+        <body name="pad_{side}" pos="0 0 {pivot_z:.6g}" gravcomp="1">
+          <joint name="pad_{side}" {pad_joint}/>
+          <geom name="pad_{side}" type="box" size="{_fmt((t, w, pad_h))}"
+                pos="{pad_x:.6g} 0 {pad_dz:.6g}" mass="0.02" rgba="0.15 0.15 0.16 1"
+                {pad} {_GRIPPER_BITS}/>
+        </body>
+      </body>
+"""
+
     return f"""
     <body name="hand" pos="0 0 0" gravcomp="1">
       <joint name="hand_x" type="slide" axis="1 0 0" damping="400"/>
@@ -88,29 +106,7 @@ def _gripper_xml(config: WorldConfig) -> str:
             rgba="0.25 0.25 0.28 1" {_GRIPPER_BITS}/>
       <camera name="side" pos="{-s.side_distance:.6g} 0 {cam_z:.6g}" xyaxes="0 -1 0 0 0 1"
               fovy="{s.side_fovy_deg:.6g}"/>
-      <body name="finger_l" gravcomp="1">
-        <joint name="finger_l" type="slide" axis="-1 0 0" range="0 {half_open:.6g}"
-               limited="true" damping="60"/>
-        <geom type="box" size="{_fmt((t, w, 0.4 * h))}" pos="{-t - recess:.6g} 0 {1.6 * h:.6g}"
-              mass="0.05" rgba="0.3 0.3 0.32 1" {_GRIPPER_BITS}/>
-        <body name="pad_l" pos="0 0 {pivot_z:.6g}" gravcomp="1">
-          <joint name="pad_l" {pad_joint}/>
-          <geom name="pad_l" type="box" size="{_fmt((t, w, pad_h))}" pos="{-t:.6g} 0 {pad_dz:.6g}"
-                mass="0.02" rgba="0.15 0.15 0.16 1" {pad} {_GRIPPER_BITS}/>
-        </body>
-      </body>
-      <body name="finger_r" gravcomp="1">
-        <joint name="finger_r" type="slide" axis="1 0 0" range="0 {half_open:.6g}"
-               limited="true" damping="60"/>
-        <geom type="box" size="{_fmt((t, w, 0.4 * h))}" pos="{t + recess:.6g} 0 {1.6 * h:.6g}"
-              mass="0.05" rgba="0.3 0.3 0.32 1" {_GRIPPER_BITS}/>
-        <body name="pad_r" pos="0 0 {pivot_z:.6g}" gravcomp="1">
-          <joint name="pad_r" {pad_joint}/>
-          <geom name="pad_r" type="box" size="{_fmt((t, w, pad_h))}" pos="{t:.6g} 0 {pad_dz:.6g}"
-                mass="0.02" rgba="0.15 0.15 0.16 1" {pad} {_GRIPPER_BITS}/>
-        </body>
-      </body>
-    </body>"""
+{finger("l", -1)}{finger("r", 1)}    </body>"""
 
 
 def _actuators_xml(config: WorldConfig) -> str:

@@ -33,7 +33,6 @@ from siamgrasp.datasets.features import SUCCESS as SUCCESS_COLUMN
 from siamgrasp.datasets.metrics import COLLECT_EVENT, EVAL_EVENT, TRAIN_EVENT
 from siamgrasp.viz.candidates import CandidatePredictor, Candidates
 from siamgrasp.viz.colors import CANDIDATE, FAILURE, OPTIMUM, SUBOPTIMUM, SUCCESS, score_colors
-from siamgrasp.viz.eval_events import complete_events
 from siamgrasp.viz.geometry import box_outline
 from siamgrasp.viz.run_data import (
     TrialHistory,
@@ -42,9 +41,7 @@ from siamgrasp.viz.run_data import (
     embed,
     embed_trials,
     load_history,
-    load_metrics,
-    load_presamples,
-    load_sn,
+    load_run,
 )
 
 APPLICATION_ID = "siamgrasp"
@@ -78,12 +75,10 @@ def log_run(rec: rr.RecordingStream, root: Path) -> None:
     logs the whole history again at the same timeline positions, so the viewer shows the run
     as it grows.
     """
-    store = RunStore(Path(root))
-    history = load_history(store)
-    sn = load_sn(store)
-    _log_presamples(rec, sn, load_presamples(store)[1])
-    _log_trials(rec, store, history, sn)
-    _log_metrics(rec, complete_events(store, load_metrics(store.root)), history)
+    run = load_run(RunStore(Path(root)))
+    _log_presamples(rec, run.sn, run.presamples)
+    _log_trials(rec, run.store, run.history, run.sn)
+    _log_metrics(rec, run.events, run.history)
 
 
 def live_stream() -> rr.RecordingStream:

@@ -18,7 +18,6 @@ from siamgrasp.datasets.features import BOX, OPTIMUM_POSE, POSE, SIM_KNOWN, SUCC
 from siamgrasp.datasets.metrics import COLLECT_EVENT, EVAL_EVENT, events_of
 from siamgrasp.statistics import t_interval
 from siamgrasp.viz.candidates import CandidatePredictor
-from siamgrasp.viz.eval_events import complete_events
 from siamgrasp.viz.figures import (
     GROUPS,
     Fig5Panel,
@@ -38,10 +37,7 @@ from siamgrasp.viz.run_data import (
     describe,
     embed,
     embed_trials,
-    load_history,
-    load_metrics,
-    load_presamples,
-    load_sn,
+    load_run,
     short_hash,
 )
 
@@ -55,21 +51,19 @@ def write_report(root: Path, out_dir: Path | None = None) -> Path:
     store = RunStore(Path(root))
     out_dir = Path(out_dir) if out_dir is not None else store.root / "report"
     out_dir.mkdir(parents=True, exist_ok=True)
-    history = load_history(store)
-    events = complete_events(store, load_metrics(store.root))
+    run = load_run(store)
+    history, events, sn = run.history, run.events, run.sn
     save_figure(figure4(events, run_object(history)), out_dir / FIG4)
     panels = fig5_panels(store, history)
     save_figure(figure5(panels), out_dir / FIG5)
-    sn = load_sn(store)
-    presample_info, presamples = load_presamples(store)
-    fig6 = fig6_data(history, sn, presamples)
+    fig6 = fig6_data(history, sn, run.presamples)
     save_figure(figure6(fig6), out_dir / FIG6)
     sections = [
         _header(store, history),
         _fig4_section(events),
         _collection_section(events),
         _fig5_section(history, panels),
-        _fig6_section(history, sn, presample_info, fig6),
+        _fig6_section(history, sn, run.presample_info, fig6),
         _table2_section(events, run_object(history)),
         _versions_section(store),
     ]

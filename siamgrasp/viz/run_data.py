@@ -26,6 +26,7 @@ from siamgrasp.datasets import (
 from siamgrasp.datasets.layout import load_info
 from siamgrasp.datasets.records import PresampleRecord
 from siamgrasp.errors import DatasetError
+from siamgrasp.viz.eval_events import complete_events
 
 IMAGE_BATCH = 64  # images decoded at a time (memory bound: 64 x 300 x 300 x 3 = 17 MB)
 
@@ -53,6 +54,26 @@ def load_history(store: RunStore) -> TrialHistory:
     table = read_trial_table(latest.path)
     counts = [(v, int(load_info(info.path)["total_frames"])) for v, info in versions.items()]
     return TrialHistory(latest, table, first_versions(table["index"], counts), versions)
+
+
+@dataclass(frozen=True)
+class RunData:
+    """What the recording and the report show of a run, read once."""
+
+    store: RunStore
+    history: TrialHistory
+    events: list[dict[str, Any]]  # the metrics log, eval events completed from provenance
+    sn: "tuple[VersionInfo, Any, Any] | None"  # the latest SN checkpoint (load_sn)
+    presample_info: VersionInfo | None
+    presamples: list[PresampleRecord]
+
+
+def load_run(store: RunStore) -> RunData:
+    """A run's trial history, metrics, SN and pre-samples; DatasetError without trials."""
+    history = load_history(store)
+    events = complete_events(store, load_metrics(store.root))
+    presample_info, presamples = load_presamples(store)
+    return RunData(store, history, events, load_sn(store), presample_info, presamples)
 
 
 def first_versions(index: np.ndarray, counts: list[tuple[int, int]]) -> np.ndarray:

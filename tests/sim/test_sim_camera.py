@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from siamgrasp.sim import GraspPose, PickingWorld, TopCamera, WorldConfig
+from siamgrasp.robot import GraspPose, TopCamera
+from siamgrasp.sim import PickingWorld, WorldConfig
 
 
 @pytest.fixture(scope="module")

@@ -6,14 +6,8 @@ import numpy as np
 import pytest
 
 from siamgrasp.errors import ConfigError, PhysicsFault
-from siamgrasp.sim import (
-    OBJECT_KINDS,
-    GraspingRobot,
-    GraspOutcome,
-    PhysicsConfig,
-    PickingWorld,
-    WorldConfig,
-)
+from siamgrasp.robot import GraspingRobot, GraspOutcome
+from siamgrasp.sim import OBJECT_KINDS, PhysicsConfig, PickingWorld, WorldConfig
 from siamgrasp.sim.demo import _along_object
 
 N_SCENES = 40
