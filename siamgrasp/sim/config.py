@@ -10,7 +10,17 @@ from typing import Literal, get_args
 
 from siamgrasp.config_checks import in_range, one_of, positive, require
 
-ObjectKind = Literal["cylinder", "pen", "scissors", "ladle", "rice_paddle"]
+ObjectKind = Literal[
+    "cylinder",
+    "pen",
+    "scissors",
+    "ladle",
+    "rice_paddle",
+    "ycb_marker",
+    "ycb_spoon",
+    "ycb_scissors",
+    "ycb_banana",
+]
 OBJECT_KINDS = get_args(ObjectKind)
 # Every design name of any kind (objects.py says which kind has which); "center" is also
 # accepted for every kind: it names that kind's default design.

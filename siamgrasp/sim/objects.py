@@ -1,4 +1,5 @@
-"""The five object kinds, built from MuJoCo primitives, and their designed optimum grasps.
+"""The object kinds and their designed optimum grasps: five built from MuJoCo primitives,
+and scanned YCB objects built from their convex hulls (ycb.py).
 
 Object frame: origin on the table plane (the object rests with its bottom at local z = 0),
 x along the object's length, z up. A design is a point on the object (object frame, m) and
@@ -7,6 +8,8 @@ the yaw of the grasp's closing axis in the object frame (rad; symmetric modulo p
 
 import math
 from dataclasses import dataclass
+
+from siamgrasp.sim.ycb import SCANS, Scan, object_hulls
 
 # Colours (RGBA). The table colour lives here too so the scissors' loop holes can match it.
 TABLE_RGBA = (0.62, 0.58, 0.52, 1.0)
@@ -22,10 +25,11 @@ _BROWN = (0.45, 0.25, 0.1, 1.0)
 
 @dataclass(frozen=True)
 class Part:
-    """One primitive geom of an object.
+    """One geom of an object.
 
     `kind` is "box" (size = half extents), "cylinder_x" (a cylinder along x: size = (radius,
-    x_from, x_to)) or "disc" (a vertical-axis cylinder: size = (radius, half height)).
+    x_from, x_to)), "disc" (a vertical-axis cylinder: size = (radius, half height)) or "hull"
+    (the convex hull of `vertices`, points in the part's frame at `pos`; size = ()).
     `density` in kg/m^3; a part with `collides=False` is visual only (a marking), one with
     `visible=False` collision only (a hull).
     """
@@ -37,6 +41,7 @@ class Part:
     density: float = 1000.0
     collides: bool = True
     visible: bool = True  # False: a collision-only hull, drawn by visual-only parts instead
+    vertices: tuple[tuple[float, float, float], ...] = ()  # "hull" only (m)
 
 
 @dataclass(frozen=True)
@@ -154,8 +159,62 @@ def _rice_paddle() -> ObjectKind:
     return ObjectKind("rice_paddle", parts, footprint, designs, "default")
 
 
+def _scanned(name: str, scan: Scan, design: GraspDesign) -> ObjectKind:
+    """A YCB kind: one part per convex hull, which both collides and is drawn, at a uniform
+    density giving the scan's mass (MuJoCo computes the inertia from the hulls); one
+    footprint rectangle per hull, bounding its vertices seen from above."""
+    hulls = object_hulls(scan)
+    parts, footprint = [], []
+    for vertices, rgb in zip(hulls.vertices, scan.colours, strict=True):
+        points = tuple((float(x), float(y), float(z)) for x, y, z in vertices)
+        parts.append(Part("hull", (), (0.0, 0.0, 0.0), (*rgb, 1.0), hulls.density, vertices=points))
+        low, high = vertices[:, :2].min(axis=0), vertices[:, :2].max(axis=0)
+        (cx, cy), (hx, hy) = (low + high) / 2, (high - low) / 2
+        footprint.append(Rect(float(cx), float(cy), float(hx), float(hy)))
+    return ObjectKind(name, tuple(parts), tuple(footprint), {"default": design}, "default")
+
+
+def _ycb_marker() -> ObjectKind:
+    # A 12 cm whiteboard marker (16 g), cap on +x: grasped across its middle, 1 mm from the
+    # centre of mass.
+    return _scanned("ycb_marker", SCANS["large_marker"], GraspDesign(0.0, 0.0, _ACROSS))
+
+
+def _ycb_spoon() -> ObjectKind:
+    # A 20 cm spoon (30 g), bowl on +x: grasped across the neck where the handle meets the
+    # shank, 8 mm behind the centre of mass (its hold is the most level there).
+    return _scanned("ycb_spoon", SCANS["spoon"], GraspDesign(0.0, 0.0, _ACROSS))
+
+
+def _ycb_scissors() -> ObjectKind:
+    # 20 cm scissors (82 g), blades on +x, pivot near the origin. The hulls fill the loops
+    # (they hold 2.2 times the scan's volume), which puts the centre of mass 4 cm behind the
+    # pivot, where a grasp across the blades droops some 50 degrees: grasped across the
+    # (filled) loops at the centre of mass instead, at the middle of the section there; the
+    # pads close at about 72 mm of their 80 mm opening.
+    return _scanned("ycb_scissors", SCANS["scissors"], GraspDesign(-0.04, -0.0015, _ACROSS))
+
+
+def _ycb_banana() -> ObjectKind:
+    # A 20 cm banana (66 g), stem on +x, its middle bowed toward +y: grasped across the
+    # middle at the centre of mass's x, at the centre of the section there (the centre of mass
+    # itself lies 1 cm toward the inside of the bow, along the closing axis).
+    return _scanned("ycb_banana", SCANS["banana"], GraspDesign(0.0, 0.016, _ACROSS))
+
+
 KINDS: dict[str, ObjectKind] = {
-    k.name: k for k in (_cylinder(), _pen(), _scissors(), _ladle(), _rice_paddle())
+    k.name: k
+    for k in (
+        _cylinder(),
+        _pen(),
+        _scissors(),
+        _ladle(),
+        _rice_paddle(),
+        _ycb_marker(),
+        _ycb_spoon(),
+        _ycb_scissors(),
+        _ycb_banana(),
+    )
 }
 
 

@@ -26,7 +26,22 @@ def _fmt(values: tuple[float, ...] | list[float]) -> str:
     return " ".join(f"{v:.6g}" for v in values)
 
 
-def _part_xml(part: Part) -> str:
+def _mesh_name(index: int) -> str:
+    """The mesh asset of the kind's part `index` (a "hull"), shared by every object slot."""
+    return f"hull{index}"
+
+
+def _meshes_xml(kind: ObjectKind) -> str:
+    """The mesh assets of the kind's hull parts (inline vertices: the scene file stands alone)."""
+    meshes = []
+    for j, part in enumerate(kind.parts):
+        if part.kind == "hull":
+            vertex = _fmt([c for point in part.vertices for c in point])
+            meshes.append(f'\n    <mesh name="{_mesh_name(j)}" vertex="{vertex}"/>')
+    return "".join(meshes)
+
+
+def _part_xml(part: Part, index: int) -> str:
     rgba = f'rgba="{_fmt(part.rgba)}"' if part.visible else 'rgba="0 0 0 0" group="3"'
     if part.collides:
         physics = f'density="{part.density:.6g}" friction="{_OBJECT_FRICTION}" {_SCENE_BITS}'
@@ -40,13 +55,15 @@ def _part_xml(part: Part) -> str:
         shape = f'type="cylinder" size="{r:.6g}" fromto="{_fmt((x0, y, z, x1, y, z))}"'
     elif part.kind == "disc":
         shape = f'type="cylinder" size="{_fmt(part.size)}" pos="{_fmt(part.pos)}"'
+    elif part.kind == "hull":
+        shape = f'type="mesh" mesh="{_mesh_name(index)}" pos="{_fmt(part.pos)}"'
     else:
         raise ValueError(f"unknown part kind {part.kind!r}")
     return f"<geom {shape} {rgba} {physics}/>"
 
 
 def _object_xml(kind: ObjectKind, index: int) -> str:
-    geoms = "\n      ".join(_part_xml(p) for p in kind.parts)
+    geoms = "\n      ".join(_part_xml(p, j) for j, p in enumerate(kind.parts))
     # Parked far below the table until reset places it.
     return f"""
     <body name="obj{index}" pos="{3 + index} 0 -50">
@@ -148,7 +165,7 @@ def build_scene_xml(config: WorldConfig, kind: ObjectKind) -> str:
   </visual>
   <asset>
     <texture name="sky" type="skybox" builtin="flat" rgb1="0.86 0.88 0.9" rgb2="0.86 0.88 0.9"
-             width="8" height="8"/>
+             width="8" height="8"/>{_meshes_xml(kind)}
   </asset>
   <worldbody>
     <light name="sun" directional="true" pos="0 0 2" dir="0 0 -1" castshadow="false"
