@@ -1,4 +1,4 @@
-"""Print the hull colours of siamgrasp/sim/ycb.py's SCANS from the full YCB bundle.
+"""Print the hull colours of siamgrasp/sim/assets/ycb/scans.json from the full YCB bundle.
 
 Each hull's colour is the area-weighted mean texture colour of the scan's textured mesh
 faces nearest that hull: each face is sampled at its centre's texture coordinate, and is

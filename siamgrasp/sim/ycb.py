@@ -13,6 +13,7 @@ toward the scan's `front`), the origin is the centre of their bounding box seen 
 and the lowest hull vertex rests on z = 0.
 """
 
+import json
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,59 +33,25 @@ class Scan:
     mass: float  # kg (the YCB set's measured mass)
     front: tuple[float, float]  # scan-frame xy direction toward the end that becomes +x
     # RGB of each hull, in file order: the area-weighted mean texture colour of the part of
-    # the scan's 16k-triangle surface nearest that hull (scripts/ycb_colours.py).
+    # the scan's 16k-triangle surface nearest that hull (scripts/ycb_colours.py prints them).
     colours: tuple[tuple[float, float, float], ...]
 
 
-SCANS: dict[str, Scan] = {
-    s.folder: s
-    for s in (
-        Scan(
-            "large_marker",
-            0.0158,
-            (0.0, 1.0),  # toward the cap
-            (
-                (0.299, 0.317, 0.307),
-                (0.726, 0.75, 0.737),
-                (0.751, 0.78, 0.766),
-                (0.724, 0.746, 0.732),
-            ),
-        ),
-        Scan(
-            "spoon",
-            0.030,
-            (-1.0, 0.0),  # toward the bowl
-            (
-                (0.141, 0.154, 0.144),
-                (0.476, 0.104, 0.103),
-                (0.113, 0.124, 0.115),
-                (0.068, 0.078, 0.068),
-            ),
-        ),
-        Scan(
-            "scissors",
-            0.082,
-            (0.0, 1.0),  # toward the blades
-            (
-                (0.309, 0.339, 0.334),
-                (0.443, 0.418, 0.338),
-                (0.493, 0.453, 0.347),
-                (0.507, 0.452, 0.327),
-            ),
-        ),
-        Scan(
-            "banana",
-            0.066,
-            (0.0, 1.0),  # toward the stem
-            (
-                (0.45, 0.582, 0.079),
-                (0.77, 0.656, 0.077),
-                (0.788, 0.642, 0.068),
-                (0.782, 0.656, 0.054),
-            ),
-        ),
-    )
-}
+def _load_scans() -> dict[str, Scan]:
+    facts = json.loads((ASSET_DIR / "scans.json").read_text())
+    return {
+        folder: Scan(
+            folder,
+            float(f["mass"]),
+            (float(f["front"][0]), float(f["front"][1])),
+            tuple((float(r), float(g), float(b)) for r, g, b in f["colours"]),
+        )
+        for folder, f in facts.items()
+        if not folder.startswith("_")
+    }
+
+
+SCANS: dict[str, Scan] = _load_scans()  # assets/ycb/scans.json, one entry per shipped scan
 
 
 @dataclass(frozen=True)
