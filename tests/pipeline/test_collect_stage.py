@@ -232,7 +232,8 @@ def test_collect_runs_on_any_grasping_robot(collected: Path, tmp_path: Path) -> 
     """A stage handed a robot uses only the protocol: the same trials as the simulator."""
     from siamgrasp.pipeline.collect import CollectConfig, collect
     from siamgrasp.pipeline.random_policy import RandomPolicyConfig
-    from siamgrasp.sim import GraspingRobot, WorldConfig
+    from siamgrasp.robot import GraspingRobot
+    from siamgrasp.sim import WorldConfig
 
     config = CollectConfig(n_obj=2, max_attempts=12)
     robot = ProtocolOnlyRobot(WorldConfig())
