@@ -17,6 +17,7 @@ from siamgrasp.pipeline.executors import run_jobs
 from siamgrasp.pipeline.run_config import RunConfig
 from siamgrasp.pipeline.train_ssd import METHODS
 from siamgrasp.sim import WorldConfig
+from siamgrasp.sim.config import KIND_SEPARATOR
 from siamgrasp.statistics import t_interval, wilson_interval
 from siamgrasp.viz.figures import figure4, save_figure
 from siamgrasp.viz.report import table2_markdown
@@ -148,9 +149,11 @@ def _ssd_shares(events: list[dict]) -> dict[tuple, list[float]]:
 
 
 def parse_designs(objects: str, optima: str) -> list[tuple[str, str]]:
-    """`cylinder,pen` x `center` -> designs; the cylinder also takes left and right."""
+    """`cylinder,pen` x `center` -> designs; the cylinder also takes left and right. The comma
+    separates runs here, so a mixed scene joins its kinds with "+": `ladle+rice_paddle` is one
+    run of world.object "ladle,rice_paddle" (Table II's "ladle and rice paddle")."""
     designs = []
-    for obj in objects.split(","):
+    for obj in (o.replace("+", KIND_SEPARATOR) for o in objects.split(",")):
         for optimum in optima.split(","):
             if obj != "cylinder" and optimum != "center":
                 continue  # only the cylinder has left / right designs

@@ -3,7 +3,8 @@
 Scenes of 1 to 5 objects, `trials_per_setup` trials each, every trial a fresh scene in which
 the SSD's top candidate by s (among its detected boxes; its most confident box when it detects
 none) is tried once. Success under condition (1) (within 5 deg and 1.0 cm of the designed
-optimum) and (2) (any successful pick), per setup and overall. The evaluation trials are
+optimum) and (2) (any successful pick), per setup and overall (and, for a mixed scene, per
+kind of the object each trial was measured against). The evaluation trials are
 published as an `eval` dataset version (one episode per setup) whose provenance carries the
 figures, and appended to the run's metrics.
 
@@ -28,6 +29,7 @@ from siamgrasp.datasets.features import (
     HELD_ANGLE_ERROR,
     HELD_POSITION_ERROR,
     N_OBJECTS,
+    OBJECT_INDEX,
     POSITION_ERROR,
     STRICT,
     SUCCESS,
@@ -45,8 +47,10 @@ from siamgrasp.pipeline.threads import pin_process_threads
 from siamgrasp.robot import GraspingRobot, RobotFactory
 from siamgrasp.robot.conditions import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.sim import PickingWorld, WorldConfig
+from siamgrasp.sim.config import kind_of_slot
 
 MAX_REDRAWS = 3  # scenes drawn again when a trial's physics faults
+NO_KIND = "none"  # per_kind: trials measured against no object (sim.object_index -1)
 
 
 @dataclass(frozen=True)
@@ -132,7 +136,7 @@ def evaluate(
         redo=redo,
         log=log,
     )
-    figures = figures_of(result.version)
+    figures = figures_of(result.version, world)
     log(
         f"evaluate: condition (1) {figures['cond1']:.3f} (as held {figures['held_cond1']:.3f}), "
         f"condition (2) {figures['cond2']:.3f} over {figures['trials']} trials"
@@ -204,26 +208,40 @@ def _evaluation_trial(
     raise PhysicsFault(f"evaluation trial {n_objects}/{i}: {MAX_REDRAWS + 1} scenes faulted")
 
 
-def figures_of(version: VersionInfo) -> dict:
-    """The figures of a published eval version, recomputed from its trials."""
+def figures_of(version: VersionInfo, world: WorldConfig) -> dict:
+    """The figures of a published eval version of `world`, recomputed from its trials.
+
+    A mixed scene adds `per_kind`: {kind: {trials, cond1, cond2}}, each trial counted under
+    the kind of the object it was measured against (the one it picked, or the nearest when it
+    missed: its `sim.object_index`); trials with no object there (-1) count under "none"."""
     table = read_trial_table(version.path)
     success = table[SUCCESS].astype(bool)
     strict = success & table[STRICT].astype(bool)
     episodes = table[EPISODE_INDEX]
-    per_setup = {
-        str(int(table[N_OBJECTS][episodes == e][0])): {
-            "trials": int((episodes == e).sum()),
-            "cond1": float(strict[episodes == e].mean()),
-            "cond2": float(success[episodes == e].mean()),
-        }
-        for e in np.unique(episodes)
-    }
-    return {
+    setups = [str(int(table[N_OBJECTS][episodes == e][0])) for e in np.unique(episodes)]
+    figures = {
         "trials": len(success),
         "cond1": float(strict.mean()),
         "cond2": float(success.mean()),
-        "per_setup": per_setup,
+        "per_setup": _rates_by(setups, np.unique(episodes), episodes, strict, success),
         **condition_parts(table, success),
+    }
+    if len(world.kinds) > 1:
+        kinds = np.array([kind_of_slot(world, int(i)) or NO_KIND for i in table[OBJECT_INDEX]])
+        present = [k for k in (*world.kinds, NO_KIND) if (kinds == k).any()]
+        figures["per_kind"] = _rates_by(present, present, kinds, strict, success)
+    return figures
+
+
+def _rates_by(names: list[str], values, groups: np.ndarray, strict, success) -> dict:
+    """{name: {trials, cond1, cond2}} over the trials whose `groups` entry is each value."""
+    return {
+        name: {
+            "trials": int((groups == value).sum()),
+            "cond1": float(strict[groups == value].mean()),
+            "cond2": float(success[groups == value].mean()),
+        }
+        for name, value in zip(names, values, strict=True)
     }
 
 

@@ -10,6 +10,8 @@ from typing import Literal, get_args
 
 from siamgrasp.config_checks import in_range, one_of, positive, require
 
+# The kinds an object can be; `WorldConfig.object` names one, or a comma list of several
+# placed together (a mixed scene).
 ObjectKind = Literal[
     "cylinder",
     "pen",
@@ -26,6 +28,7 @@ OBJECT_KINDS = get_args(ObjectKind)
 # accepted for every kind: it names that kind's default design.
 Design = Literal["center", "left", "right", "default"]
 DEFAULT_DESIGN = "center"
+KIND_SEPARATOR = ","  # between the kinds of a mixed scene in `WorldConfig.object`
 
 
 @dataclass(frozen=True)
@@ -159,12 +162,16 @@ class PhysicsConfig:
 class WorldConfig:
     """The simulated picking cell.
 
+    `object` is one kind, or a comma list of distinct kinds placed together (a mixed scene,
+    e.g. "ladle,rice_paddle": each object's kind drawn at reset; see `kinds`, `kind_of_slot`).
     `optimum` names the designed optimum grasp: the cylinder offers "center", "left" (5 cm
     toward the unmarked end) and "right" (5 cm toward the red-capped end); the other kinds have
-    one design, "default". "center" is accepted for every kind and means its default design.
+    one design, "default". "center" is accepted for every kind and means its default design;
+    a mixed scene takes only "center" (each object is measured against its own kind's).
     """
 
-    object: ObjectKind = "cylinder"  # object kind
+    # object kind, or a comma list of kinds on the table together (e.g. ladle,rice_paddle)
+    object: str = "cylinder"
     optimum: Design = DEFAULT_DESIGN  # designed optimum grasp of that kind (see above)
     image_size: int = 300  # side of camera 1 and camera 2 images (px), as in the paper
     gripper: GripperConfig = field(default_factory=GripperConfig)  # the parallel-jaw gripper
@@ -176,8 +183,20 @@ class WorldConfig:
         from siamgrasp.sim.objects import design_names  # objects.py imports this module
 
         owner = "WorldConfig"
-        one_of(owner, "object", self.object, OBJECT_KINDS)
-        one_of(owner, "optimum", self.optimum, (DEFAULT_DESIGN, *design_names(self.object)))
+        names = self.object.split(KIND_SEPARATOR) if isinstance(self.object, str) else [None]
+        require(
+            all(name in OBJECT_KINDS for name in names) and len(set(names)) == len(names),
+            f"{owner}.object must be one of {list(OBJECT_KINDS)} or a comma list of distinct "
+            f"ones, got {self.object!r}",
+        )
+        if len(names) == 1:
+            one_of(owner, "optimum", self.optimum, (DEFAULT_DESIGN, *design_names(self.object)))
+        else:
+            require(
+                self.optimum == DEFAULT_DESIGN,
+                f"{owner}.optimum must be {DEFAULT_DESIGN!r} (each kind's default design) for "
+                f"a mix of kinds, got {self.optimum!r}",
+            )
         require(
             isinstance(self.image_size, int) and 32 <= self.image_size <= 1024,
             f"{owner}.image_size must be an int in [32, 1024], got {self.image_size!r}",
@@ -197,9 +216,29 @@ class WorldConfig:
                 f"{owner}.{name} must be a {cls.__name__}, got {type(value).__name__}",
             )
 
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        """The kinds on the table, in the listed order (one for a single-kind scene)."""
+        return tuple(self.object.split(KIND_SEPARATOR))
+
+    @property
+    def n_slots(self) -> int:
+        """Object slots of the cell: `max_objects` per kind, in blocks in the `kinds` order."""
+        return len(self.kinds) * self.max_objects
+
     def require_room(self, owner: str, name: str, n_objects: int) -> None:
         """Refuse a scene size the cell has no slots for (`owner.name` says whose it is)."""
         require(
             n_objects <= self.max_objects,
             f"{owner}.{name} must be <= world.max_objects = {self.max_objects}, got {n_objects}",
         )
+
+
+def kind_of_slot(world: WorldConfig, object_index: int) -> str | None:
+    """The kind of object slot `object_index` (a trial's `sim.object_index`): slots come in
+    blocks of `max_objects` per kind, in the `kinds` order. None for -1 (no object)."""
+    if object_index < 0:
+        return None
+    if object_index >= world.n_slots:
+        raise ValueError(f"object index {object_index} outside the {world.n_slots} slots")
+    return world.kinds[object_index // world.max_objects]

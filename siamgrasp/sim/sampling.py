@@ -1,11 +1,13 @@
 """Random, non-overlapping object placements on the table.
 
-Every object is a union of rectangles (its footprint) plus the clearance its fingers need at
-its optimum grasp; an object's footprint may not come within `spacing` of another object's
-footprint or clearance, and everything stays inside camera 1's view.
+Every object is a union of rectangles (its kind's footprint) plus the clearance its fingers
+need at its optimum grasp; an object's footprint may not come within `spacing` of another
+object's footprint or clearance, and everything stays inside camera 1's view. The objects of
+a mixed scene each keep their own kind's outline.
 """
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,12 +68,12 @@ def _shape(kind: ObjectKind, clearance: Rect, spacing: float) -> _Shape:
     return _Shape(exact, body, grown_clearance, radius)
 
 
-def _conflict(shape: _Shape, a: Placement, b: Placement) -> bool:
+def _conflict(shape_a: _Shape, a: Placement, shape_b: _Shape, b: Placement) -> bool:
     """Whether a's footprint meets b's footprint or clearance, or a's clearance b's footprint."""
-    if math.hypot(a.x - b.x, a.y - b.y) > 2 * shape.radius:
+    if math.hypot(a.x - b.x, a.y - b.y) > shape_a.radius + shape_b.radius:
         return False
-    body_a, body_b = _to_table(shape.body, a), _to_table(shape.body, b)
-    clear_a, clear_b = _to_table(shape.clearance, a), _to_table(shape.clearance, b)
+    body_a, body_b = _to_table(shape_a.body, a), _to_table(shape_b.body, b)
+    clear_a, clear_b = _to_table(shape_a.clearance, a), _to_table(shape_b.clearance, b)
     pairs = [(p, q) for p in body_a for q in (*body_b, *clear_b)]
     pairs += [(p, q) for p in clear_a for q in body_b]
     return any(_overlap(p, q) for p, q in pairs)
@@ -93,30 +95,42 @@ def clearance_rect(kind: ObjectKind, design_name: str, config: WorldConfig) -> R
     raise ConfigError(f"design axis of {kind.name} must be along or across the object")
 
 
-def _fits(shape: _Shape, place: Placement, placed: list[Placement], cfg: WorldConfig) -> bool:
+def _fits(
+    shape: _Shape, place: Placement, placed: list[tuple[_Shape, Placement]], cfg: WorldConfig
+) -> bool:
     limit = cfg.scene.view_extent / 2 - cfg.scene.view_margin
     if np.abs(_to_table(shape.exact, place)).max() > limit:
         return False
-    return not any(_conflict(shape, place, other) for other in placed)
+    return not any(_conflict(shape, place, other, there) for other, there in placed)
 
 
 def sample_placements(
-    rng: np.random.Generator, kind: ObjectKind, design_name: str, n: int, config: WorldConfig
+    rng: np.random.Generator, objects: Sequence[tuple[ObjectKind, str]], config: WorldConfig
 ) -> list[Placement]:
-    """n placements drawn from `rng` (centres uniform in the workspace, yaw uniform)."""
-    shape = _shape(kind, clearance_rect(kind, design_name, config), config.scene.spacing)
+    """A placement for each of `objects` ((kind, design name) pairs), drawn from `rng`
+    (centres uniform in the workspace, yaw uniform)."""
+    shapes = {
+        (kind.name, design): _shape(
+            kind, clearance_rect(kind, design, config), config.scene.spacing
+        )
+        for kind, design in objects
+    }
+    outlines = [shapes[kind.name, design] for kind, design in objects]
     half = config.scene.workspace_half
     for _scene in range(_TRIES_PER_SCENE):
-        placed: list[Placement] = []
-        for _obj in range(n):
+        placed: list[tuple[_Shape, Placement]] = []
+        for shape in outlines:
             for _try in range(_TRIES_PER_OBJECT):
                 x, y = rng.uniform(-half, half, size=2)
                 place = Placement(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
                 if _fits(shape, place, placed, config):
-                    placed.append(place)
+                    placed.append((shape, place))
                     break
             else:
                 break
-        if len(placed) == n:
-            return placed
-    raise ConfigError(f"cannot place {n} {kind.name} objects in the workspace; make it larger")
+        if len(placed) == len(objects):
+            return [place for _, place in placed]
+    names = " and ".join(sorted({kind.name for kind, _ in objects}))
+    raise ConfigError(
+        f"cannot place {len(objects)} {names} objects in the workspace; make it larger"
+    )

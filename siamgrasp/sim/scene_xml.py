@@ -1,6 +1,7 @@
-"""The MJCF of the picking cell: table, `max_objects` object slots, gripper, two cameras.
+"""The MJCF of the picking cell: table, `max_objects` object slots per kind, gripper, two cameras.
 
-Names used by the world: bodies `obj{i}` (free joints `obj{i}_free`), the hand joints
+Names used by the world: bodies `obj{i}` (free joints `obj{i}_free`; slot i is of kind
+`kind_of_slot(config, i)`: blocks of `max_objects` slots per kind), the hand joints
 `hand_x`, `hand_y`, `hand_z` (fingertip height), `hand_yaw`, finger joints `finger_l` and
 `finger_r` (each the distance of its pad from the hand axis), the tendon `grip` (their sum:
 the pad gap), actuators `act_x`, `act_y`, `act_z`, `act_yaw`, `act_grip`, cameras `top`
@@ -8,8 +9,8 @@ and `side` (camera 2 rides on the hand, looking along the closing axis at the pa
 is how a fixed camera sees an object the arm always presents in the same pose).
 """
 
-from siamgrasp.sim.config import WorldConfig
-from siamgrasp.sim.objects import TABLE_RGBA, ObjectKind, Part
+from siamgrasp.sim.config import WorldConfig, kind_of_slot
+from siamgrasp.sim.objects import KINDS, TABLE_RGBA, ObjectKind, Part
 
 # Contact bits: the table and objects collide with everything; the gripper's parts collide
 # with the table and objects but not with each other.
@@ -26,22 +27,27 @@ def _fmt(values: tuple[float, ...] | list[float]) -> str:
     return " ".join(f"{v:.6g}" for v in values)
 
 
-def _mesh_name(index: int) -> str:
-    """The mesh asset of the kind's part `index` (a "hull"), shared by every object slot."""
-    return f"hull{index}"
+def _mesh_name(prefix: str, index: int) -> str:
+    """The mesh asset of a kind's part `index` (a "hull"), shared by the kind's object slots;
+    `prefix` tells the kinds of a mixed scene apart ("" with one kind: its names as ever)."""
+    return f"{prefix}hull{index}"
 
 
-def _meshes_xml(kind: ObjectKind) -> str:
+def _mesh_prefix(config: WorldConfig, kind: ObjectKind) -> str:
+    return "" if len(config.kinds) == 1 else f"{kind.name}_"
+
+
+def _meshes_xml(kind: ObjectKind, prefix: str) -> str:
     """The mesh assets of the kind's hull parts (inline vertices: the scene file stands alone)."""
     meshes = []
     for j, part in enumerate(kind.parts):
         if part.kind == "hull":
             vertex = _fmt([c for point in part.vertices for c in point])
-            meshes.append(f'\n    <mesh name="{_mesh_name(j)}" vertex="{vertex}"/>')
+            meshes.append(f'\n    <mesh name="{_mesh_name(prefix, j)}" vertex="{vertex}"/>')
     return "".join(meshes)
 
 
-def _part_xml(part: Part, index: int) -> str:
+def _part_xml(part: Part, index: int, prefix: str) -> str:
     rgba = f'rgba="{_fmt(part.rgba)}"' if part.visible else 'rgba="0 0 0 0" group="3"'
     if part.collides:
         physics = f'density="{part.density:.6g}" friction="{_OBJECT_FRICTION}" {_SCENE_BITS}'
@@ -56,20 +62,25 @@ def _part_xml(part: Part, index: int) -> str:
     elif part.kind == "disc":
         shape = f'type="cylinder" size="{_fmt(part.size)}" pos="{_fmt(part.pos)}"'
     elif part.kind == "hull":
-        shape = f'type="mesh" mesh="{_mesh_name(index)}" pos="{_fmt(part.pos)}"'
+        shape = f'type="mesh" mesh="{_mesh_name(prefix, index)}" pos="{_fmt(part.pos)}"'
     else:
         raise ValueError(f"unknown part kind {part.kind!r}")
     return f"<geom {shape} {rgba} {physics}/>"
 
 
-def _object_xml(kind: ObjectKind, index: int) -> str:
-    geoms = "\n      ".join(_part_xml(p, j) for j, p in enumerate(kind.parts))
+def _object_xml(kind: ObjectKind, index: int, prefix: str) -> str:
+    geoms = "\n      ".join(_part_xml(p, j, prefix) for j, p in enumerate(kind.parts))
     # Parked far below the table until reset places it.
     return f"""
     <body name="obj{index}" pos="{3 + index} 0 -50">
       <joint name="obj{index}_free" type="free" damping="{_ROLLING_DAMPING}"/>
       {geoms}
     </body>"""
+
+
+def _slot_xml(config: WorldConfig, index: int) -> str:
+    kind = KINDS[kind_of_slot(config, index)]
+    return _object_xml(kind, index, _mesh_prefix(config, kind))
 
 
 def _gripper_xml(config: WorldConfig) -> str:
@@ -142,12 +153,15 @@ def _actuators_xml(config: WorldConfig) -> str:
               forcerange="{-g.max_force:.6g} {g.max_force:.6g}"/>"""
 
 
-def build_scene_xml(config: WorldConfig, kind: ObjectKind) -> str:
-    """The complete MJCF document of the cell for `config`, with object slots of `kind`."""
+def build_scene_xml(config: WorldConfig) -> str:
+    """The complete MJCF document of the cell for `config`, with `max_objects` object slots
+    of each of its kinds (one kind: exactly the cell of that kind alone)."""
     s = config.scene
     p = config.physics
     n = config.image_size
-    objects = "".join(_object_xml(kind, i) for i in range(config.max_objects))
+    kinds = [KINDS[name] for name in config.kinds]
+    objects = "".join(_slot_xml(config, i) for i in range(config.n_slots))
+    meshes = "".join(_meshes_xml(kind, _mesh_prefix(config, kind)) for kind in kinds)
     top_z = s.top_camera_height
     return f"""<mujoco model="siamgrasp_cell">
   <compiler angle="radian" autolimits="true"/>
@@ -161,7 +175,7 @@ def build_scene_xml(config: WorldConfig, kind: ObjectKind) -> str:
   </visual>
   <asset>
     <texture name="sky" type="skybox" builtin="flat" rgb1="0.86 0.88 0.9" rgb2="0.86 0.88 0.9"
-             width="8" height="8"/>{_meshes_xml(kind)}
+             width="8" height="8"/>{meshes}
   </asset>
   <worldbody>
     <light name="sun" directional="true" pos="0 0 2" dir="0 0 -1" castshadow="false"

@@ -7,6 +7,10 @@ held object is shown to camera 2, then taken out of the scene.
 
 theta is the yaw of the closing axis (finger to finger) in the table frame, radians,
 counter-clockwise from +x; grasps are symmetric modulo pi.
+
+A mixed scene (`WorldConfig.object` = "ladle,rice_paddle") has `max_objects` slots of each
+kind; at reset each object draws its kind, and everything measured of an object (its optimum,
+offsets, condition (1)) is against its own kind's design.
 """
 
 import dataclasses
@@ -19,8 +23,8 @@ from siamgrasp.errors import ConfigError, PhysicsFault
 from siamgrasp.robot.camera import TopCamera, wrap_half_turn
 from siamgrasp.robot.conditions import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.robot.interface import GraspOutcome, GraspPose, Observation
-from siamgrasp.sim.config import DEFAULT_DESIGN, WorldConfig
-from siamgrasp.sim.objects import KINDS, GraspDesign
+from siamgrasp.sim.config import DEFAULT_DESIGN, WorldConfig, kind_of_slot
+from siamgrasp.sim.objects import KINDS, GraspDesign, ObjectKind
 from siamgrasp.sim.sampling import Placement, sample_placements
 from siamgrasp.sim.scene_xml import build_scene_xml
 
@@ -28,6 +32,7 @@ _HAND_PARK = (0.6, 0.0, 0.3)  # hand position out of camera 1's view between tri
 _REST_DROP = 0.0005  # objects start this far above the table (m)
 _SETTLE_DRIFT = 0.02  # a placement that moves farther while settling is redrawn (m)
 _LIFTED_FRACTION = 0.5  # an object higher than this fraction of the lift counts as held
+_KIND_STREAM = 0x6B696E64  # with the reset seed, seeds a mixed scene's draw of kinds ("kind")
 
 
 def _yaw_quat(yaw: float) -> np.ndarray:
@@ -37,6 +42,12 @@ def _yaw_quat(yaw: float) -> np.ndarray:
 def _parked(i: int) -> tuple[float, float, float]:
     """Where unused object slot i waits (m): far below the table, out of every view."""
     return (3.0 + i, 0.0, -50.0)
+
+
+def _design_name(kind: ObjectKind, optimum: str) -> str:
+    """The design `optimum` names on `kind` ("center": the kind's default design)."""
+    name = kind.default_design if optimum == DEFAULT_DESIGN else optimum
+    return name if name in kind.designs else kind.default_design
 
 
 def _smoothstep(k: int, n: int) -> float:
@@ -49,11 +60,12 @@ class PickingWorld:
 
     def __init__(self, config: WorldConfig) -> None:
         self.config = config
-        self._kind = KINDS[config.object]
-        name = self._kind.default_design if config.optimum == DEFAULT_DESIGN else config.optimum
-        self._design_name = name if name in self._kind.designs else self._kind.default_design
-        self._design: GraspDesign = self._kind.design(self._design_name)
-        self.model = mujoco.MjModel.from_xml_string(build_scene_xml(config, self._kind))
+        # Each kind's design name and design (one kind: the one `optimum` names).
+        self._design_names = {k: _design_name(KINDS[k], config.optimum) for k in config.kinds}
+        self._designs: dict[str, GraspDesign] = {
+            k: KINDS[k].design(name) for k, name in self._design_names.items()
+        }
+        self.model = mujoco.MjModel.from_xml_string(build_scene_xml(config))
         self.data = mujoco.MjData(self.model)
         self._renderer = mujoco.Renderer(self.model, config.image_size, config.image_size)
         flags = self._renderer.scene.flags
@@ -85,7 +97,7 @@ class PickingWorld:
         self._act = {a: m.actuator(a).id for a in ("act_x", "act_y", "act_z", "act_yaw")}
         self._act_grip = m.actuator("act_grip").id
         self._pad_geoms = (m.geom("pad_l").id, m.geom("pad_r").id)
-        n = self.config.max_objects
+        n = self.config.n_slots
         self._obj_body = [m.body(f"obj{i}").id for i in range(n)]
         self._obj_q = [qadr(f"obj{i}_free") for i in range(n)]
         self._obj_d = [dadr(f"obj{i}_free") for i in range(n)]
@@ -108,8 +120,14 @@ class PickingWorld:
 
     @property
     def design(self) -> GraspDesign:
-        """The designed optimum grasp in the object's own frame."""
-        return self._design
+        """The designed optimum grasp in the object's own frame (a single-kind scene's)."""
+        if len(self._designs) > 1:
+            raise ConfigError("a mixed scene has a design per kind: use design_of(object_index)")
+        return next(iter(self._designs.values()))
+
+    def design_of(self, object_index: int) -> GraspDesign:
+        """The designed optimum grasp of object slot `object_index`'s kind (its own frame)."""
+        return self._designs[kind_of_slot(self.config, object_index)]
 
     @property
     def n_objects_left(self) -> int:
@@ -133,11 +151,11 @@ class PickingWorld:
             )
         rng = np.random.default_rng(seed)
         self._steps = 0
+        slots = self._draw_slots(seed, n_objects)
+        objects = [(KINDS[k], self._design_names[k]) for k in map(self._kind_of, slots)]
         for _attempt in range(self.config.physics.settle_retries + 1):
-            placements = sample_placements(
-                rng, self._kind, self._design_name, n_objects, self.config
-            )
-            self._load(placements)
+            placements = sample_placements(rng, objects, self.config)
+            self._load(slots, placements)
             if self._settle(placements):
                 return self.observe()
         raise PhysicsFault(
@@ -159,9 +177,9 @@ class PickingWorld:
         The model with a keyframe "scene" holding the current state (objects where reset
         settled them, the hand parked). Unused object slots keep their parking place with no
         collisions and no gravity, so that pressing play leaves them be."""
-        spec = mujoco.MjSpec.from_string(build_scene_xml(self.config, self._kind))
+        spec = mujoco.MjSpec.from_string(build_scene_xml(self.config))
         qpos = self.data.qpos.copy()
-        for i in range(self.config.max_objects):
+        for i in range(self.config.n_slots):
             if i not in self._active:
                 body = spec.body(f"obj{i}")
                 body.gravcomp = 1.0
@@ -184,10 +202,9 @@ class PickingWorld:
         """A table point in each object's own frame, less the design point (cm; +x toward the
         marked end), in object_indices_left order: which side of the optimum a grasp lies on,
         which the wrapped optimum pose cannot tell."""
-        d = self._design
         offsets = []
         for i in self._active:
-            b = self._obj_body[i]
+            b, d = self._obj_body[i], self.design_of(i)
             rot = self.data.xmat[b].reshape(3, 3)[:2, :2]
             local = rot.T @ (np.array([x, y]) - self.data.xpos[b][:2])
             offsets.append((100.0 * (local[0] - d.x), 100.0 * (local[1] - d.y)))
@@ -233,14 +250,33 @@ class PickingWorld:
         )
 
     # ----------------------------------------------------------------- scene set-up
-    def _load(self, placements: list[Placement]) -> None:
-        """Full state reset, then the objects at their placements and the hand parked."""
+    def _kind_of(self, i: int) -> str:
+        kind = kind_of_slot(self.config, i)
+        assert kind is not None
+        return kind
+
+    def _draw_slots(self, seed: int, n_objects: int) -> list[int]:
+        """The slots of a new scene's objects, in placement order. One kind: slots 0..n-1.
+        A mix: each object's kind drawn uniformly from a generator of its own, seeded from the
+        reset seed (the placements' generator draws as with one kind), then the next free slot
+        of that kind."""
+        kinds = self.config.kinds
+        if len(kinds) == 1:
+            return list(range(n_objects))
+        draws = np.random.default_rng([seed, _KIND_STREAM]).integers(len(kinds), size=n_objects)
+        free = {k: [i for i in range(self.config.n_slots) if self._kind_of(i) == k] for k in kinds}
+        return [free[kinds[k]].pop(0) for k in draws.tolist()]
+
+    def _load(self, slots: list[int], placements: list[Placement]) -> None:
+        """Full state reset, then the objects of `slots` at their placements, every other slot
+        parked and the hand parked."""
         mujoco.mj_resetData(self.model, self.data)
         self.model.opt.noslip_iterations = 0
-        self._active = list(range(len(placements)))
-        for i in range(self.config.max_objects):
-            if i < len(placements):
-                pl = placements[i]
+        self._active = list(slots)
+        placed = dict(zip(slots, placements, strict=True))
+        for i in range(self.config.n_slots):
+            if i in placed:
+                pl = placed[i]
                 self._set_object(i, (pl.x, pl.y, _REST_DROP), _yaw_quat(pl.yaw), gravity=True)
             else:
                 self._park_object(i)
@@ -350,7 +386,7 @@ class PickingWorld:
         rot = self.data.xmat[b].reshape(3, 3)
         mid = rot.T @ ((left + right) / 2.0 - self.data.xpos[b])
         axis = rot.T @ (left - right)
-        d = self._design
+        d = self.design_of(i)
         position_cm = 100.0 * math.hypot(mid[0] - d.x, mid[1] - d.y)
         design_axis = np.array([math.cos(d.axis_yaw), math.sin(d.axis_yaw), 0.0])
         cosine = abs(float(axis @ design_axis)) / max(float(np.linalg.norm(axis)), 1e-12)
@@ -360,7 +396,7 @@ class PickingWorld:
         """Object i's designed optimum grasp in the table frame, from its current pose."""
         b = self._obj_body[i]
         pos, rot = self.data.xpos[b], self.data.xmat[b].reshape(3, 3)
-        d = self._design
+        d = self.design_of(i)
         x = pos[0] + rot[0, 0] * d.x + rot[0, 1] * d.y
         y = pos[1] + rot[1, 0] * d.x + rot[1, 1] * d.y
         yaw = math.atan2(rot[1, 0], rot[0, 0])

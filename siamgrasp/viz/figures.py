@@ -80,13 +80,14 @@ class Curve:
 
 
 def object_label(event: dict, default: str = "") -> str:
-    """An eval event's object (and non-centre optimum), else `default` (the run's own)."""
+    """An eval event's (or a world config's) object and non-centre optimum, else `default`
+    (the run's own): underscores as spaces, and a mixed scene's kinds (`world.object` is their
+    comma list) joined by "and", as Table II names them: "ladle and rice paddle"."""
     if "object" not in event:
         return default
     optimum = event.get("optimum")
-    return str(event["object"]) + (
-        f" ({optimum} optimum)" if optimum not in (None, "center") else ""
-    )
+    name = " and ".join(kind.replace("_", " ") for kind in str(event["object"]).split(","))
+    return name + (f" ({optimum} optimum)" if optimum not in (None, "center") else "")
 
 
 def success_curves(

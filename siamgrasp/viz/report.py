@@ -131,13 +131,12 @@ def fig6_data(history: TrialHistory, sn, presamples: list) -> Fig6Data:
 
 
 def run_object(history: TrialHistory) -> str:
-    """'cylinder' or 'cylinder (left optimum)', from a trials version's config (`world`)."""
+    """'cylinder' or 'cylinder (left optimum)' (`object_label`), from a trials version's
+    config (`world`)."""
     for info in reversed(list(history.versions.values())):
         world = info.config.get("world")
         if isinstance(world, dict) and isinstance(world.get("object"), str):
-            optimum = world.get("optimum")
-            suffix = f" ({optimum} optimum)" if optimum not in (None, "center") else ""
-            return world["object"] + suffix
+            return object_label(world)
     return "unknown object"
 
 
