@@ -1,0 +1,35 @@
+"""compare.json, table2.md and Fig. 4 for every run already under a sweep's root.
+
+`siamgrasp compare` writes them for the runs it ran; runs made by separate calls (a queue,
+a later baseline, a run stopped early) are gathered here from their own metrics logs,
+ROOT/<object>-<optimum>/<method>/seed<k>/metrics.jsonl, exactly as `compare` summarises them.
+A run stopped early is summarised by its last evaluation (its `ssd_iterations` say where).
+
+    .venv/bin/python benchmarks/gather_compare.py ROOT
+"""
+
+import argparse
+import os
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from siamgrasp.pipeline.compare import write_comparison
+from siamgrasp.viz.run_data import load_metrics
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("root", type=Path)
+    args = parser.parse_args()
+    runs = sorted(p.parent for p in args.root.glob("*/*/seed*/metrics.jsonl"))
+    events = [event for run in runs for event in load_metrics(run)]
+    summary = write_comparison(args.root, events)
+    for design, methods in summary.items():
+        for method, entry in methods.items():
+            finals = [(r["run"], r["ssd_iterations"], r["cond1"]) for r in entry["runs"]]
+            print(design, method, finals)
+
+
+if __name__ == "__main__":
+    main()
