@@ -52,6 +52,20 @@ class WatchedWorld(PickingWorld):
         return float(self.model.body_mass[self.model.body(f"obj{slot}").id])
 
 
+def collect_scenes(store, world, config, episodes, make_robot=PickingWorld):
+    """`collect` with seed 0 and the default random policy, quietly."""
+    return collect(
+        store,
+        episodes=episodes,
+        seed=0,
+        config=config,
+        world=world,
+        policy=RandomPolicyConfig(),
+        make_robot=make_robot,
+        log=lambda _: None,
+    )
+
+
 @pytest.fixture(scope="module")
 def mixed_run(tmp_path_factory: pytest.TempPathFactory):
     worlds: list[WatchedWorld] = []
@@ -61,16 +75,7 @@ def mixed_run(tmp_path_factory: pytest.TempPathFactory):
         return worlds[-1]
 
     store = RunStore(tmp_path_factory.mktemp("mix"))
-    result = collect(
-        store,
-        episodes=2,
-        seed=0,
-        config=CollectConfig(n_obj=4, max_attempts=10),
-        world=MIX,
-        policy=RandomPolicyConfig(),
-        make_robot=make_robot,
-        log=lambda _: None,
-    )
+    result = collect_scenes(store, MIX, CollectConfig(n_obj=4, max_attempts=10), 2, make_robot)
     (world,) = worlds
     return result.version, world
 
@@ -116,17 +121,8 @@ def test_figures_split_a_mix_per_kind(mixed_run) -> None:
 
 
 def test_single_kind_figures_keep_their_keys(tmp_path: Path) -> None:
-    store = RunStore(tmp_path)
     world = WorldConfig()
-    result = collect(
-        store,
-        episodes=1,
-        seed=0,
-        config=CollectConfig(n_obj=1, max_attempts=3),
-        world=world,
-        policy=RandomPolicyConfig(),
-        log=lambda _: None,
-    )
+    result = collect_scenes(RunStore(tmp_path), world, CollectConfig(n_obj=1, max_attempts=3), 1)
     assert set(figures_of(result.version, world)) == SINGLE_FIGURES
 
 
