@@ -71,10 +71,13 @@ class ObjectKind:
     designs: dict[str, GraspDesign]
     default_design: str
 
+    def design_name(self, name: str) -> str:
+        """The key of the design `name` names: "center" means the kind's default design."""
+        return self.default_design if name == "center" and name not in self.designs else name
+
     def design(self, name: str) -> GraspDesign:
         """The named design; "center" means the kind's default design."""
-        key = self.default_design if name == "center" and name not in self.designs else name
-        return self.designs[key]
+        return self.designs[self.design_name(name)]
 
 
 _ACROSS = math.pi / 2  # closing axis across an object that lies along x

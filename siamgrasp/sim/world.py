@@ -23,8 +23,8 @@ from siamgrasp.errors import ConfigError, PhysicsFault
 from siamgrasp.robot.camera import TopCamera, wrap_half_turn
 from siamgrasp.robot.conditions import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.robot.interface import GraspOutcome, GraspPose, Observation
-from siamgrasp.sim.config import DEFAULT_DESIGN, WorldConfig, kind_of_slot
-from siamgrasp.sim.objects import KINDS, GraspDesign, ObjectKind
+from siamgrasp.sim.config import WorldConfig, kind_of_slot
+from siamgrasp.sim.objects import KINDS, GraspDesign
 from siamgrasp.sim.sampling import Placement, sample_placements
 from siamgrasp.sim.scene_xml import build_scene_xml
 
@@ -44,12 +44,6 @@ def _parked(i: int) -> tuple[float, float, float]:
     return (3.0 + i, 0.0, -50.0)
 
 
-def _design_name(kind: ObjectKind, optimum: str) -> str:
-    """The design `optimum` names on `kind` ("center": the kind's default design)."""
-    name = kind.default_design if optimum == DEFAULT_DESIGN else optimum
-    return name if name in kind.designs else kind.default_design
-
-
 def _smoothstep(k: int, n: int) -> float:
     s = (k + 1) / n
     return s * s * (3 - 2 * s)
@@ -61,7 +55,7 @@ class PickingWorld:
     def __init__(self, config: WorldConfig) -> None:
         self.config = config
         # Each kind's design name and design (one kind: the one `optimum` names).
-        self._design_names = {k: _design_name(KINDS[k], config.optimum) for k in config.kinds}
+        self._design_names = {k: KINDS[k].design_name(config.optimum) for k in config.kinds}
         self._designs: dict[str, GraspDesign] = {
             k: KINDS[k].design(name) for k, name in self._design_names.items()
         }
