@@ -44,6 +44,8 @@ from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, with_sco
 from siamgrasp.datasets.lock import writer_lock
 from siamgrasp.datasets.records import LABEL_DIFFERENT, LABEL_SAME, LABEL_UNSCORED
 from siamgrasp.models.siamese import SiameseConfig
+from siamgrasp.models.ssd import SSDConfig
+from siamgrasp.models.ssd.config import PRECISIONS
 from siamgrasp.pipeline.collect import CollectConfig, collect
 from siamgrasp.pipeline.compare import FIGURES
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
@@ -79,6 +81,7 @@ class LadderSettings:
     online_scenes: int = MEDIUM.n_env  # scenes of the online rungs R4 / R5
     seed: int = 0
     world: WorldConfig = dataclasses.field(default_factory=WorldConfig)
+    ssd: SSDConfig = PAPER.ssd  # the detector of every rung (`--precision` sets its training's)
 
 
 def collect_random_trials(store: RunStore, s: LadderSettings) -> VersionInfo:
@@ -155,7 +158,7 @@ def _offline(rung: str, store: RunStore, s: LadderSettings) -> tuple[VersionInfo
         trials = _sn_scores(store, trials, s)
         extra["sn_ranking"] = _ranking(trials)
     config = TrainSSDConfig(iterations=s.iterations)
-    detector = {"method": "baseline" if baseline else "proposed", "ssd": PAPER.ssd}
+    detector = {"method": "baseline" if baseline else "proposed", "ssd": s.ssd}
     ssd = train_ssd(store, seed=s.seed, config=config, **detector, trials=trials, log=_quiet)
     return ssd.version, extra
 
@@ -196,6 +199,7 @@ def online_config(rung: str, s: LadderSettings) -> RunConfig:
         schedule="sequential",
         world=s.world,
         sn=s.sn,
+        ssd=s.ssd,
     )
 
 
@@ -270,7 +274,7 @@ def ladder(
         "benchmark": "bench_ladder",
         "rungs": results,
         "settings": dataclasses.asdict(s)
-        | {"workers": workers, "ssd": PAPER.ssd.to_dict(), "online_root": str(online_root)},
+        | {"workers": workers, "ssd": s.ssd.to_dict(), "online_root": str(online_root)},
         "machine": {
             "platform": platform.platform(),
             "cpus": os.cpu_count(),
@@ -321,12 +325,16 @@ def main() -> None:
     parser.add_argument("--optimum", default="center")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--online-root", type=Path, default=None)
+    parser.add_argument(
+        "--precision", choices=PRECISIONS, default=PAPER.ssd.train.train_precision
+    )
     args = parser.parse_args()
     settings = LadderSettings(
         scenes=args.scenes,
         iterations=args.iterations,
         seed=args.seed,
         world=WorldConfig(optimum=args.optimum),
+        ssd=PAPER.ssd.replace(train_precision=args.precision),
     )
     record = ladder(args.runs, settings, args.rungs.split(","), args.workers, args.online_root)
     args.out.parent.mkdir(parents=True, exist_ok=True)

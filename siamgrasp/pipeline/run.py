@@ -4,7 +4,7 @@ Per scene n (Algorithm 1, lines 3-21):
   collect scene n with SSD checkpoint C[n-2]     (lines 4-19; random poses while none exists)
   proposed: update the SN, rescore every trial   (lines 14 and 20)
   C[n-1] = train-ssd(C[n-2], trials up to n-1)   (line 2: training runs beside the trials)
-  evaluate C[n-1] every `eval_every` scenes      (Section IV-D)
+  evaluate C[n-1] every `eval_every` scenes      (Section IV-D; while C[n] trains)
 
 Scene n uses the checkpoint trained on scenes before n-1, so training on scene n-1 can run
 in another process while scene n is collected ("pipelined"); "sequential" computes the same
@@ -84,17 +84,23 @@ def run(
         ).version
     )
     scenes = tqdm(range(config.n_env), desc=f"run ({config.method})", unit="scene")
+    due = None  # the newest checkpoint, when its evaluation is due
     with _Trainer(config.schedule == "pipelined") as trainer:
         for n in scenes:
             pending = trainer.submit(_ssd_job(store, config, state, seed)) if n else None
+            # The evaluation of C[n-2] runs while C[n-1] trains: it only reads C[n-2], so
+            # the versions and the order of the events are those of a run that waits.
+            _evaluate_due(store, config, state, due, seed, log)
             _collect_scene(store, config, state, seed, n, log)
-            if pending is not None:
-                _finish_training(store, config, state, pending.result(), seed, log)
+            due = _finish_training(store, config, state, pending, log) if pending else None
             scenes.set_postfix(progress(state, config))
             if on_scene is not None:
                 on_scene(state)
-        _finish_training(store, config, state, _ssd_job(store, config, state, seed)(), seed, log)
-    scenes.close()  # _finish_training has written the metrics of the last checkpoint
+        pending = trainer.submit(_ssd_job(store, config, state, seed))
+        _evaluate_due(store, config, state, due, seed, log)
+        due = _finish_training(store, config, state, pending, log)
+        _evaluate_due(store, config, state, due, seed, log)
+    scenes.close()  # the metrics of the last checkpoint are written
     log(f"run: {config.n_env} scenes done; final SSD {state.checkpoints[-1].ref}")
     return state
 
@@ -199,40 +205,61 @@ class _SSDJob:
 
 
 def _finish_training(
-    store: RunStore, config: RunConfig, state: RunState, trained: StageResult, seed: int, log
-) -> None:
-    checkpoint = state.timed(trained)
+    store: RunStore, config: RunConfig, state: RunState, pending: Future, log
+) -> VersionInfo | None:
+    """Record the trained checkpoint; returns it when an evaluation of it is due."""
+    checkpoint = state.timed(pending.result())
     state.checkpoints.append(checkpoint)
     m = len(state.checkpoints) - 1
-    iterations = (m + 1) * config.train_ssd.iterations
     state.events.append(
         {
             "event": TRAIN_EVENT,
             "model": "ssd",
-            "iteration": iterations,
+            "iteration": (m + 1) * config.train_ssd.iterations,
             "ssd": checkpoint.ref,
             "trials": state.trials.ref,
             # The loss of the scene's last iteration, as train-ssd saved it (Rerun's loss view).
             "loss": checkpoint_extra(checkpoint.path)["loss_last"],
         }
     )
+    _write_metrics(store, state)
     if (m + 1) % config.eval_every == 0 or m + 1 == config.n_env:
-        result, figures = evaluate(
-            store,
-            ssd=checkpoint,
-            seed=seed,
-            config=config.evaluate,
-            world=config.world,
-            policy=config.policy,
-            device=config.device,
-            workers=config.eval_workers,
-            log=log,
-        )
-        state.timed(result)
-        facts = {"method": config.method, "scene": m, "ssd_iterations": iterations}
-        state.events.append(
-            eval_event(checkpoint, result.version, seed, config.world, figures, **facts)
-        )
+        return checkpoint
+    return None
+
+
+def _evaluate_due(
+    store: RunStore,
+    config: RunConfig,
+    state: RunState,
+    checkpoint: VersionInfo | None,
+    seed: int,
+    log,
+) -> None:
+    """Section IV-D's evaluation of `checkpoint` (nothing when None), into the metrics."""
+    if checkpoint is None:
+        return
+    result, figures = evaluate(
+        store,
+        ssd=checkpoint,
+        seed=seed,
+        config=config.evaluate,
+        world=config.world,
+        policy=config.policy,
+        device=config.device,
+        workers=config.eval_workers,
+        log=log,
+    )
+    state.timed(result)
+    m = state.checkpoints.index(checkpoint)
+    facts = {
+        "method": config.method,
+        "scene": m,
+        "ssd_iterations": (m + 1) * config.train_ssd.iterations,
+    }
+    state.events.append(
+        eval_event(checkpoint, result.version, seed, config.world, figures, **facts)
+    )
     _write_metrics(store, state)
 
 

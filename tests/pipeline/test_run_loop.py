@@ -52,7 +52,7 @@ def test_run_chains_versions_by_provenance(finished: Path) -> None:
 
 
 def test_run_metrics_have_both_conditions(finished: Path) -> None:
-    events = [json.loads(line) for line in (finished / "metrics.jsonl").read_text().splitlines()]
+    events = _events(finished)
     evals = [e for e in events if e["event"] == "eval"]
     assert [e["ssd_iterations"] for e in evals] == [3, 6, 9]
     for event in evals:
@@ -70,10 +70,11 @@ def test_pipelined_schedule_gives_the_same_versions(finished: Path, tmp_path: Pa
     capsys.readouterr()
     assert main([*RUN, "--root", str(tmp_path), "--schedule", "pipelined"]) == 0
     assert final_hashes(tmp_path) == final_hashes(finished)
+    # Each evaluation runs beside the next training there, yet the metrics read the same.
+    assert _events(tmp_path) == _events(finished)
     # stdout holds the result alone: the final evaluation, as metrics.jsonl logged it.
     result = json.loads(capsys.readouterr().out)
-    events = [json.loads(line) for line in (finished / "metrics.jsonl").read_text().splitlines()]
-    last_eval = [e for e in events if e["event"] == "eval"][-1]
+    last_eval = [e for e in _events(finished) if e["event"] == "eval"][-1]
     assert result["eval"] == RunStore(tmp_path).latest("eval").ref
     assert (result["cond1"], result["cond2"]) == (last_eval["cond1"], last_eval["cond2"])
 
@@ -119,3 +120,7 @@ def test_stage_provenance_keeps_the_layout_of_runs_made_before(finished: Path) -
     collected = next(v for v in store.versions("trials") if v.stage == "collect")
     assert collected.config["world"]["object"] == "cylinder"
     assert collected.config["n_obj"] == 2  # the tiny preset's collect.n_obj
+
+
+def _events(root: Path) -> list[dict]:
+    return [json.loads(line) for line in (root / "metrics.jsonl").read_text().splitlines()]
