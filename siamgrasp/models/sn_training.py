@@ -23,6 +23,7 @@ import torch
 from siamgrasp.errors import DatasetError, TrainingDiverged
 from siamgrasp.models.contrastive import contrastive_loss
 from siamgrasp.models.grasp_score import DEFAULT_SCORING, ScoreConfig, grasp_scores
+from siamgrasp.models.optim import adam
 from siamgrasp.models.siamese import SiameseConfig, SiameseNet, augment, to_input
 from siamgrasp.models.teaching import TeachingSignal
 
@@ -135,7 +136,7 @@ def _fit(
     seed: int,
 ) -> list[dict[str, float]]:
     """The optimisation loop shared by both phases: Adam on Eq. 3-5."""
-    optimiser = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    optimiser = adam(net.parameters(), lr=cfg.lr)
     # Batches and augmentation are drawn on the CPU from one generator, then moved: the same
     # draws on every device.
     generator = torch.Generator().manual_seed(seed)

@@ -13,6 +13,7 @@ import numpy as np
 import torch
 
 from siamgrasp.errors import ConfigError, DatasetError, TrainingDiverged
+from siamgrasp.models.optim import adam
 from siamgrasp.models.ssd.augment import augment
 from siamgrasp.models.ssd.config import SSDConfig
 from siamgrasp.models.ssd.geometry import pixels_to_normalised, resize_matrix, transform_boxes
@@ -58,7 +59,7 @@ class SSDTrainer:
         self.model = model
         self.cfg = cfg
         self.rng = np.random.default_rng(seed)
-        self.optimizer = torch.optim.Adam(
+        self.optimizer = adam(
             model.parameters(), lr=cfg.train.lr, weight_decay=cfg.train.weight_decay
         )
         if optimizer_state is not None:
