@@ -25,6 +25,9 @@ from siamgrasp.models.ssd.heads import (
 # Input normalisation (ImageNet statistics, as SSD300's VGG16 expects).
 _MEAN = (0.485, 0.456, 0.406)
 _STD = (0.229, 0.224, 0.225)
+# NHWC convs: oneDNN runs them faster, with the same float sums here (the weights after
+# training are bit-identical to NCHW's; README, "Where a paper-size run's time goes").
+_LAYOUT = torch.channels_last
 
 
 class SSDOutput(NamedTuple):
@@ -53,13 +56,16 @@ class GraspSSD(nn.Module):
         self.register_buffer("anchors", default_boxes(cfg), persistent=False)
         self.register_buffer("mean", torch.tensor(_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(_STD).view(1, 3, 1, 1), persistent=False)
+        self.to(memory_format=_LAYOUT)
 
     def forward(self, images: torch.Tensor) -> SSDOutput:
         """images: (N, 3, S, S) float in [0, 1], S = cfg.arch.input_size -> SSDOutput."""
         side = self.cfg.arch.input_size
         if images.shape[1:] != (3, side, side):
             raise ValueError(f"expected images (N, 3, {side}, {side}), got {tuple(images.shape)}")
-        features = self.backbone((images - self.mean) / self.std)
+        features = self.backbone(
+            ((images - self.mean) / self.std).contiguous(memory_format=_LAYOUT)
+        )
         sizes = tuple(f.shape[-1] for f in features)
         if sizes != self.cfg.arch.feature_map_sizes:  # anchors were laid out for these sizes
             raise AssertionError(
@@ -79,6 +85,8 @@ def init_weights(model: nn.Module, seed: int) -> None:
     Convs: Kaiming-normal (fan-out, ReLU) with zero bias; batch norm: weight 1, bias 0;
     the L2Norm scale keeps its constructor value (SSD's 20).
     """
+    # A random fill runs in memory order: draw in NCHW, the order of every recorded checkpoint.
+    model.to(memory_format=torch.contiguous_format)
     generator = torch.Generator().manual_seed(seed)
     for module in model.modules():  # modules() order is fixed by construction
         if isinstance(module, nn.Conv2d):
@@ -95,6 +103,7 @@ def init_weights(model: nn.Module, seed: int) -> None:
     for head in (model.loc_head, model.conf_head, model.theta_head, model.s_head):
         for conv in head.convs:
             nn.init.normal_(conv.weight, std=0.01, generator=generator)
+    model.to(memory_format=_LAYOUT)
 
 
 def build_ssd(cfg: SSDConfig, seed: int) -> GraspSSD:
