@@ -37,6 +37,7 @@ from siamgrasp.datasets import RunStore, read_trial_table
 from siamgrasp.models.contrastive import contrastive_loss
 from siamgrasp.models.siamese import SiameseNet
 from siamgrasp.models.ssd import build_ssd
+from siamgrasp.models.ssd.config import PRECISIONS
 from siamgrasp.models.ssd.training import GraspSample, SSDTrainer, prepare_samples
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
 from siamgrasp.pipeline.run import run
@@ -89,10 +90,13 @@ def peak_memory_mb() -> dict:
     return {"main_process_mb": round(own, 1), "largest_child_mb": round(children, 1)}
 
 
-def ssd_step_s(config, steps: int = 30) -> float:
-    """Median seconds of one bare SSD training step on one fixed batch (no data pipeline)."""
+def ssd_step_s(config, steps: int = 30, precision: str | None = None) -> float:
+    """Median seconds of one bare SSD training step on one fixed batch (no data pipeline),
+    in the config's training precision or the one named."""
     torch.set_num_threads(STAGE_THREADS)
     cfg = detector_config(config.ssd, config.method)
+    if precision is not None:
+        cfg = cfg.replace(train_precision=precision)
     model = build_ssd(cfg, seed=0)
     rng = np.random.default_rng(0)
     side = config.world.image_size
@@ -113,6 +117,12 @@ def ssd_step_s(config, steps: int = 30) -> float:
         trainer.step(batch)
         times.append(time.perf_counter() - started)
     return float(np.median(times[5:]))
+
+
+def ssd_step_by_precision(config) -> dict:
+    """The bare SSD step in each training precision, side by side (fp32 is the baseline)."""
+    ms = {p: round(1000 * ssd_step_s(config, precision=p), 1) for p in PRECISIONS}
+    return ms | {"bf16_speedup": round(ms["fp32"] / ms["bf16"], 3)}
 
 
 def sn_step(config, steps: int = 50) -> dict:
@@ -198,6 +208,7 @@ def paper_measured(seed: int, root: Path, floor_step_s: float) -> dict:
         **figures,
         "measured": True,
         "ssd_step_s": round(floor_step_s, 4),
+        "train_precision": PAPER.ssd.train.train_precision,
         "ssd_floor_s": round(floor, 1),
         "ratio": round(figures["wall_s"] / floor, 3),
     }
@@ -230,6 +241,7 @@ def main() -> None:
         }
         results["sn_step"] = sn_step(PAPER)
         results["evaluate_100_trials"] = evaluation_workers(Path(tmp) / "s", args.seed)
+        results["ssd_step_ms"] = ssd_step_by_precision(PAPER)
         if args.paper:
             floor_step = ssd_step_s(PAPER)
             results["paper"] = paper_measured(args.seed, Path(tmp) / "paper", floor_step)
