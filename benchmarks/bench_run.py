@@ -37,7 +37,6 @@ from siamgrasp.datasets import RunStore, read_trial_table
 from siamgrasp.models.contrastive import contrastive_loss
 from siamgrasp.models.siamese import SiameseNet
 from siamgrasp.models.ssd import build_ssd
-from siamgrasp.models.ssd.config import PRECISIONS
 from siamgrasp.models.ssd.training import GraspSample, SSDTrainer, prepare_samples
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
 from siamgrasp.pipeline.run import run
@@ -121,7 +120,7 @@ def ssd_step_s(config, steps: int = 30, precision: str | None = None) -> float:
 
 def ssd_step_by_precision(config) -> dict:
     """The bare SSD step in each training precision, side by side (fp32 is the baseline)."""
-    ms = {p: round(1000 * ssd_step_s(config, precision=p), 1) for p in PRECISIONS}
+    ms = {p: round(1000 * ssd_step_s(config, precision=p), 1) for p in ("fp32", "bf16")}
     return ms | {"bf16_speedup": round(ms["fp32"] / ms["bf16"], 3)}
 
 

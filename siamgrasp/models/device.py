@@ -7,7 +7,9 @@ later version's hash differ between devices; the stages record a non-CPU device 
 provenance so that the two are never mixed up.
 """
 
+import functools
 import os
+from pathlib import Path
 from typing import Literal, get_args
 
 import torch
@@ -43,3 +45,23 @@ def _deterministic_cuda() -> None:
     os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
     torch.use_deterministic_algorithms(True, warn_only=True)
     torch.backends.cudnn.benchmark = False
+
+
+def resolve_precision(name: str, device: str) -> str:
+    """ "fp32" or "bf16" for a training precision name; "auto" is bf16 where `device` has bf16
+    units (autocast there is faster; elsewhere it is emulated and slower), fp32 otherwise."""
+    if name != "auto":
+        return name
+    if device == "cuda":
+        return "bf16" if torch.cuda.is_bf16_supported() else "fp32"
+    return "bf16" if _cpu_has_bf16_units() else "fp32"
+
+
+@functools.cache
+def _cpu_has_bf16_units() -> bool:
+    # x86 AMX or AVX512-BF16, as Linux reports them; other systems keep fp32.
+    try:
+        flags = Path("/proc/cpuinfo").read_text().split()
+    except OSError:
+        return False
+    return "amx_bf16" in flags or "avx512_bf16" in flags

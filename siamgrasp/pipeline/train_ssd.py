@@ -19,7 +19,7 @@ from siamgrasp.datasets import RunStore, VersionInfo, read_top_images, read_tria
 from siamgrasp.datasets.features import BOX, LABEL, N_OBJECTS, SCORE, SUCCESS
 from siamgrasp.datasets.records import LABEL_UNSCORED
 from siamgrasp.errors import DatasetError
-from siamgrasp.models.device import device_facts
+from siamgrasp.models.device import device_facts, resolve_precision
 from siamgrasp.models.ssd import GraspSample, GraspSSD, SSDConfig, SSDTrainer, build_ssd
 from siamgrasp.models.ssd.checkpoint import load_optimizer_state, load_ssd_with_extra, save_ssd
 from siamgrasp.pipeline.collect import TRIALS
@@ -123,6 +123,9 @@ def train_ssd(
     TrainingDiverged (a non-finite loss); either way no version is published.
     """
     check_method("train-ssd", method, ssd)
+    # The precision this device trains in, in the key and the checkpoint: "auto" would name
+    # other weights on another machine.
+    ssd = ssd.replace(train_precision=resolve_precision(ssd.train.train_precision, device))
     trials = trials or require_latest(store, TRIALS, "collect")
     inputs = [v for v in (trials, previous) if v is not None]
     cfg = detector_config(ssd, method)

@@ -13,6 +13,7 @@ from siamgrasp.cli import main
 from siamgrasp.datasets import RunStore, read_top_images, read_trial_table
 from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD
 from siamgrasp.errors import TrainingDiverged
+from siamgrasp.models.device import resolve_precision
 from siamgrasp.models.ssd import SSDConfig
 from siamgrasp.pipeline.proposer import ssd_proposer
 from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
@@ -227,3 +228,25 @@ def test_a_diverging_loss_is_a_one_line_error_and_no_version(trained: Path, tmp_
     assert version_refs(root) == before
     staging = root / ".staging"
     assert not staging.exists() or not any(staging.iterdir())  # nothing half-built left over
+
+
+def test_auto_precision_is_recorded_as_the_one_this_machine_trained_in(
+    trained: Path, tmp_path: Path
+) -> None:
+    resolved = resolve_precision("auto", "cpu")
+    ssd = RunStore(trained).resolve("ssd@1", kind="checkpoint")  # trained with the default
+    assert SSDConfig().train.train_precision == "auto"
+    assert ssd.config["ssd"]["train"]["train_precision"] == resolved
+    saved = json.loads((ssd.path / "checkpoint.json").read_text())["config"]["ssd"]
+    assert saved["train_precision"] == resolved
+    # Naming the resolved precision is the same run; naming the other one is not.
+    other = {"fp32": "bf16", "bf16": "fp32"}[resolved]
+    for precision, same in ((resolved, True), (other, False)):
+        assert (
+            cli(*TRAIN, "--root", trained, "--seed", "5", "--ssd.train.train_precision", precision)
+            == 0
+        )
+        latest = RunStore(trained).latest("ssd", kind="checkpoint")
+        assert (latest.ref == "ssd@v1") is same
+        if not same:
+            assert latest.content_hash != ssd.content_hash

@@ -22,7 +22,7 @@ from typing import Any, Literal, get_args
 from siamgrasp.config_checks import in_range, non_negative, one_of, positive, require
 
 Backbone = Literal["small", "vgg16"]
-Precision = Literal["fp32", "bf16"]
+Precision = Literal["auto", "fp32", "bf16"]
 NmsKind = Literal["envelope", "rotated"]
 RankKey = Literal["s", "conf"]
 BACKBONES, PRECISIONS = get_args(Backbone), get_args(Precision)
@@ -198,9 +198,11 @@ class SSDPostprocessConfig:
 class SSDTrainingConfig:
     """The optimiser, the batch, the arithmetic and the augmentation of SSD training."""
 
-    # "fp32", or "bf16" autocast of the network's forward pass (weights, loss and Adam stay
-    # fp32; faster where the CPU has AMX/AVX512-BF16; other weights).
-    train_precision: Precision = "fp32"
+    # "bf16": autocast of the network's forward pass (weights, loss and Adam stay fp32), ~1.8x
+    # faster where the device has bf16 units and as accurate on the ladder (README); "fp32";
+    # "auto": bf16 where the device has those units, else fp32 (models/device.py), resolved
+    # before training and recorded so, since the two give other weights.
+    train_precision: Precision = "auto"
     lr: float = 1e-3  # Adam learning rate (Section IV-C names Adam; the rate is not given)
     weight_decay: float = 0.0  # Adam L2 weight decay
     batch_size: int = 16  # images per training iteration

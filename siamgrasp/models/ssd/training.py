@@ -13,6 +13,7 @@ import numpy as np
 import torch
 
 from siamgrasp.errors import ConfigError, DatasetError, TrainingDiverged
+from siamgrasp.models.device import resolve_precision
 from siamgrasp.models.optim import adam
 from siamgrasp.models.ssd.augment import augment
 from siamgrasp.models.ssd.config import SSDConfig
@@ -65,6 +66,8 @@ class SSDTrainer:
         if optimizer_state is not None:
             self._load_optimizer_state(optimizer_state)
         self.iteration = 0  # iterations run so far, over all calls
+        device = model.anchors.device.type
+        self.bf16 = resolve_precision(cfg.train.train_precision, device) == "bf16"
 
     def _load_optimizer_state(self, state: dict[int, dict[str, torch.Tensor]]) -> None:
         params = [p for group in self.optimizer.param_groups for p in group["params"]]
@@ -94,8 +97,7 @@ class SSDTrainer:
         device = self.model.anchors.device
         targets = SSDTargets(*(t.to(device) for t in targets))
         self.model.train()
-        bf16 = self.cfg.train.train_precision == "bf16"
-        with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
+        with torch.autocast(device.type, dtype=torch.bfloat16, enabled=self.bf16):
             output = self.model(images.to(device))
         output = SSDOutput(*(t.float() for t in output))  # the loss in fp32
         total, figures = ssd_loss(output, targets, self.model.anchors, self.cfg)
