@@ -325,9 +325,7 @@ def main() -> None:
     parser.add_argument("--optimum", default="center")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--online-root", type=Path, default=None)
-    parser.add_argument(
-        "--precision", choices=PRECISIONS, default=PAPER.ssd.train.train_precision
-    )
+    parser.add_argument("--precision", choices=PRECISIONS, default=PAPER.ssd.train.train_precision)
     args = parser.parse_args()
     settings = LadderSettings(
         scenes=args.scenes,
