@@ -29,6 +29,7 @@ OBJECT_KINDS = get_args(ObjectKind)
 Design = Literal["center", "left", "right", "default"]
 DEFAULT_DESIGN = "center"
 KIND_SEPARATOR = ","  # between the kinds of a mixed scene in `WorldConfig.object`
+SIZE_SEPARATOR = ","  # between the scale factors of `WorldConfig.sizes`
 
 
 @dataclass(frozen=True)
@@ -168,11 +169,16 @@ class WorldConfig:
     toward the unmarked end) and "right" (5 cm toward the red-capped end); the other kinds have
     one design, "default". "center" is accepted for every kind and means its default design;
     a mixed scene takes only "center" (each object is measured against its own kind's).
+    `sizes` is a comma list of distinct scale factors (e.g. "0.7,1,1.3"): each object draws
+    one at reset and is its kind at that size, designs included (objects.py's `scaled`); every
+    size of every kind must fit the open gripper and camera 1's view.
     """
 
     # object kind, or a comma list of kinds on the table together (e.g. ladle,rice_paddle)
     object: str = "cylinder"
     optimum: Design = DEFAULT_DESIGN  # designed optimum grasp of that kind (see above)
+    # scale factors of the objects' sizes, a comma list (e.g. 0.7,1,1.3): each object draws one
+    sizes: str = "1"
     image_size: int = 300  # side of camera 1 and camera 2 images (px), as in the paper
     gripper: GripperConfig = field(default_factory=GripperConfig)  # the parallel-jaw gripper
     scene: SceneConfig = field(default_factory=SceneConfig)  # table, workspace, cameras
@@ -202,6 +208,11 @@ class WorldConfig:
             f"{owner}.image_size must be an int in [32, 1024], got {self.image_size!r}",
         )
         require(
+            _scale_list(self.sizes) is not None,
+            f"{owner}.sizes must be a comma list of distinct scale factors > 0 (e.g. 0.7,1,1.3), "
+            f"got {self.sizes!r}",
+        )
+        require(
             isinstance(self.max_objects, int) and 1 <= self.max_objects <= 8,
             f"{owner}.max_objects must be an int in [1, 8], got {self.max_objects!r}",
         )
@@ -215,6 +226,17 @@ class WorldConfig:
                 isinstance(value, cls),
                 f"{owner}.{name} must be a {cls.__name__}, got {type(value).__name__}",
             )
+        self._require_graspable_sizes(owner)
+
+    def _require_graspable_sizes(self, owner: str) -> None:
+        """Every kind at every size must be one the gripper can pick and camera 1 see whole."""
+        from siamgrasp.sim.objects import sized  # objects.py imports this module
+        from siamgrasp.sim.sampling import size_problem  # and so does sampling.py
+
+        for kind in self.kinds:
+            for scale in self.scales:
+                problem = size_problem(sized(kind, scale), self)
+                require(problem is None, f"{owner}.sizes: the {kind} at {scale:g} {problem}")
 
     @property
     def kinds(self) -> tuple[str, ...]:
@@ -222,9 +244,16 @@ class WorldConfig:
         return tuple(self.object.split(KIND_SEPARATOR))
 
     @property
+    def scales(self) -> tuple[float, ...]:
+        """The scale factors `sizes` lists, in the listed order ((1.0,): every object as built)."""
+        scales = _scale_list(self.sizes)
+        assert scales is not None  # __post_init__ refused anything else
+        return scales
+
+    @property
     def n_slots(self) -> int:
-        """Object slots of the cell: `max_objects` per kind, in blocks in the `kinds` order."""
-        return len(self.kinds) * self.max_objects
+        """Object slots of the cell: `max_objects` per kind and size (see `kind_of_slot`)."""
+        return len(self.kinds) * len(self.scales) * self.max_objects
 
     def require_room(self, owner: str, name: str, n_objects: int) -> None:
         """Refuse a scene size the cell has no slots for (`owner.name` says whose it is)."""
@@ -234,11 +263,36 @@ class WorldConfig:
         )
 
 
-def kind_of_slot(world: WorldConfig, object_index: int) -> str | None:
-    """The kind of object slot `object_index` (a trial's `sim.object_index`): slots come in
-    blocks of `max_objects` per kind, in the `kinds` order. None for -1 (no object)."""
+def _scale_list(sizes: object) -> tuple[float, ...] | None:
+    """The scale factors of a `sizes` text; None unless they are distinct finite numbers > 0."""
+    if not isinstance(sizes, str):
+        return None
+    try:
+        scales = tuple(float(text) for text in sizes.split(SIZE_SEPARATOR))
+    except ValueError:
+        return None
+    finite = all(0.0 < scale < float("inf") for scale in scales)  # NaN fails too
+    return scales if finite and len(set(scales)) == len(scales) else None
+
+
+def _block_of_slot(world: WorldConfig, object_index: int) -> int | None:
+    """Slots come in blocks of `max_objects`, one block per kind and size: kind by kind in the
+    `kinds` order, each kind's sizes in the `scales` order (one size: a block per kind)."""
     if object_index < 0:
         return None
     if object_index >= world.n_slots:
         raise ValueError(f"object index {object_index} outside the {world.n_slots} slots")
-    return world.kinds[object_index // world.max_objects]
+    return object_index // world.max_objects
+
+
+def kind_of_slot(world: WorldConfig, object_index: int) -> str | None:
+    """The kind of object slot `object_index` (a trial's `sim.object_index`; see
+    `_block_of_slot` for the layout). None for -1 (no object)."""
+    block = _block_of_slot(world, object_index)
+    return None if block is None else world.kinds[block // len(world.scales)]
+
+
+def size_of_slot(world: WorldConfig, object_index: int) -> float | None:
+    """The scale factor of object slot `object_index`'s size. None for -1 (no object)."""
+    block = _block_of_slot(world, object_index)
+    return None if block is None else world.scales[block % len(world.scales)]

@@ -1,14 +1,20 @@
 """The object kinds and their designed optimum grasps: five built from MuJoCo primitives,
-and scanned YCB objects built from their convex hulls (ycb.py).
+and scanned YCB objects built from their convex hulls (ycb.py); any kind at another size
+(`scaled`, `WorldConfig.sizes`).
 
 Object frame: origin on the table plane (the object rests with its bottom at local z = 0),
 x along the object's length, z up. A design is a point on the object (object frame, m) and
 the yaw of the grasp's closing axis in the object frame (rad; symmetric modulo pi).
 """
 
+import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+import numpy as np
+
+from siamgrasp.errors import ConfigError
+from siamgrasp.sim.config import WorldConfig, kind_of_slot, size_of_slot
 from siamgrasp.sim.ycb import SCANS, Scan, object_hulls
 
 # Colours (RGBA). The table colour lives here too so the scissors' loop holes can match it.
@@ -62,6 +68,18 @@ class GraspDesign:
     y: float  # object frame (m)
     axis_yaw: float  # closing-axis yaw in the object frame (rad)
 
+    @property
+    def closes_across(self) -> bool:
+        """Whether the pads close across the object (along its y) rather than along its x.
+
+        Designs close across x or along x; any other axis would need rotated rectangles.
+        """
+        if abs(math.cos(self.axis_yaw)) < 1e-9:
+            return True
+        if abs(math.sin(self.axis_yaw)) < 1e-9:
+            return False
+        raise ConfigError("a design's closing axis must be along or across its object")
+
 
 @dataclass(frozen=True)
 class ObjectKind:
@@ -70,6 +88,7 @@ class ObjectKind:
     footprint: tuple[Rect, ...]  # union of rectangles covering the object seen from above
     designs: dict[str, GraspDesign]
     default_design: str
+    scale: float = 1.0  # its size against the kind as built here (`scaled`)
 
     def design_name(self, name: str) -> str:
         """The key of the design `name` names: "center" means the kind's default design."""
@@ -78,6 +97,65 @@ class ObjectKind:
     def design(self, name: str) -> GraspDesign:
         """The named design; "center" means the kind's default design."""
         return self.designs[self.design_name(name)]
+
+    def grip_width(self, name: str, pad_width: float) -> float:
+        """The object's extent along design `name`'s closing axis under pads `pad_width` wide
+        centred on its point (m): what the open pads must clear, and the gap they close to.
+        From the colliding parts seen from above (the footprint's rectangles bound hulls too
+        loosely)."""
+        d = self.design(name)
+        # The band the pads cover along the object, and which coordinates run along it
+        # (first) and along the closing axis (second).
+        at, axes = (d.x, [0, 1]) if d.closes_across else (d.y, [1, 0])
+        band = (at - pad_width / 2, at + pad_width / 2)
+        spans = [_band_span(_outline_xy(p)[:, axes], *band) for p in self.parts if p.collides]
+        spans = [span for span in spans if span is not None]
+        if not spans:
+            return 0.0
+        return max(high for _, high in spans) - min(low for low, _ in spans)
+
+
+def _outline_xy(part: Part) -> np.ndarray:
+    """Points (N, 2) whose convex hull is the part seen from above (object frame, m)."""
+    x, y = part.pos[0], part.pos[1]
+    if part.kind == "box":
+        hx, hy = part.size[0], part.size[1]
+        return np.array([(x + sx * hx, y + sy * hy) for sx in (-1, 1) for sy in (-1, 1)])
+    if part.kind == "cylinder_x":
+        r, x0, x1 = part.size
+        return np.array([(x + end, y + sy * r) for end in (x0, x1) for sy in (-1, 1)])
+    if part.kind == "disc":
+        # A 64-gon: its chords fall short of the circle's by 0.1 % at most.
+        angles = np.linspace(0.0, 2 * math.pi, 64, endpoint=False)
+        return np.stack([x + part.size[0] * np.cos(angles), y + part.size[0] * np.sin(angles)], 1)
+    if part.kind == "hull":
+        return np.array(part.vertices)[:, :2] + np.array([x, y])
+    raise ValueError(f"unknown part kind {part.kind!r}")
+
+
+def _band_span(points: np.ndarray, low: float, high: float) -> tuple[float, float] | None:
+    """The span of the second coordinate over the convex hull of `points` (N, 2) where its
+    first lies in [low, high]; None if the band misses it. That piece of the hull is the hull
+    of the points inside the band and of where the band's two edges cross it."""
+    inside = points[(points[:, 0] >= low) & (points[:, 0] <= high), 1].tolist()
+    edges = [span for span in (_section(points, low), _section(points, high)) if span]
+    values = inside + [v for span in edges for v in span]
+    return (min(values), max(values)) if values else None
+
+
+def _section(points: np.ndarray, at: float) -> tuple[float, float] | None:
+    """The span of the second coordinate where the line "first coordinate = at" crosses the
+    convex hull of `points` (N, 2); None if it misses. The hull's boundary is made of
+    segments between points, so the span's ends lie on some pair's segment."""
+    u, v = points[:, 0], points[:, 1]
+    low, high = u[:, None] <= at, u[None, :] >= at
+    i, j = np.nonzero(low & high)
+    if not len(i):
+        return None
+    du = u[j] - u[i]
+    t = np.divide(at - u[i], du, out=np.zeros_like(du), where=du > 0)
+    crossings = v[i] + t * (v[j] - v[i])
+    return float(crossings.min()), float(crossings.max())
 
 
 _ACROSS = math.pi / 2  # closing axis across an object that lies along x
@@ -232,6 +310,51 @@ KINDS: dict[str, ObjectKind] = {
         _ycb_banana(),
     )
 }
+
+
+def scaled(kind: ObjectKind, scale: float) -> ObjectKind:
+    """`kind` at `scale` times its size: every length of its parts, footprint and designs,
+    about the object frame's origin (the centre stays the centre; a design 5 cm toward one end
+    lies 5 cm x scale toward it). One scale for all three axes, so that a disc stays a disc and
+    each kind keeps its proportions; densities stay, and MuJoCo's mass follows from them.
+    Scale 1 is the kind itself (the same object: a default world builds nothing new)."""
+    if scale == 1.0:
+        return kind
+    return replace(
+        kind,
+        parts=tuple(_scaled_part(part, scale) for part in kind.parts),
+        footprint=tuple(
+            Rect(*(scale * v for v in (r.cx, r.cy, r.hx, r.hy))) for r in kind.footprint
+        ),
+        designs={
+            name: GraspDesign(scale * d.x, scale * d.y, d.axis_yaw)
+            for name, d in kind.designs.items()
+        },
+        scale=kind.scale * scale,
+    )
+
+
+def _scaled_part(part: Part, scale: float) -> Part:
+    # Every entry of a part's size is a length, whichever its kind (see Part).
+    return replace(
+        part,
+        size=tuple(scale * v for v in part.size),
+        pos=(scale * part.pos[0], scale * part.pos[1], scale * part.pos[2]),
+        vertices=tuple((scale * x, scale * y, scale * z) for x, y, z in part.vertices),
+    )
+
+
+@functools.cache
+def sized(kind: str, scale: float) -> ObjectKind:
+    """Kind `kind` at `scale`, built once: the slots of one size share it."""
+    return scaled(KINDS[kind], scale)
+
+
+def object_of_slot(world: WorldConfig, object_index: int) -> ObjectKind | None:
+    """The object in slot `object_index` (a trial's `sim.object_index`): its slot's kind at its
+    slot's size; its designs are what that object is measured against. None for -1."""
+    kind = kind_of_slot(world, object_index)
+    return None if kind is None else sized(kind, size_of_slot(world, object_index))
 
 
 def design_names(kind: str) -> tuple[str, ...]:

@@ -3,7 +3,7 @@
 Every object is a union of rectangles (its kind's footprint) plus the clearance its fingers
 need at its optimum grasp; an object's footprint may not come within `spacing` of another
 object's footprint or clearance, and everything stays inside camera 1's view. The objects of
-a mixed scene each keep their own kind's outline.
+a mixed scene each keep their own kind's outline, and each object its own size's.
 """
 
 import math
@@ -80,19 +80,36 @@ def _conflict(shape_a: _Shape, a: Placement, shape_b: _Shape, b: Placement) -> b
 
 
 def clearance_rect(kind: ObjectKind, design_name: str, config: WorldConfig) -> Rect:
-    """The object-frame area the open fingers sweep at the design's grasp (axis-aligned).
-
-    Designs close across x or along x; any other axis would need a rotated rectangle.
-    """
+    """The object-frame area the open fingers sweep at the design's grasp (axis-aligned)."""
     d = kind.design(design_name)
     g = config.gripper
     along = g.opening / 2 + g.finger_thickness
     across = g.finger_width / 2
-    if abs(math.cos(d.axis_yaw)) < 1e-9:
+    if d.closes_across:
         return Rect(d.x, d.y, across, along)
-    if abs(math.sin(d.axis_yaw)) < 1e-9:
-        return Rect(d.x, d.y, along, across)
-    raise ConfigError(f"design axis of {kind.name} must be along or across the object")
+    return Rect(d.x, d.y, along, across)
+
+
+def size_problem(kind: ObjectKind, config: WorldConfig) -> str | None:
+    """Why this cell cannot pick `kind` at its size (the end of a sentence), or None.
+
+    The open pads must clear it at its grasp and, closed on it, stand wider apart than
+    `success_width` (a success is judged by that gap); and it must lie whole in camera 1's
+    view, with its finger clearance, at any yaw about the table's centre.
+    """
+    design_name = kind.design_name(config.optimum)
+    g = config.gripper
+    width = kind.grip_width(design_name, g.finger_width)
+    if width >= g.opening:
+        return f"is {width:.4g} m wide at its grasp: the gripper opens {g.opening:.4g} m"
+    if width <= g.success_width:
+        return f"is {width:.4g} m wide at its grasp: success needs a gap > {g.success_width:.4g} m"
+    outline = _local_corners((*kind.footprint, clearance_rect(kind, design_name, config)), 0.0)
+    reach = float(np.linalg.norm(outline, axis=2).max())
+    limit = config.scene.view_extent / 2 - config.scene.view_margin
+    if reach > limit:
+        return f"reaches {reach:.4g} m from its centre: camera 1 sees {limit:.4g} m around it"
+    return None
 
 
 def _fits(
@@ -110,12 +127,12 @@ def sample_placements(
     """A placement for each of `objects` ((kind, design name) pairs), drawn from `rng`
     (centres uniform in the workspace, yaw uniform)."""
     shapes = {
-        (kind.name, design): _shape(
+        (kind.name, kind.scale, design): _shape(
             kind, clearance_rect(kind, design, config), config.scene.spacing
         )
         for kind, design in objects
     }
-    outlines = [shapes[kind.name, design] for kind, design in objects]
+    outlines = [shapes[kind.name, kind.scale, design] for kind, design in objects]
     half = config.scene.workspace_half
     for _scene in range(_TRIES_PER_SCENE):
         placed: list[tuple[_Shape, Placement]] = []

@@ -1,7 +1,8 @@
-"""The MJCF of the picking cell: table, `max_objects` object slots per kind, gripper, two cameras.
+"""The MJCF of the picking cell: table, `max_objects` object slots per kind and size, gripper,
+two cameras.
 
-Names used by the world: bodies `obj{i}` (free joints `obj{i}_free`; slot i is of kind
-`kind_of_slot(config, i)`: blocks of `max_objects` slots per kind), the hand joints
+Names used by the world: bodies `obj{i}` (free joints `obj{i}_free`; slot i holds
+`object_of_slot(config, i)`: blocks of `max_objects` slots per kind and size), the hand joints
 `hand_x`, `hand_y`, `hand_z` (fingertip height), `hand_yaw`, finger joints `finger_l` and
 `finger_r` (each the distance of its pad from the hand axis), the tendon `grip` (their sum:
 the pad gap), actuators `act_x`, `act_y`, `act_z`, `act_yaw`, `act_grip`, cameras `top`
@@ -9,8 +10,8 @@ and `side` (camera 2 rides on the hand, looking along the closing axis at the pa
 is how a fixed camera sees an object the arm always presents in the same pose).
 """
 
-from siamgrasp.sim.config import WorldConfig, kind_of_slot
-from siamgrasp.sim.objects import KINDS, TABLE_RGBA, ObjectKind, Part
+from siamgrasp.sim.config import WorldConfig
+from siamgrasp.sim.objects import TABLE_RGBA, ObjectKind, Part, object_of_slot
 
 # Contact bits: the table and objects collide with everything; the gripper's parts collide
 # with the table and objects but not with each other.
@@ -28,13 +29,15 @@ def _fmt(values: tuple[float, ...] | list[float]) -> str:
 
 
 def _mesh_name(prefix: str, index: int) -> str:
-    """The mesh asset of a kind's part `index` (a "hull"), shared by the kind's object slots;
-    `prefix` tells the kinds of a mixed scene apart ("" with one kind: its names as ever)."""
+    """The mesh asset of an object's part `index` (a "hull"), shared by the slots of its kind
+    and size; `prefix` tells the kinds and sizes apart ("" with one of each: names as ever)."""
     return f"{prefix}hull{index}"
 
 
 def _mesh_prefix(config: WorldConfig, kind: ObjectKind) -> str:
-    return "" if len(config.kinds) == 1 else f"{kind.name}_"
+    name = "" if len(config.kinds) == 1 else f"{kind.name}_"
+    size = "" if len(config.scales) == 1 else f"size{config.scales.index(kind.scale)}_"
+    return name + size
 
 
 def _meshes_xml(kind: ObjectKind, prefix: str) -> str:
@@ -78,9 +81,11 @@ def _object_xml(kind: ObjectKind, index: int, prefix: str) -> str:
     </body>"""
 
 
-def _slot_xml(config: WorldConfig, index: int) -> str:
-    kind = KINDS[kind_of_slot(config, index)]
-    return _object_xml(kind, index, _mesh_prefix(config, kind))
+def _slot_objects(config: WorldConfig) -> list[ObjectKind]:
+    """The object of every slot, in slot order."""
+    objects = [object_of_slot(config, i) for i in range(config.n_slots)]
+    assert None not in objects
+    return objects  # type: ignore[return-value]
 
 
 def _gripper_xml(config: WorldConfig) -> str:
@@ -155,13 +160,17 @@ def _actuators_xml(config: WorldConfig) -> str:
 
 def build_scene_xml(config: WorldConfig) -> str:
     """The complete MJCF document of the cell for `config`, with `max_objects` object slots
-    of each of its kinds (one kind: exactly the cell of that kind alone)."""
+    of each of its kinds at each of its sizes (one of each: exactly the cell of that kind alone)."""
     s = config.scene
     p = config.physics
     n = config.image_size
-    kinds = [KINDS[name] for name in config.kinds]
-    objects = "".join(_slot_xml(config, i) for i in range(config.n_slots))
-    meshes = "".join(_meshes_xml(kind, _mesh_prefix(config, kind)) for kind in kinds)
+    slots = _slot_objects(config)
+    objects = "".join(
+        _object_xml(kind, i, _mesh_prefix(config, kind)) for i, kind in enumerate(slots)
+    )
+    # One set of meshes per kind and size, in slot order (dict keys keep their first order).
+    blocks = list({(kind.name, kind.scale): kind for kind in slots}.values())
+    meshes = "".join(_meshes_xml(kind, _mesh_prefix(config, kind)) for kind in blocks)
     top_z = s.top_camera_height
     return f"""<mujoco model="siamgrasp_cell">
   <compiler angle="radian" autolimits="true"/>

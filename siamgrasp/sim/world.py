@@ -10,7 +10,9 @@ counter-clockwise from +x; grasps are symmetric modulo pi.
 
 A mixed scene (`WorldConfig.object` = "ladle,rice_paddle") has `max_objects` slots of each
 kind; at reset each object draws its kind, and everything measured of an object (its optimum,
-offsets, condition (1)) is against its own kind's design.
+offsets, condition (1)) is against its own kind's design. Sizes (`WorldConfig.sizes`) are
+further blocks of slots, one per kind and size: each object draws its size too, and is
+measured against its kind's design at that size.
 """
 
 import dataclasses
@@ -23,8 +25,8 @@ from siamgrasp.errors import ConfigError, PhysicsFault
 from siamgrasp.robot.camera import TopCamera, wrap_half_turn
 from siamgrasp.robot.conditions import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.robot.interface import GraspOutcome, GraspPose, Observation
-from siamgrasp.sim.config import WorldConfig, kind_of_slot
-from siamgrasp.sim.objects import KINDS, GraspDesign
+from siamgrasp.sim.config import WorldConfig, kind_of_slot, size_of_slot
+from siamgrasp.sim.objects import GraspDesign, ObjectKind, object_of_slot
 from siamgrasp.sim.sampling import Placement, sample_placements
 from siamgrasp.sim.scene_xml import build_scene_xml
 
@@ -33,6 +35,7 @@ _REST_DROP = 0.0005  # objects start this far above the table (m)
 _SETTLE_DRIFT = 0.02  # a placement that moves farther while settling is redrawn (m)
 _LIFTED_FRACTION = 0.5  # an object higher than this fraction of the lift counts as held
 _KIND_STREAM = 0x6B696E64  # with the reset seed, seeds a mixed scene's draw of kinds ("kind")
+_SIZE_STREAM = 0x73697A65  # with the reset seed, seeds the draw of sizes ("size")
 
 
 def _yaw_quat(yaw: float) -> np.ndarray:
@@ -42,6 +45,15 @@ def _yaw_quat(yaw: float) -> np.ndarray:
 def _parked(i: int) -> tuple[float, float, float]:
     """Where unused object slot i waits (m): far below the table, out of every view."""
     return (3.0 + i, 0.0, -50.0)
+
+
+def _draw(seed: int, stream: int, values: tuple, n: int) -> list:
+    """`n` of `values` drawn uniformly from the generator of (seed, stream); with one value,
+    that value n times and nothing drawn."""
+    if len(values) == 1:
+        return [values[0]] * n
+    draws = np.random.default_rng([seed, stream]).integers(len(values), size=n)
+    return [values[k] for k in draws.tolist()]
 
 
 def _smoothstep(k: int, n: int) -> float:
@@ -54,11 +66,11 @@ class PickingWorld:
 
     def __init__(self, config: WorldConfig) -> None:
         self.config = config
-        # Each kind's design name and design (one kind: the one `optimum` names).
-        self._design_names = {k: KINDS[k].design_name(config.optimum) for k in config.kinds}
-        self._designs: dict[str, GraspDesign] = {
-            k: KINDS[k].design(name) for k, name in self._design_names.items()
-        }
+        # Each slot's object: its kind at its size, designs included.
+        self._objects: list[ObjectKind] = [
+            object_of_slot(config, i)  # type: ignore[misc]
+            for i in range(config.n_slots)
+        ]
         self.model = mujoco.MjModel.from_xml_string(build_scene_xml(config))
         self.data = mujoco.MjData(self.model)
         self._renderer = mujoco.Renderer(self.model, config.image_size, config.image_size)
@@ -114,14 +126,18 @@ class PickingWorld:
 
     @property
     def design(self) -> GraspDesign:
-        """The designed optimum grasp in the object's own frame (a single-kind scene's)."""
-        if len(self._designs) > 1:
-            raise ConfigError("a mixed scene has a design per kind: use design_of(object_index)")
-        return next(iter(self._designs.values()))
+        """The designed optimum grasp in the object's own frame (a cell of one kind and size)."""
+        if len(self.config.kinds) * len(self.config.scales) > 1:
+            raise ConfigError(
+                "a cell of several kinds or sizes has a design per object: use "
+                "design_of(object_index)"
+            )
+        return self.design_of(0)
 
     def design_of(self, object_index: int) -> GraspDesign:
-        """The designed optimum grasp of object slot `object_index`'s kind (its own frame)."""
-        return self._designs[kind_of_slot(self.config, object_index)]
+        """The designed optimum grasp of the object in slot `object_index` (its kind at its
+        size, in its own frame)."""
+        return self._objects[object_index].design(self.config.optimum)
 
     @property
     def n_objects_left(self) -> int:
@@ -146,7 +162,8 @@ class PickingWorld:
         rng = np.random.default_rng(seed)
         self._steps = 0
         slots = self._draw_slots(seed, n_objects)
-        objects = [(KINDS[k], self._design_names[k]) for k in map(self._kind_of, slots)]
+        optimum = self.config.optimum
+        objects = [(self._objects[i], self._objects[i].design_name(optimum)) for i in slots]
         for _attempt in range(self.config.physics.settle_retries + 1):
             placements = sample_placements(rng, objects, self.config)
             self._load(slots, placements)
@@ -244,22 +261,22 @@ class PickingWorld:
         )
 
     # ----------------------------------------------------------------- scene set-up
-    def _kind_of(self, i: int) -> str:
-        kind = kind_of_slot(self.config, i)
-        assert kind is not None
-        return kind
-
     def _draw_slots(self, seed: int, n_objects: int) -> list[int]:
-        """The slots of a new scene's objects, in placement order. One kind: slots 0..n-1.
-        A mix: each object's kind drawn uniformly from a generator of its own, seeded from the
-        reset seed (the placements' generator draws as with one kind), then the next free slot
-        of that kind."""
-        kinds = self.config.kinds
-        if len(kinds) == 1:
+        """The slots of a new scene's objects, in placement order. One kind and size: slots
+        0..n-1. Otherwise each object's kind and its size are drawn uniformly, each from a
+        generator of its own seeded from the reset seed (the placements' generator draws as
+        with one kind and size; one kind draws no kinds, one size no sizes), then the next
+        free slot of that kind and size."""
+        kinds, scales = self.config.kinds, self.config.scales
+        if len(kinds) == 1 and len(scales) == 1:
             return list(range(n_objects))
-        draws = np.random.default_rng([seed, _KIND_STREAM]).integers(len(kinds), size=n_objects)
-        free = {k: [i for i in range(self.config.n_slots) if self._kind_of(i) == k] for k in kinds}
-        return [free[kinds[k]].pop(0) for k in draws.tolist()]
+        drawn_kinds = _draw(seed, _KIND_STREAM, kinds, n_objects)
+        drawn_scales = _draw(seed, _SIZE_STREAM, scales, n_objects)
+        free: dict[tuple, list[int]] = {}
+        for i in range(self.config.n_slots):
+            block = (kind_of_slot(self.config, i), size_of_slot(self.config, i))
+            free.setdefault(block, []).append(i)
+        return [free[block].pop(0) for block in zip(drawn_kinds, drawn_scales, strict=True)]
 
     def _load(self, slots: list[int], placements: list[Placement]) -> None:
         """Full state reset, then the objects of `slots` at their placements, every other slot
