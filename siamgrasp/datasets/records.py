@@ -30,7 +30,8 @@ class SimTruth:
     position_error_cm: float  # distance of the grasp point from the nearest optimum (cm)
     angle_error_deg: float  # grasp-axis error from that optimum, modulo 180 deg, in [0, 90]
     strict: bool  # condition (1): success within 5 deg and 1.0 cm of the optimum
-    # slot of the object grasped (or nearest when missed; its kind: kind_of_slot); -1 if none
+    # slot of the object grasped (or nearest when missed; its kind: kind_of_slot, its size:
+    # size_of_slot); -1 if none
     object_index: int
     optimum_pose: tuple[float, float, float]  # (x, y, theta) of that object's optimum, table frame
     # Condition (1) as held after the lift: where the pads hold the object (their closing line

@@ -4,9 +4,9 @@ Scenes of 1 to 5 objects, `trials_per_setup` trials each, every trial a fresh sc
 the SSD's top candidate by s (among its detected boxes; its most confident box when it detects
 none) is tried once. Success under condition (1) (within 5 deg and 1.0 cm of the designed
 optimum) and (2) (any successful pick), per setup and overall (and, for a mixed scene, per
-kind of the object each trial was measured against). The evaluation trials are
-published as an `eval` dataset version (one episode per setup) whose provenance carries the
-figures, and appended to the run's metrics.
+kind of the object each trial was measured against; for several sizes, per size). The
+evaluation trials are published as an `eval` dataset version (one episode per setup) whose
+provenance carries the figures, and appended to the run's metrics.
 
 Evaluation scenes are seeded from ("eval", n_objects, i); training scenes from ("scene", i):
 different derivations of the seed, so evaluation never replays a training scene.
@@ -47,10 +47,10 @@ from siamgrasp.pipeline.threads import pin_process_threads
 from siamgrasp.robot import GraspingRobot, RobotFactory
 from siamgrasp.robot.conditions import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.sim import PickingWorld, WorldConfig
-from siamgrasp.sim.config import kind_of_slot
+from siamgrasp.sim.config import kind_of_slot, size_of_slot
 
 MAX_REDRAWS = 3  # scenes drawn again when a trial's physics faults
-NO_KIND = "none"  # per_kind: trials measured against no object (sim.object_index -1)
+NO_KIND = "none"  # per_kind, per_size: trials measured against no object (sim.object_index -1)
 
 
 @dataclass(frozen=True)
@@ -213,7 +213,9 @@ def figures_of(version: VersionInfo, world: WorldConfig) -> dict:
 
     A mixed scene adds `per_kind`: {kind: {trials, cond1, cond2}}, each trial counted under
     the kind of the object it was measured against (the one it picked, or the nearest when it
-    missed: its `sim.object_index`); trials with no object there (-1) count under "none"."""
+    missed: its `sim.object_index`); trials with no object there (-1) count under "none".
+    Several sizes add `per_size` the same way, keyed by the scale factor as `sizes` writes it
+    (e.g. "0.7")."""
     table = read_trial_table(version.path)
     success = table[SUCCESS].astype(bool)
     strict = success & table[STRICT].astype(bool)
@@ -230,7 +232,17 @@ def figures_of(version: VersionInfo, world: WorldConfig) -> dict:
         kinds = np.array([kind_of_slot(world, int(i)) or NO_KIND for i in table[OBJECT_INDEX]])
         present = [k for k in (*world.kinds, NO_KIND) if (kinds == k).any()]
         figures["per_kind"] = _rates_by(present, present, kinds, strict, success)
+    if len(world.scales) > 1:
+        sizes = np.array([_size_label(world, int(i)) for i in table[OBJECT_INDEX]])
+        labels = [f"{s:g}" for s in world.scales]
+        present = [s for s in (*labels, NO_KIND) if (sizes == s).any()]
+        figures["per_size"] = _rates_by(present, present, sizes, strict, success)
     return figures
+
+
+def _size_label(world: WorldConfig, object_index: int) -> str:
+    scale = size_of_slot(world, object_index)
+    return NO_KIND if scale is None else f"{scale:g}"
 
 
 def _rates_by(names: list[str], values, groups: np.ndarray, strict, success) -> dict:
@@ -274,8 +286,9 @@ def eval_event(
     **run_facts: object,
 ) -> dict:
     """The one schema of an "eval" event in metrics.jsonl: the checkpoint and evaluation
-    versions, the seed and design, the figures, and what a run knows besides (method, scene,
-    ssd_iterations; `viz.eval_events` fills those from provenance when they are missing)."""
+    versions, the seed and design (and the sizes, unless every object is as built), the
+    figures, and what a run knows besides (method, scene, ssd_iterations; `viz.eval_events`
+    fills those from provenance when they are missing)."""
     return {
         "event": EVAL_EVENT,
         "ssd": ssd.ref,
@@ -283,6 +296,7 @@ def eval_event(
         "seed": seed,
         "object": world.object,
         "optimum": world.optimum,
+        **({"sizes": world.sizes} if world.scales != (1.0,) else {}),
         **run_facts,
         **figures,
     }

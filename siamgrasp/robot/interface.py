@@ -44,7 +44,8 @@ class GraspOutcome:
     The rest is ground truth, known only to a simulator (a real robot reports NaN, False and
     -1): `strict` is condition (1), success within 5 deg and 1.0 cm of that object's optimum;
     `object_index` the object picked (or the nearest one when missed; -1 if none), by its
-    slot in the scene (the simulator's slots name their kind: `sim.config.kind_of_slot`);
+    slot in the scene (the simulator's slots name their kind and size: `sim.config.kind_of_slot`,
+    `sim.config.size_of_slot`);
     `optimum` that object's optimum grasp; `tilt_deg`
     how far the held object droops, the cue camera 2 shows.
     """

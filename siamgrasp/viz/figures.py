@@ -80,14 +80,21 @@ class Curve:
 
 
 def object_label(event: dict, default: str = "") -> str:
-    """An eval event's (or a world config's) object and non-centre optimum, else `default`
-    (the run's own): underscores as spaces, and a mixed scene's kinds (`world.object` is their
-    comma list) joined by "and", as Table II names them: "ladle and rice paddle"."""
+    """An eval event's (or a world config's) object, non-centre optimum and sizes other than
+    the objects' own, else `default` (the run's own): underscores as spaces, and a mixed
+    scene's kinds (`world.object` is their comma list) joined by "and", as Table II names
+    them: "ladle and rice paddle", "cylinder (sizes 0.7,1,1.3)"."""
     if "object" not in event:
         return default
-    optimum = event.get("optimum")
+    optimum, sizes = event.get("optimum"), event.get("sizes")
     name = " and ".join(kind.replace("_", " ") for kind in str(event["object"]).split(","))
-    return name + (f" ({optimum} optimum)" if optimum not in (None, "center") else "")
+    name += f" ({optimum} optimum)" if optimum not in (None, "center") else ""
+    return name + (f" (sizes {sizes})" if _resizes(sizes) else "")
+
+
+def _resizes(sizes: object) -> bool:
+    """Whether a `world.sizes` text scales any object (a lone factor 1 leaves all as built)."""
+    return sizes is not None and [float(s) for s in str(sizes).split(",")] != [1.0]
 
 
 def success_curves(
