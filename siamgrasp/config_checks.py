@@ -9,6 +9,10 @@ from typing import Any
 
 from siamgrasp.errors import ConfigError
 
+# Field metadata of a setting added after runs were recorded: at its default it is left out
+# of provenance (pipeline.stage.config_dict), so the keys of those runs still match.
+OMIT_IF_DEFAULT = {"omit_if_default": True}
+
 
 def require(condition: bool, message: str) -> None:
     if not condition:

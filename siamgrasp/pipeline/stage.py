@@ -28,9 +28,22 @@ class StageResult:
 
 def config_dict(config: Any) -> dict[str, Any]:
     """A JSON-ready view of a (nested) config dataclass, for provenance records."""
-    if dataclasses.is_dataclass(config) and not isinstance(config, type):
-        return json.loads(json.dumps(dataclasses.asdict(config), default=str))
-    return json.loads(json.dumps(config, default=str))
+    return json.loads(json.dumps(_recorded(config), default=str))
+
+
+def _recorded(value: Any) -> Any:
+    """asdict, leaving out the OMIT_IF_DEFAULT fields that hold their default."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {
+            f.name: _recorded(getattr(value, f.name))
+            for f in dataclasses.fields(value)
+            if not (f.metadata.get("omit_if_default") and getattr(value, f.name) == f.default)
+        }
+    if isinstance(value, list | tuple):
+        return [_recorded(item) for item in value]
+    if isinstance(value, dict):
+        return {key: _recorded(item) for key, item in value.items()}
+    return value
 
 
 def settings_of[T](cls: type[T], options: T) -> T:

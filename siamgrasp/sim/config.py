@@ -8,7 +8,7 @@ Lengths are metres, forces newtons, angles radians, durations physics steps.
 from dataclasses import dataclass, field
 from typing import Literal, get_args
 
-from siamgrasp.config_checks import in_range, one_of, positive, require
+from siamgrasp.config_checks import OMIT_IF_DEFAULT, in_range, one_of, positive, require
 
 # The kinds an object can be; `WorldConfig.object` names one, or a comma list of several
 # placed together (a mixed scene).
@@ -178,7 +178,7 @@ class WorldConfig:
     object: str = "cylinder"
     optimum: Design = DEFAULT_DESIGN  # designed optimum grasp of that kind (see above)
     # scale factors of the objects' sizes, a comma list (e.g. 0.7,1,1.3): each object draws one
-    sizes: str = "1"
+    sizes: str = field(default="1", metadata=OMIT_IF_DEFAULT)
     image_size: int = 300  # side of camera 1 and camera 2 images (px), as in the paper
     gripper: GripperConfig = field(default_factory=GripperConfig)  # the parallel-jaw gripper
     scene: SceneConfig = field(default_factory=SceneConfig)  # table, workspace, cameras

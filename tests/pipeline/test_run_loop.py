@@ -15,6 +15,8 @@ from rrd_reading import entity_rows
 
 from siamgrasp.cli import main
 from siamgrasp.datasets import RunStore
+from siamgrasp.pipeline.stage import config_dict
+from siamgrasp.sim import WorldConfig
 
 RUN = ["run", "--preset", "tiny", "--seed", "5"]
 
@@ -119,6 +121,9 @@ def test_stage_provenance_keeps_the_layout_of_runs_made_before(finished: Path) -
         assert set(stage_version.config) == keys, name
     collected = next(v for v in store.versions("trials") if v.stage == "collect")
     assert collected.config["world"]["object"] == "cylinder"
+    # A setting added later is recorded only when it is set (the old keys stay the keys).
+    assert "sizes" not in collected.config["world"]
+    assert config_dict(WorldConfig(sizes="0.8,1"))["sizes"] == "0.8,1"
     assert collected.config["n_obj"] == 2  # the tiny preset's collect.n_obj
 
 
