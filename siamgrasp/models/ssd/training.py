@@ -75,6 +75,12 @@ class SSDTrainer:
             state[i]["exp_avg"].shape != p.shape for i, p in enumerate(params)
         ):
             raise DatasetError("SSD optimizer state does not fit the model's parameters")
+        # Each moment in its parameter's memory layout (a checkpoint stores them contiguous):
+        # the multi-tensor update is then one vectorised pass, not a strided loop per element.
+        state = {
+            i: {k: _in_layout_of(v, params[i]) for k, v in moments.items()}
+            for i, moments in state.items()
+        }
         groups = self.optimizer.state_dict()["param_groups"]
         self.optimizer.load_state_dict({"state": state, "param_groups": groups})
 
@@ -131,6 +137,13 @@ class SSDTrainer:
             n_objects=torch.tensor([s.n_objects for s in chosen], dtype=torch.int64),
         )
         return images_to_tensor(images, side), targets
+
+
+def _in_layout_of(value: torch.Tensor, param: torch.Tensor) -> torch.Tensor:
+    """`value` with `param`'s strides when it has its shape (the same numbers either way)."""
+    if value.shape != param.shape:
+        return value  # Adam's step count
+    return torch.empty_like(param, dtype=value.dtype).copy_(value)
 
 
 def train_ssd(
