@@ -35,6 +35,7 @@ from siamgrasp import __version__
 from siamgrasp.artifacts import SSD
 from siamgrasp.datasets import RunStore, read_trial_table
 from siamgrasp.models.contrastive import contrastive_loss
+from siamgrasp.models.device import resolve_precision
 from siamgrasp.models.siamese import SiameseNet
 from siamgrasp.models.ssd import build_ssd
 from siamgrasp.models.ssd.training import GraspSample, SSDTrainer, prepare_samples
@@ -207,7 +208,7 @@ def paper_measured(seed: int, root: Path, floor_step_s: float) -> dict:
         **figures,
         "measured": True,
         "ssd_step_s": round(floor_step_s, 4),
-        "train_precision": PAPER.ssd.train.train_precision,
+        "train_precision": resolve_precision(PAPER.ssd.train.train_precision, "cpu"),
         "ssd_floor_s": round(floor, 1),
         "ratio": round(figures["wall_s"] / floor, 3),
     }

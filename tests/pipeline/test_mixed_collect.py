@@ -66,18 +66,23 @@ def collect_scenes(store, world, config, episodes, make_robot=PickingWorld):
     )
 
 
-@pytest.fixture(scope="module")
-def mixed_run(tmp_path_factory: pytest.TempPathFactory):
+def watched_collect(store, world, config, episodes, watched=WatchedWorld):
+    """`collect_scenes` on one `watched` cell: (the trials version, that cell)."""
     worlds: list[WatchedWorld] = []
 
-    def make_robot(config: WorldConfig) -> WatchedWorld:
-        worlds.append(WatchedWorld(config))
+    def make_robot(world_config: WorldConfig) -> WatchedWorld:
+        worlds.append(watched(world_config))
         return worlds[-1]
 
+    result = collect_scenes(store, world, config, episodes, make_robot)
+    (cell,) = worlds
+    return result.version, cell
+
+
+@pytest.fixture(scope="module")
+def mixed_run(tmp_path_factory: pytest.TempPathFactory):
     store = RunStore(tmp_path_factory.mktemp("mix"))
-    result = collect_scenes(store, MIX, CollectConfig(n_obj=4, max_attempts=10), 2, make_robot)
-    (world,) = worlds
-    return result.version, world
+    return watched_collect(store, MIX, CollectConfig(n_obj=4, max_attempts=10), 2)
 
 
 def _kind_by_mass(world: WatchedWorld, slot: int) -> str:

@@ -6,7 +6,7 @@ import functools
 
 import numpy as np
 import pytest
-from test_mixed_collect import SINGLE_FIGURES, WatchedWorld, collect_scenes
+from test_mixed_collect import SINGLE_FIGURES, WatchedWorld, watched_collect
 
 from siamgrasp.datasets import RunStore, read_trials
 from siamgrasp.pipeline.collect import CollectConfig
@@ -43,16 +43,9 @@ class SizedWorld(WatchedWorld):
 
 @pytest.fixture(scope="module")
 def sized_run(tmp_path_factory: pytest.TempPathFactory):
-    worlds: list[SizedWorld] = []
-
-    def make_robot(config: WorldConfig) -> SizedWorld:
-        worlds.append(SizedWorld(config))
-        return worlds[-1]
-
     store = RunStore(tmp_path_factory.mktemp("sizes"))
-    result = collect_scenes(store, SIZED, CollectConfig(n_obj=3, max_attempts=6), 2, make_robot)
-    (world,) = worlds
-    return result.version, world
+    config = CollectConfig(n_obj=3, max_attempts=6)
+    return watched_collect(store, SIZED, config, 2, SizedWorld)
 
 
 def _size_by_mass(world: WatchedWorld, slot: int) -> float:
