@@ -4,6 +4,7 @@ Each raises `ConfigError` with a one-line message naming the field, so a broken 
 reported the same way everywhere.
 """
 
+import dataclasses
 from collections.abc import Iterable
 from typing import Any
 
@@ -12,6 +13,22 @@ from siamgrasp.errors import ConfigError
 # Field metadata of a setting added after runs were recorded: at its default it is left out
 # of provenance (pipeline.stage.config_dict), so the keys of those runs still match.
 OMIT_IF_DEFAULT = {"omit_if_default": True}
+
+
+def as_recorded(value: Any) -> Any:
+    """A config as provenance and checkpoints record it: `dataclasses.asdict`, leaving out
+    the OMIT_IF_DEFAULT fields that hold their default."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {
+            f.name: as_recorded(getattr(value, f.name))
+            for f in dataclasses.fields(value)
+            if not (f.metadata.get("omit_if_default") and getattr(value, f.name) == f.default)
+        }
+    if isinstance(value, list | tuple):
+        return type(value)(as_recorded(item) for item in value)
+    if isinstance(value, dict):
+        return {key: as_recorded(item) for key, item in value.items()}
+    return value
 
 
 def require(condition: bool, message: str) -> None:

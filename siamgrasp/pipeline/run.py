@@ -72,7 +72,9 @@ def run(
     `on_scene(state)` is called after every scene (e.g. to refresh a live Rerun viewer).
     """
     pin_process_threads()
-    config = dataclasses.replace(config, device=resolve_device(config.device))
+    config = dataclasses.replace(
+        config, device=resolve_device(config.device), ssd=_with_run_horizon(config)
+    )
     store = RunStore(root)
     state = RunState(
         presamples=presample(
@@ -103,6 +105,14 @@ def run(
     scenes.close()  # the metrics of the last checkpoint are written
     log(f"run: {config.n_env} scenes done; final SSD {state.checkpoints[-1].ref}")
     return state
+
+
+def _with_run_horizon(config: RunConfig):
+    """The detector whose cosine learning rate reaches 0 at the run's last iteration."""
+    train = config.ssd.train
+    if train.lr_schedule != "cosine" or train.lr_horizon is not None:
+        return config.ssd
+    return config.ssd.replace(lr_horizon=config.n_env * config.train_ssd.iterations)
 
 
 def progress(state: RunState, config: RunConfig) -> dict[str, object]:

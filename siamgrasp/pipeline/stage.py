@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from siamgrasp.config_checks import as_recorded
 from siamgrasp.datasets import RunStore, VersionInfo
 from siamgrasp.datasets.store import provenance_key, provenance_record
 
@@ -28,22 +29,7 @@ class StageResult:
 
 def config_dict(config: Any) -> dict[str, Any]:
     """A JSON-ready view of a (nested) config dataclass, for provenance records."""
-    return json.loads(json.dumps(_recorded(config), default=str))
-
-
-def _recorded(value: Any) -> Any:
-    """asdict, leaving out the OMIT_IF_DEFAULT fields that hold their default."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {
-            f.name: _recorded(getattr(value, f.name))
-            for f in dataclasses.fields(value)
-            if not (f.metadata.get("omit_if_default") and getattr(value, f.name) == f.default)
-        }
-    if isinstance(value, list | tuple):
-        return [_recorded(item) for item in value]
-    if isinstance(value, dict):
-        return {key: _recorded(item) for key, item in value.items()}
-    return value
+    return json.loads(json.dumps(as_recorded(config), default=str))
 
 
 def settings_of[T](cls: type[T], options: T) -> T:

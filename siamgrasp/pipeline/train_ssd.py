@@ -135,7 +135,9 @@ def train_ssd(
         with torch_threads(config.torch_threads):
             model, done = _starting_model(previous, cfg, seed, device)
             state = load_optimizer_state(previous.path) if previous is not None else None
-            trainer = SSDTrainer(model, cfg, derive_seed(seed, "ssd-train", done), state)
+            trainer = SSDTrainer(
+                model, cfg, derive_seed(seed, "ssd-train", done), state, iterations_done=done
+            )
             history = trainer.train(samples, config.iterations)
         total = done + config.iterations
         log(

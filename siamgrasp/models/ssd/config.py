@@ -19,13 +19,23 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal, get_args
 
-from siamgrasp.config_checks import in_range, non_negative, one_of, positive, require
+from siamgrasp.config_checks import (
+    OMIT_IF_DEFAULT,
+    as_recorded,
+    in_range,
+    non_negative,
+    one_of,
+    positive,
+    require,
+)
 
 Backbone = Literal["small", "vgg16"]
 Precision = Literal["auto", "fp32", "bf16"]
+LrSchedule = Literal["constant", "cosine"]
 NmsKind = Literal["envelope", "rotated"]
 RankKey = Literal["s", "conf"]
 BACKBONES, PRECISIONS = get_args(Backbone), get_args(Precision)
+LR_SCHEDULES = get_args(LrSchedule)
 NMS_KINDS, RANK_KEYS = get_args(NmsKind), get_args(RankKey)
 # Per-backbone defaults of the fields left None. Small: maps of 16, 8, 4, 2 cells at 128 px,
 # smallest boxes 0.1 * 128 = 13 px (a grasp box at 300 px is ~20-60 px). vgg16: SSD300's own
@@ -204,6 +214,13 @@ class SSDTrainingConfig:
     # before training and recorded so, since the two give other weights.
     train_precision: Precision = "auto"
     lr: float = 1e-3  # Adam learning rate (Section IV-C names Adam; the rate is not given)
+    # Adam's rate over the detector's iterations: "cosine" falls by a half cosine from lr to 0
+    # at `lr_horizon`; "constant" keeps lr. The paper is silent; at a constant rate the last
+    # checkpoint's angle is still SGD noise (README, "The ablation ladder").
+    lr_schedule: LrSchedule = field(default="constant", metadata=OMIT_IF_DEFAULT)
+    # The iteration (counted from the detector's first) where "cosine" reaches 0: a run sets
+    # its total, n_env x iterations; None: the end of the training call.
+    lr_horizon: int | None = field(default=None, metadata=OMIT_IF_DEFAULT)
     weight_decay: float = 0.0  # Adam L2 weight decay
     batch_size: int = 16  # images per training iteration
     augment: AugmentConfig = field(default_factory=AugmentConfig)  # training augmentation
@@ -212,6 +229,12 @@ class SSDTrainingConfig:
         owner = "SSDTrainingConfig"
         one_of(owner, "train_precision", self.train_precision, PRECISIONS)
         positive(owner, "lr", self.lr)
+        one_of(owner, "lr_schedule", self.lr_schedule, LR_SCHEDULES)
+        if self.lr_horizon is not None:
+            require(
+                isinstance(self.lr_horizon, int) and self.lr_horizon >= 1,
+                f"{owner}.lr_horizon must be an int >= 1 or None, got {self.lr_horizon!r}",
+            )
         non_negative(owner, "weight_decay", self.weight_decay)
         require(
             isinstance(self.batch_size, int) and self.batch_size >= 1,
@@ -261,7 +284,7 @@ class SSDConfig:
         inverts it."""
         flat: dict[str, Any] = {}
         for name in _PARTS:
-            flat.update(dataclasses.asdict(getattr(self, name)))
+            flat.update(as_recorded(getattr(self, name)))
         return flat
 
     @classmethod

@@ -6,6 +6,7 @@ online learning (Algorithm 1: train, collect a scene, train on the grown set, ..
 the same run; `train_ssd` is the one-call form.
 """
 
+import math
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -51,10 +52,12 @@ class SSDTrainer:
         cfg: SSDConfig,
         seed: int,
         optimizer_state: dict[int, dict[str, torch.Tensor]] | None = None,
+        iterations_done: int = 0,
     ) -> None:
         """`optimizer_state`: Adam's per-parameter state of an earlier run on these weights
         (`checkpoint.load_optimizer_state`), continued instead of a fresh Adam; the learning
-        rate and decay are cfg's."""
+        rate and decay are cfg's. `iterations_done`: the iterations these weights were
+        trained for before (where the learning-rate schedule continues from)."""
         if not cfg.same_architecture(model.cfg):
             raise ConfigError("SSDTrainer: cfg describes another architecture than the model's")
         self.model = model
@@ -66,6 +69,8 @@ class SSDTrainer:
         if optimizer_state is not None:
             self._load_optimizer_state(optimizer_state)
         self.iteration = 0  # iterations run so far, over all calls
+        self.iterations_done = iterations_done
+        self.lr_horizon = cfg.train.lr_horizon  # None: set by each `train` call
         device = model.anchors.device.type
         self.bf16 = resolve_precision(cfg.train.train_precision, device) == "bf16"
 
@@ -91,6 +96,8 @@ class SSDTrainer:
         applied), DatasetError for an empty or malformed sample list.
         """
         prepared = prepare_samples(samples, self.cfg.arch.input_size)
+        if self.cfg.train.lr_horizon is None:  # the schedule ends with this call
+            self.lr_horizon = self.iterations_done + self.iteration + iterations
         history = []
         for _ in range(iterations):
             figures = self.step(self.draw_batch(prepared))
@@ -114,10 +121,20 @@ class SSDTrainer:
             )
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
+        for group in self.optimizer.param_groups:
+            group["lr"] = self.learning_rate(self.iterations_done + self.iteration)
         self.optimizer.step()
         self.iteration += 1
         figures["iteration"] = float(self.iteration)
         return figures
+
+    def learning_rate(self, iteration: int) -> float:
+        """Adam's rate at the detector's `iteration` (0 = its first step) under cfg's schedule."""
+        train = self.cfg.train
+        if train.lr_schedule == "constant" or self.lr_horizon is None:
+            return train.lr
+        progress = min(iteration, self.lr_horizon) / self.lr_horizon
+        return train.lr * 0.5 * (1.0 + math.cos(math.pi * progress))
 
     def draw_batch(self, prepared: list["_Prepared"]) -> tuple[torch.Tensor, SSDTargets]:
         """A batch of cfg.train.batch_size samples (a shuffled pass, repeated if too few)."""
