@@ -73,7 +73,7 @@ def run(
     """
     pin_process_threads()
     config = dataclasses.replace(
-        config, device=resolve_device(config.device), ssd=_with_run_horizon(config)
+        config, device=resolve_device(config.device), ssd=detector_of_run(config)
     )
     store = RunStore(root)
     state = RunState(
@@ -107,7 +107,7 @@ def run(
     return state
 
 
-def _with_run_horizon(config: RunConfig):
+def detector_of_run(config: RunConfig):
     """The detector whose cosine learning rate reaches 0 at the run's last iteration."""
     train = config.ssd.train
     if train.lr_schedule != "cosine" or train.lr_horizon is not None:

@@ -178,3 +178,63 @@ def test_bf16_training_is_deterministic_and_learns() -> None:
     assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
     assert all(w.dtype == torch.float32 for w in weights[0].values() if w.is_floating_point())
     assert history[-1]["loss"] < history[0]["loss"]
+
+
+def test_cosine_learning_rate_continues_across_checkpoints(tmp_path) -> None:
+    """The schedule runs on the detector's iterations: trained 2 + 2 through a checkpoint, it
+    ends with the weights of 4 uninterrupted steps; restarted at 0 it does not."""
+    from siamgrasp.models.ssd.checkpoint import load_optimizer_state
+    from siamgrasp.models.ssd.training import prepare_samples
+
+    cfg = TINY.replace(lr_schedule="cosine", lr_horizon=4)
+    prepared = prepare_samples(bar_set(3, 6, size=80), cfg.arch.input_size)
+    whole = SSDTrainer(build_ssd(cfg, seed=2), cfg, seed=4)
+    batches = [whole.draw_batch(prepared) for _ in range(4)]
+    lr = cfg.train.lr
+    expected_rates = [
+        lr,
+        lr * (1 + math.cos(math.pi / 4)) / 2,
+        lr / 2,
+        lr * (1 - math.cos(math.pi / 4)) / 2,
+        0.0,
+        0.0,
+    ]
+    assert [whole.learning_rate(i) for i in range(6)] == pytest.approx(expected_rates)
+    for batch in batches:
+        whole.step(batch)
+
+    first = SSDTrainer(build_ssd(cfg, seed=2), cfg, seed=0)
+    for batch in batches[:2]:
+        first.step(batch)
+    save_ssd(tmp_path / "ckpt", first.model, cfg, optimizer=first.optimizer)
+    resumed = {}
+    for done in (2, 0):  # continued where it stopped / restarted
+        loaded, _ = load_ssd(tmp_path / "ckpt")
+        state = load_optimizer_state(tmp_path / "ckpt")
+        second = SSDTrainer(loaded, cfg, seed=0, optimizer_state=state, iterations_done=done)
+        for batch in batches[2:]:
+            second.step(batch)
+        resumed[done] = loaded.state_dict()
+    expected = whole.model.state_dict()
+    assert all(torch.equal(expected[k], resumed[2][k]) for k in expected)
+    assert not all(torch.equal(expected[k], resumed[0][k]) for k in expected)
+
+
+def test_a_constant_rate_and_a_cosine_one_train_differently() -> None:
+    samples = bar_set(0, 6, size=80)
+    weights = {}
+    for schedule in ("constant", "cosine"):
+        cfg = TINY.replace(lr_schedule=schedule)
+        model = build_ssd(cfg, seed=1)
+        trainer = SSDTrainer(model, cfg, seed=9)
+        trainer.train(samples, 4)
+        # lr_horizon None: the schedule ends with the call
+        assert trainer.learning_rate(4) == (cfg.train.lr if schedule == "constant" else 0.0)
+        weights[schedule] = model.state_dict()
+    assert not all(
+        torch.equal(weights["constant"][k], weights["cosine"][k]) for k in weights["constant"]
+    )
+    with pytest.raises(Exception, match="lr_horizon"):
+        TINY.replace(lr_schedule="cosine", lr_horizon=0)
+    with pytest.raises(Exception, match="lr_schedule"):
+        TINY.replace(lr_schedule="linear")

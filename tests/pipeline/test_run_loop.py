@@ -15,6 +15,8 @@ from rrd_reading import entity_rows
 
 from siamgrasp.cli import main
 from siamgrasp.datasets import RunStore
+from siamgrasp.pipeline.run import detector_of_run
+from siamgrasp.pipeline.run_config import preset
 from siamgrasp.pipeline.stage import config_dict
 from siamgrasp.sim import WorldConfig
 
@@ -129,3 +131,11 @@ def test_stage_provenance_keeps_the_layout_of_runs_made_before(finished: Path) -
 
 def _events(root: Path) -> list[dict]:
     return [json.loads(line) for line in (root / "metrics.jsonl").read_text().splitlines()]
+
+
+def test_a_cosine_run_decays_to_zero_at_its_last_iteration() -> None:
+    config = preset("tiny", ssd=preset("tiny").ssd.replace(lr_schedule="cosine"))
+    assert detector_of_run(config).train.lr_horizon == config.n_env * config.train_ssd.iterations
+    fixed = preset("tiny", ssd=config.ssd.replace(lr_horizon=5))
+    assert detector_of_run(fixed).train.lr_horizon == 5  # a horizon given is kept
+    assert detector_of_run(preset("tiny")) == preset("tiny").ssd  # constant: untouched
