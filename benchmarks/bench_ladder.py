@@ -45,7 +45,7 @@ from siamgrasp.datasets.lock import writer_lock
 from siamgrasp.datasets.records import LABEL_DIFFERENT, LABEL_SAME, LABEL_UNSCORED
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.models.ssd import SSDConfig
-from siamgrasp.models.ssd.config import PRECISIONS
+from siamgrasp.models.ssd.config import LR_SCHEDULES, PRECISIONS
 from siamgrasp.pipeline.collect import CollectConfig, collect
 from siamgrasp.pipeline.compare import FIGURES
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
@@ -326,13 +326,14 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--online-root", type=Path, default=None)
     parser.add_argument("--precision", choices=PRECISIONS, default=PAPER.ssd.train.train_precision)
+    parser.add_argument("--lr-schedule", choices=LR_SCHEDULES, default=PAPER.ssd.train.lr_schedule)
     args = parser.parse_args()
     settings = LadderSettings(
         scenes=args.scenes,
         iterations=args.iterations,
         seed=args.seed,
         world=WorldConfig(optimum=args.optimum),
-        ssd=PAPER.ssd.replace(train_precision=args.precision),
+        ssd=PAPER.ssd.replace(train_precision=args.precision, lr_schedule=args.lr_schedule),
     )
     record = ladder(args.runs, settings, args.rungs.split(","), args.workers, args.online_root)
     args.out.parent.mkdir(parents=True, exist_ok=True)
