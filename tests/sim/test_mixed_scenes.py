@@ -81,13 +81,19 @@ def test_a_mixed_scene_settles_holding_both_kinds(mixed_world, mass_of_kind) -> 
             assert pos[2] < -40.0
 
 
-def test_mixed_scenes_draw_their_kinds_from_the_seed(mixed_world) -> None:
+def slots_drawn_by_seed(world: PickingWorld, seeds: int) -> list[tuple[int, ...]]:
+    """The slots each seed's 3-object scene fills; checks seed 5 draws them again."""
     drawn = []
-    for seed in range(12):
-        mixed_world.reset(seed=seed, n_objects=3)
-        drawn.append(tuple(mixed_world.object_indices_left))
-    mixed_world.reset(seed=5, n_objects=3)
-    assert tuple(mixed_world.object_indices_left) == drawn[5]  # deterministic
+    for seed in range(seeds):
+        world.reset(seed=seed, n_objects=3)
+        drawn.append(tuple(world.object_indices_left))
+    world.reset(seed=5, n_objects=3)
+    assert tuple(world.object_indices_left) == drawn[5]  # deterministic
+    return drawn
+
+
+def test_mixed_scenes_draw_their_kinds_from_the_seed(mixed_world) -> None:
+    drawn = slots_drawn_by_seed(mixed_world, 12)
     kinds = {kind_of_slot(mixed_world.config, i) for slots in drawn for i in slots}
     assert kinds == {"ladle", "rice_paddle"}
     assert len(set(drawn)) > 3  # the draw depends on the seed

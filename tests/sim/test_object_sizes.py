@@ -11,6 +11,7 @@ import sys
 
 import numpy as np
 import pytest
+from test_mixed_scenes import slots_drawn_by_seed
 
 from siamgrasp.cli_config import parse_config
 from siamgrasp.errors import ConfigError
@@ -155,12 +156,7 @@ def test_a_scene_of_several_sizes_measures_each_against_its_own(sized_world, see
 
 
 def test_the_sizes_are_drawn_from_the_seed(sized_world) -> None:
-    drawn = []
-    for seed in range(8):
-        sized_world.reset(seed=seed, n_objects=3)
-        drawn.append(tuple(sized_world.object_indices_left))
-    sized_world.reset(seed=5, n_objects=3)
-    assert tuple(sized_world.object_indices_left) == drawn[5]
+    drawn = slots_drawn_by_seed(sized_world, 8)
     assert len(set(drawn)) > 3
     with pytest.raises(ConfigError, match="design_of"):
         _ = sized_world.design
