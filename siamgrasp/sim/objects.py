@@ -357,6 +357,13 @@ def object_of_slot(world: WorldConfig, object_index: int) -> ObjectKind | None:
     return None if kind is None else sized(kind, size_of_slot(world, object_index))
 
 
+def slot_objects(world: WorldConfig) -> list[ObjectKind]:
+    """The object of every slot of the cell, in slot order."""
+    objects = [object_of_slot(world, i) for i in range(world.n_slots)]
+    assert None not in objects  # only -1 names no slot
+    return objects  # type: ignore[return-value]
+
+
 def design_names(kind: str) -> tuple[str, ...]:
     """The design names of a kind (empty for an unknown kind)."""
     return tuple(KINDS[kind].designs) if kind in KINDS else ()

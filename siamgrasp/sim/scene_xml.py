@@ -2,7 +2,7 @@
 two cameras.
 
 Names used by the world: bodies `obj{i}` (free joints `obj{i}_free`; slot i holds
-`object_of_slot(config, i)`: blocks of `max_objects` slots per kind and size), the hand joints
+`slot_objects(config)[i]`: blocks of `max_objects` slots per kind and size), the hand joints
 `hand_x`, `hand_y`, `hand_z` (fingertip height), `hand_yaw`, finger joints `finger_l` and
 `finger_r` (each the distance of its pad from the hand axis), the tendon `grip` (their sum:
 the pad gap), actuators `act_x`, `act_y`, `act_z`, `act_yaw`, `act_grip`, cameras `top`
@@ -11,7 +11,7 @@ is how a fixed camera sees an object the arm always presents in the same pose).
 """
 
 from siamgrasp.sim.config import WorldConfig
-from siamgrasp.sim.objects import TABLE_RGBA, ObjectKind, Part, object_of_slot
+from siamgrasp.sim.objects import TABLE_RGBA, ObjectKind, Part, slot_objects
 
 # Contact bits: the table and objects collide with everything; the gripper's parts collide
 # with the table and objects but not with each other.
@@ -79,13 +79,6 @@ def _object_xml(kind: ObjectKind, index: int, prefix: str) -> str:
       <joint name="obj{index}_free" type="free" damping="{_ROLLING_DAMPING}"/>
       {geoms}
     </body>"""
-
-
-def _slot_objects(config: WorldConfig) -> list[ObjectKind]:
-    """The object of every slot, in slot order."""
-    objects = [object_of_slot(config, i) for i in range(config.n_slots)]
-    assert None not in objects
-    return objects  # type: ignore[return-value]
 
 
 def _gripper_xml(config: WorldConfig) -> str:
@@ -164,7 +157,7 @@ def build_scene_xml(config: WorldConfig) -> str:
     s = config.scene
     p = config.physics
     n = config.image_size
-    slots = _slot_objects(config)
+    slots = slot_objects(config)
     objects = "".join(
         _object_xml(kind, i, _mesh_prefix(config, kind)) for i, kind in enumerate(slots)
     )

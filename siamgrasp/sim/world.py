@@ -26,7 +26,7 @@ from siamgrasp.robot.camera import TopCamera, wrap_half_turn
 from siamgrasp.robot.conditions import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.robot.interface import GraspOutcome, GraspPose, Observation
 from siamgrasp.sim.config import WorldConfig, kind_of_slot, size_of_slot
-from siamgrasp.sim.objects import GraspDesign, ObjectKind, object_of_slot
+from siamgrasp.sim.objects import GraspDesign, slot_objects
 from siamgrasp.sim.sampling import Placement, sample_placements
 from siamgrasp.sim.scene_xml import build_scene_xml
 
@@ -67,10 +67,7 @@ class PickingWorld:
     def __init__(self, config: WorldConfig) -> None:
         self.config = config
         # Each slot's object: its kind at its size, designs included.
-        self._objects: list[ObjectKind] = [
-            object_of_slot(config, i)  # type: ignore[misc]
-            for i in range(config.n_slots)
-        ]
+        self._objects = slot_objects(config)
         self.model = mujoco.MjModel.from_xml_string(build_scene_xml(config))
         self.data = mujoco.MjData(self.model)
         self._renderer = mujoco.Renderer(self.model, config.image_size, config.image_size)
