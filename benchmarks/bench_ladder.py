@@ -43,9 +43,10 @@ from siamgrasp import __version__
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, with_scores
 from siamgrasp.datasets.lock import writer_lock
 from siamgrasp.datasets.records import LABEL_DIFFERENT, LABEL_SAME, LABEL_UNSCORED
+from siamgrasp.models.device import PRECISIONS
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.models.ssd import SSDConfig
-from siamgrasp.models.ssd.config import LR_SCHEDULES, PRECISIONS
+from siamgrasp.models.ssd.config import LR_SCHEDULES
 from siamgrasp.pipeline.collect import CollectConfig, collect
 from siamgrasp.pipeline.compare import FIGURES
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate

@@ -15,6 +15,7 @@ quick run's last checkpoint with 1 and 2 worker processes (and checks the trials
 """
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -37,6 +38,7 @@ from siamgrasp.datasets import RunStore, read_trial_table
 from siamgrasp.models.contrastive import contrastive_loss
 from siamgrasp.models.device import resolve_precision
 from siamgrasp.models.siamese import SiameseNet
+from siamgrasp.models.sn_training import _fit
 from siamgrasp.models.ssd import build_ssd
 from siamgrasp.models.ssd.training import GraspSample, SSDTrainer, prepare_samples
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
@@ -126,38 +128,44 @@ def ssd_step_by_precision(config) -> dict:
 
 
 def sn_step(config, steps: int = 50) -> dict:
-    """The SN training step (batch_pairs pairs at input_size) against its compute floor."""
+    """The SN training step (batch_pairs pairs at input_size, augmentation included) in fp32
+    and in bf16 side by side, against the fp32 step's compute floor."""
     torch.set_num_threads(STAGE_THREADS)
-    cfg = config.sn
-    net = SiameseNet(cfg, seed=0)
-    optimiser = torch.optim.Adam(net.parameters(), lr=cfg.lr)
-    x = torch.rand(2 * cfg.batch_pairs, 3, cfg.input_size, cfg.input_size)
-    y = torch.from_numpy((np.arange(cfg.batch_pairs) % 2).astype(np.float32))
-
-    def step() -> None:
-        f1, f2 = net(x[: cfg.batch_pairs], x[cfg.batch_pairs :])
-        total, _ = contrastive_loss(f1, f2, y, cfg.margin)
-        optimiser.zero_grad(set_to_none=True)
-        total.backward()
-        optimiser.step()
-
-    with FlopCounterMode(display=False) as counter:
-        step()
-    times = []
-    for _ in range(steps + 5):
-        started = time.perf_counter()
-        step()
-        times.append(time.perf_counter() - started)
-    step_s = float(np.median(times[5:]))
+    out = {p: round(1000 * sn_step_s(config.sn, p, steps), 2) for p in ("fp32", "bf16")}
+    flops = sn_step_flops(config.sn)
     gemm = gemm_flops_per_s()
-    flops = counter.get_total_flops()
     return {
-        "step_ms": round(1000 * step_s, 2),
+        "step_ms": out,
+        "bf16_speedup": round(out["fp32"] / out["bf16"], 3),
+        "resolved_here": resolve_precision(config.sn.train_precision, "cpu"),
         "gflop_per_step": round(flops / 1e9, 3),
         "gemm_gflop_per_s": round(gemm / 1e9, 1),
-        "floor_ms": round(1000 * flops / gemm, 2),
-        "settings": {"batch_pairs": cfg.batch_pairs, "input_size": cfg.input_size},
+        "floor_ms_fp32": round(1000 * flops / gemm, 2),
+        "settings": {"batch_pairs": config.sn.batch_pairs, "input_size": config.sn.input_size},
     }
+
+
+def sn_step_s(cfg, precision: str, steps: int) -> float:
+    """Seconds per step of the SN trainer's own loop (`_fit`) on one fixed set of pairs."""
+    cfg = dataclasses.replace(cfg, train_precision=precision)
+    inputs = torch.rand(2 * cfg.batch_pairs, 3, cfg.input_size, cfg.input_size)
+    pairs = np.arange(cfg.batch_pairs)
+    batch = (pairs, pairs + cfg.batch_pairs, (pairs % 2).astype(np.float32))
+    net = SiameseNet(cfg, seed=0)
+    _fit(net, inputs, lambda _: batch, 5, cfg, seed=0)  # warm-up
+    started = time.perf_counter()
+    _fit(net, inputs, lambda _: batch, steps, cfg, seed=0)
+    return (time.perf_counter() - started) / steps
+
+
+def sn_step_flops(cfg) -> int:
+    net = SiameseNet(cfg, seed=0)
+    x = torch.rand(2 * cfg.batch_pairs, 3, cfg.input_size, cfg.input_size)
+    y = torch.from_numpy((np.arange(cfg.batch_pairs) % 2).astype(np.float32))
+    with FlopCounterMode(display=False) as counter:
+        f1, f2 = net(x[: cfg.batch_pairs], x[cfg.batch_pairs :])
+        contrastive_loss(f1, f2, y, cfg.margin)[0].backward()
+    return counter.get_total_flops()
 
 
 def gemm_flops_per_s(n: int = 512, repeats: int = 20) -> float:

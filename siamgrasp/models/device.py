@@ -20,6 +20,12 @@ from siamgrasp.errors import ConfigError
 Device = Literal["auto", "cpu", "cuda"]
 DEVICES = get_args(Device)
 REFERENCE_DEVICE = "cpu"
+# A network's training arithmetic: "bf16" autocasts the forward pass (weights, loss and Adam
+# stay fp32); "auto" is resolved by `resolve_precision` before training and recorded so.
+Precision = Literal["auto", "fp32", "bf16"]
+PRECISIONS = get_args(Precision)
+# What every record made before a network had a precision field trained in.
+REFERENCE_PRECISION = "fp32"
 
 
 def resolve_device(name: str) -> str:

@@ -2,12 +2,14 @@
 
 Architecture (Table I; all convs kernel 5, stride 1, padding 1):
     input (N, 3, S, S) -> conv 20 -> ReLU -> maxpool 2 -> conv 50 -> ReLU -> maxpool 2
+    (run as conv -> maxpool -> ReLU: max and ReLU commute, so the values and gradients are
+    bit-identical, and the ReLU touches a quarter of the elements)
     -> fc 500 -> ReLU -> fc 10 -> ReLU -> fc 2 -> tanh  (entries in [-1, 1], Section III-B)
 The two "networks" of the Siamese pair are one module applied to both inputs (shared weights).
 """
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -16,9 +18,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from siamgrasp.config_checks import in_range, non_negative, positive, require
+from siamgrasp.config_checks import in_range, non_negative, one_of, positive, require
 from siamgrasp.errors import ConfigError, DatasetError
 from siamgrasp.models.checkpoint import check_state_dict_shapes, load_checkpoint, save_checkpoint
+from siamgrasp.models.device import PRECISIONS, REFERENCE_PRECISION, Precision, resolve_precision
 from siamgrasp.models.teaching import DEFAULT_PIXEL_THRESHOLD, TeachingSignal
 
 # The smallest input whose feature map survives conv-pool-conv-pool with k5, p1.
@@ -62,6 +65,11 @@ class SiameseConfig:
     aug_brightness: float = 0.1  # multiply by a factor drawn from [1 - b, 1 + b]
     aug_noise_std: float = 0.01  # additive Gaussian noise on [0, 1] inputs
     score_batch_size: int = 256  # images per forward pass when scoring (memory only)
+    # Training arithmetic (models/device.py); "auto" is bf16 where the device has bf16 units,
+    # ~2x faster (benchmarks/bench_run.py). Scoring stays fp32. Resolved before training
+    # (`resolved`) and recorded so; fp32, what every earlier SN trained in, is left out of
+    # `to_dict` so that its records keep their keys.
+    train_precision: Precision = "auto"
 
     def __post_init__(self) -> None:
         owner = "SiameseConfig"
@@ -94,10 +102,19 @@ class SiameseConfig:
         require(isinstance(self.augment, bool), f"{owner}.augment must be a bool")
         in_range(owner, "aug_brightness", self.aug_brightness, 0.0, 0.5)
         non_negative(owner, "aug_noise_std", self.aug_noise_std)
+        one_of(owner, "train_precision", self.train_precision, PRECISIONS)
+
+    def resolved(self, device: str) -> "SiameseConfig":
+        """This config with the precision `device` trains in named ("auto" resolved)."""
+        return replace(self, train_precision=resolve_precision(self.train_precision, device))
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict (tuples become lists)."""
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+        """JSON-ready dict (tuples become lists; fp32 training precision left out)."""
+        return {
+            k: list(v) if isinstance(v, tuple) else v
+            for k, v in asdict(self).items()
+            if not (k == "train_precision" and v == REFERENCE_PRECISION)
+        }
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "SiameseConfig":
@@ -110,7 +127,7 @@ class SiameseConfig:
         unknown = sorted(set(data) - known)
         require(not unknown, f"SiameseConfig has unknown fields {unknown}")
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
-        return cls(**values)
+        return cls(**({"train_precision": REFERENCE_PRECISION} | values))
 
 
 def feature_side(cfg: SiameseConfig) -> int:
@@ -134,13 +151,13 @@ class SiameseNet(nn.Module):
         self.cfg = cfg
         c1, c2 = cfg.conv_channels
         k, s, p = cfg.kernel_size, cfg.stride, cfg.padding
-        self.features = nn.Sequential(
+        self.features = nn.Sequential(  # pool before ReLU: see the module docstring
             nn.Conv2d(3, c1, k, s, p),
-            nn.ReLU(),
             nn.MaxPool2d(2),
+            nn.ReLU(),
             nn.Conv2d(c1, c2, k, s, p),
-            nn.ReLU(),
             nn.MaxPool2d(2),
+            nn.ReLU(),
         )
         h1, h2 = cfg.fc_dims
         self.head = nn.Sequential(

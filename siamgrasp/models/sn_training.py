@@ -8,8 +8,9 @@
 - `score_images`: S and D of Eq. 6 against the optimum pre-samples, batched.
 
 Both trainers use Adam (Section IV-C), a fresh optimiser per call (its moments are not part of
-a checkpoint), and draw every pair and augmentation from generators seeded by `seed`: on the
-CPU with the same torch thread count, the same inputs and seed give bit-identical weights.
+a checkpoint), in `cfg.train_precision` (bf16 autocasts the forward pass only), and draw every
+pair and augmentation from generators seeded by `seed`: on the CPU with the same torch thread
+count, precision, inputs and seed give bit-identical weights.
 A NaN or infinite loss (or weights) raises `TrainingDiverged`; nothing is written to disk
 here, and a net that raised must be discarded by the caller.
 """
@@ -22,6 +23,7 @@ import torch
 
 from siamgrasp.errors import DatasetError, TrainingDiverged
 from siamgrasp.models.contrastive import contrastive_loss
+from siamgrasp.models.device import resolve_precision
 from siamgrasp.models.grasp_score import DEFAULT_SCORING, ScoreConfig, grasp_scores
 from siamgrasp.models.optim import adam
 from siamgrasp.models.siamese import SiameseConfig, SiameseNet, augment, to_input
@@ -141,14 +143,17 @@ def _fit(
     # draws on every device.
     generator = torch.Generator().manual_seed(seed)
     device = _device(net)
+    bf16 = resolve_precision(cfg.train_precision, device.type) == "bf16"
     net.train()
     history: list[dict[str, float]] = []
     for step in range(steps):
         first, second, y = draw(step)
         x1 = augment(inputs[first], cfg, generator).to(device)  # (B, 3, S, S)
         x2 = augment(inputs[second], cfg, generator).to(device)
-        f1, f2 = net(x1, x2)  # (B, E) each
-        total, terms = contrastive_loss(f1, f2, torch.from_numpy(y).to(device), cfg.margin)
+        with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
+            f1, f2 = net(x1, x2)  # (B, E) each
+        y_t = torch.from_numpy(y).to(device)
+        total, terms = contrastive_loss(f1.float(), f2.float(), y_t, cfg.margin)  # in fp32
         if not math.isfinite(terms["loss"]):
             raise TrainingDiverged(f"SN loss became {terms['loss']} at step {step}")
         optimiser.zero_grad(set_to_none=True)

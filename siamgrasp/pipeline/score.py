@@ -143,9 +143,10 @@ def rescore(
 
 
 def sn_provenance_config(config: SiameseConfig, device: str) -> dict:
-    """What an SN checkpoint's provenance records as its config (the design, and a non-CPU
-    device): also what `score` compares to continue the latest checkpoint."""
-    return config.to_dict() | device_facts(device)
+    """What an SN checkpoint's provenance records as its config (the design with the precision
+    the device trains in, and a non-CPU device): also what `score` compares to continue the
+    latest checkpoint."""
+    return config.resolved(device).to_dict() | device_facts(device)
 
 
 def require_finite_scores(trials: VersionInfo) -> None:
@@ -169,6 +170,7 @@ def train_sn(
 ) -> StageResult:
     """Pre-train (first time) or update the SN and publish it as an `sn` checkpoint version."""
     inputs = [v for v in (presamples, trials, previous) if v is not None]
+    config = config.resolved(device)  # "auto" would name other weights on another machine
 
     @torch_threads()
     def build(out_dir: Path) -> None:

@@ -5,6 +5,7 @@ import pytest
 import torch
 
 from siamgrasp.errors import ConfigError, DatasetError
+from siamgrasp.models.device import resolve_precision
 from siamgrasp.models.siamese import (
     SiameseConfig,
     SiameseNet,
@@ -110,6 +111,7 @@ def test_augment_is_mild_seeded_and_optional() -> None:
         ("optimum_anchor_fraction", 1.5, "optimum_anchor_fraction"),
         ("pixel_threshold", 255, "pixel_threshold"),
         ("lr", float("nan"), "lr"),
+        ("train_precision", "fp16", "train_precision"),
     ],
 )
 def test_config_rejects_bad_values(field: str, value: object, match: str) -> None:
@@ -124,3 +126,36 @@ def test_config_round_trips_through_json_dict() -> None:
     assert SiameseConfig.from_dict({**cfg.to_dict(), "norm": "minmax"}) == cfg
     with pytest.raises(ConfigError, match="unknown"):
         SiameseConfig.from_dict({**cfg.to_dict(), "dropout": 0.5})
+
+
+def test_precision_is_recorded_resolved_and_fp32_keeps_the_old_records() -> None:
+    fp32, bf16 = (SiameseConfig(train_precision=p) for p in ("fp32", "bf16"))
+    # fp32 is what every SN before the field trained in: its record is the old one, and a
+    # record without the field reads back as fp32 (not as the default "auto").
+    assert "train_precision" not in fp32.to_dict()
+    assert SiameseConfig.from_dict(fp32.to_dict()) == fp32
+    assert bf16.to_dict()["train_precision"] == "bf16"
+    assert SiameseConfig.from_dict(bf16.to_dict()) == bf16
+    resolved = SiameseConfig().resolved("cpu")
+    assert SiameseConfig().train_precision == "auto"
+    assert resolved.train_precision == resolve_precision("auto", "cpu") != "auto"
+    assert fp32.resolved("cpu") == fp32 and bf16.resolved("cpu") == bf16
+
+
+def test_pool_before_relu_is_table_i_order_bit_for_bit() -> None:
+    """The net runs conv -> pool -> ReLU; Table I's conv -> ReLU -> pool gives the same values
+    and the same gradients (max and ReLU commute), so the reorder is free."""
+    net = SiameseNet(SiameseConfig(), seed=4)
+    conv1, pool1, relu1, conv2, pool2, relu2 = net.features
+    table_i = torch.nn.Sequential(conv1, relu1, pool1, conv2, relu2, pool2)
+    x = torch.rand(6, 3, 32, 32).contiguous(memory_format=torch.channels_last)
+    x[:, :, :8] = 0.0  # flat regions: ties and all-negative windows in the pools
+    grads = []
+    for features in (net.features, table_i):
+        net.zero_grad()
+        out = features(x)
+        (out * torch.linspace(-1, 1, out.numel()).reshape(out.shape)).sum().backward()
+        grads.append((out.detach(), [p.grad.clone() for p in features.parameters()]))
+    (out_a, grad_a), (out_b, grad_b) = grads
+    assert torch.equal(out_a, out_b)
+    assert all(torch.equal(a, b) for a, b in zip(grad_a, grad_b, strict=True))

@@ -27,8 +27,10 @@ def _state_bytes(net: SiameseNet) -> bytes:
     return b"".join(t.numpy().tobytes() for t in net.state_dict().values())
 
 
-def _small_run(seed: int) -> SiameseNet:
-    cfg = SiameseConfig(input_size=32, batch_pairs=8, pretrain_steps=4, train_steps=4)
+def _small_run(seed: int, precision: str = "auto") -> SiameseNet:
+    cfg = SiameseConfig(
+        input_size=32, batch_pairs=8, pretrain_steps=4, train_steps=4, train_precision=precision
+    )
     images, flags, _ = _presamples(0, n=4)
     trials = side_images(np.array([-4.0, -1.0, 0.5, 2.0, 4.5]), CAMERA, 9)
     teaching = calibrate(images[flags], images[~flags])
@@ -43,6 +45,14 @@ def test_training_is_deterministic_for_a_seed() -> None:
     assert _state_bytes(first) == _state_bytes(again)
     assert _state_bytes(first) != _state_bytes(other)
     assert _state_bytes(first) != _state_bytes(SiameseNet(first.cfg, seed=0))  # it trained
+
+
+def test_each_precision_is_deterministic_and_bf16_is_its_own_arithmetic() -> None:
+    fp32, bf16 = _small_run(1, "fp32"), _small_run(1, "bf16")
+    assert _state_bytes(bf16) == _state_bytes(_small_run(1, "bf16"))
+    assert _state_bytes(fp32) == _state_bytes(_small_run(1, "fp32"))
+    assert _state_bytes(fp32) != _state_bytes(bf16)  # autocast ran the forward pass in bf16
+    assert all(p.dtype == torch.float32 for p in bf16.parameters())  # weights stay fp32
 
 
 def test_huge_learning_rate_raises_training_diverged() -> None:

@@ -11,6 +11,7 @@ the positions stay uniformly random along the object. The CLI's `collect` has no
 policy, so that one step calls the stage function; everything else goes through `main`.
 """
 
+import json
 import shutil
 from pathlib import Path
 
@@ -27,6 +28,7 @@ from siamgrasp.datasets import (
 )
 from siamgrasp.datasets.records import LABEL_UNSCORED
 from siamgrasp.errors import TrainingDiverged
+from siamgrasp.models.device import resolve_precision
 from siamgrasp.models.grasp_score import ranking_figures
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.pipeline.collect import TRIALS, CollectConfig, collect
@@ -178,6 +180,31 @@ def test_rescore_changes_only_s_and_y(center_run: Path) -> None:
         np.argsort(minmax["grasp.score"][ok]), np.argsort(after["grasp.score"][ok])
     )
     assert np.array_equal(minmax["grasp.label"], after["grasp.label"])
+
+
+def test_sn_precision_is_recorded_as_the_one_this_machine_trained_in(
+    center_run: Path,
+) -> None:
+    resolved = resolve_precision("auto", "cpu")
+    sn = RunStore(center_run).get(SN, 1, kind="checkpoint")  # trained with the default "auto"
+    recorded = sn.config.get("train_precision", "fp32")  # fp32 records leave it out
+    assert recorded == resolved
+    saved = json.loads((sn.path / "checkpoint.json").read_text())["config"]
+    assert saved.get("train_precision", "fp32") == resolved
+    # Naming the resolved precision is the same stage run; naming the other one is not.
+    other = {"fp32": "bf16", "bf16": "fp32"}[resolved]
+    store = RunStore(center_run)
+    for precision, same in ((resolved, True), (other, False)):
+        made, _ = score(
+            store,
+            seed=SCORE_SEED,
+            config=SiameseConfig(train_precision=precision),
+            trials=store.get(TRIALS, 1),
+            continue_latest=False,  # from the pre-samples, as sn@1 was
+            log=lambda _: None,
+        )
+        assert (made.version.ref == sn.ref) is same, (precision, made.version.ref)
+        assert (made.version.content_hash == sn.content_hash) is same
 
 
 def test_diverging_training_stops_and_writes_nothing(collected: Path, tmp_path: Path) -> None:

@@ -28,13 +28,13 @@ from siamgrasp.config_checks import (
     positive,
     require,
 )
+from siamgrasp.models.device import PRECISIONS, Precision
 
 Backbone = Literal["small", "vgg16"]
-Precision = Literal["auto", "fp32", "bf16"]
 LrSchedule = Literal["constant", "cosine"]
 NmsKind = Literal["envelope", "rotated"]
 RankKey = Literal["s", "conf"]
-BACKBONES, PRECISIONS = get_args(Backbone), get_args(Precision)
+BACKBONES = get_args(Backbone)
 LR_SCHEDULES = get_args(LrSchedule)
 NMS_KINDS, RANK_KEYS = get_args(NmsKind), get_args(RankKey)
 # Per-backbone defaults of the fields left None. Small: maps of 16, 8, 4, 2 cells at 128 px,
