@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from siamgrasp.models.ssd.augment import augment
+from siamgrasp.models.ssd.augment import _Draws, augment, colour_jitter
 from siamgrasp.models.ssd.config import AugmentConfig
 from siamgrasp.models.ssd.geometry import (
     angle_difference,
@@ -101,6 +101,31 @@ def test_augmentation_is_seeded_and_colour_jitter_keeps_geometry() -> None:
     disabled = AugmentConfig(enabled=False)
     out, box = augment(image, BOX, np.random.default_rng(5), disabled)
     assert out is image and box == pytest.approx(BOX)
+
+
+def _jitter_per_pixel(image: np.ndarray, draws: _Draws, cfg: AugmentConfig) -> np.ndarray:
+    """The jitter written pixel by pixel (the arithmetic `colour_jitter` tabulates)."""
+    shift = (2.0 * draws.bright_u - 1.0) * cfg.brightness * 255.0
+    contrast = 1.0 + (2.0 * draws.contrast_u - 1.0) * cfg.contrast
+    gains = (1.0 + (2.0 * draws.gain_u - 1.0) * cfg.channel_gain).astype(np.float32)
+    pixels = image.astype(np.float32)
+    mean = pixels.mean()
+    return np.clip(np.rint(((pixels - mean) * contrast + mean + shift) * gains), 0, 255).astype(
+        np.uint8
+    )
+
+
+def test_colour_jitter_table_is_the_per_pixel_arithmetic_bit_for_bit() -> None:
+    rng = np.random.default_rng(11)
+    strong = AugmentConfig(brightness=0.5, contrast=0.6, channel_gain=0.4)  # clips often
+    for k in range(200):
+        noise = rng.integers(0, 256, (SIZE, SIZE, 3), dtype=np.uint8)
+        image = noise if k % 2 else cv2.GaussianBlur(noise, (9, 9), 3)
+        cfg = strong if k % 3 == 0 else AugmentConfig()
+        draws = _Draws.sample(rng)
+        assert np.array_equal(
+            colour_jitter(image, draws, cfg), _jitter_per_pixel(image, draws, cfg)
+        )
 
 
 def test_resize_matrix_keeps_pixel_edges_aligned() -> None:

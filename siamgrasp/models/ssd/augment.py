@@ -84,10 +84,13 @@ def colour_jitter(image: np.ndarray, draws: _Draws, cfg: AugmentConfig) -> np.nd
     gains = 1.0 + (2.0 * draws.gain_u - 1.0) * cfg.channel_gain
     if shift == 0.0 and contrast == 1.0 and np.all(gains == 1.0):
         return image
-    pixels = image.astype(np.float32)
-    mean = pixels.mean()
-    pixels = ((pixels - mean) * contrast + mean + shift) * gains.astype(np.float32)
-    return np.clip(np.rint(pixels), 0, 255).astype(np.uint8)
+    mean = image.astype(np.float32).mean()
+    # Each output is a function of its input level and channel only: the same float32
+    # arithmetic on the 256 levels, then a table lookup (bit-identical to the per-pixel form).
+    levels = np.arange(256, dtype=np.float32)[:, None]  # (256, 1) x 3 channels
+    table = ((levels - mean) * contrast + mean + shift) * gains.astype(np.float32)
+    table = np.clip(np.rint(table), 0, 255).astype(np.uint8)
+    return cv2.LUT(image, table.reshape(256, 1, 3))
 
 
 def _rotation_about(centre: tuple[float, float], cos: float, sin: float) -> np.ndarray:
