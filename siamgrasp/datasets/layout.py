@@ -129,7 +129,52 @@ class DatasetView:
 
 
 def decode_png(blob: bytes | None, key: str, shape: tuple[int, ...], path: Path, row: int):
-    """PNG bytes -> (H, W, 3) uint8 RGB, checked against the feature's shape."""
+    """PNG bytes -> (H, W, 3) uint8 RGB (read-only), checked against the feature's shape."""
+    image = _DECODED.get(blob) if blob else None
+    if image is None:
+        image = _decode_checked(blob, key, shape, path, row)
+        _DECODED.put(blob, image)
+    if tuple(image.shape) != tuple(shape):
+        raise DatasetError(
+            f"{key} image of shape {tuple(image.shape)}, expected {tuple(shape)} in {path}"
+        )
+    return image
+
+
+class _DecodedImages:
+    """The images decoded in this process, by their PNG bytes, least recently used out first.
+
+    The online loop reads the same frames stage after stage (each version carries its
+    predecessors' frames; hashing a version decodes all of them), and decoding is most of
+    reading them. Equal bytes decode to equal pixels, so a hit is the image a decode would
+    give; the cached arrays are read-only.
+    """
+
+    def __init__(self, limit_bytes: int) -> None:
+        self.limit_bytes = limit_bytes
+        self.images: dict[bytes, np.ndarray] = {}  # insertion order = recency
+        self.size = 0
+
+    def get(self, blob: bytes) -> np.ndarray | None:
+        image = self.images.pop(blob, None)
+        if image is not None:
+            self.images[blob] = image  # most recent again
+        return image
+
+    def put(self, blob: bytes, image: np.ndarray) -> None:
+        image.setflags(write=False)
+        self.images[blob] = image
+        self.size += image.nbytes + len(blob)
+        while self.size > self.limit_bytes:
+            oldest = next(iter(self.images))
+            self.size -= self.images.pop(oldest).nbytes + len(oldest)
+
+
+# A paper-size run's images (~265 trials x 2 cameras at 300 px) fit several times over.
+_DECODED = _DecodedImages(limit_bytes=512 * 2**20)
+
+
+def _decode_checked(blob: bytes | None, key: str, shape: tuple[int, ...], path: Path, row: int):
     image = None
     if blob:
         image = cv2.imdecode(np.frombuffer(blob, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
@@ -138,10 +183,6 @@ def decode_png(blob: bytes | None, key: str, shape: tuple[int, ...], path: Path,
     if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
         kind = f"{image.dtype} image of shape {tuple(image.shape)}"
         raise DatasetError(f"{key} {kind}, expected uint8 of shape {tuple(shape)} in {path}")
-    if tuple(image.shape) != tuple(shape):
-        raise DatasetError(
-            f"{key} image of shape {tuple(image.shape)}, expected {tuple(shape)} in {path}"
-        )
     return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
 
 
