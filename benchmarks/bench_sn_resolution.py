@@ -2,17 +2,19 @@
 
 For the cylinder's centre, left and right designs: pre-samples, then random-policy trials at
 the loop's own angle spread (RandomPolicyConfig's default), then the `score` stage from the
-pre-trained SN at several `SiameseConfig.input_size` values, all on the same trials (one
-content hash per design). Per size: Spearman of S against the position error and ROC AUC of
-"within 1 cm" over the successful trials, the mean S per band of position error, and the
-score stage's wall time. The input size is the one setting that changes between rows.
+pre-trained SN at several `SiameseConfig.input_size` values (and training precisions), all on
+the same trials (one content hash per design). Per row: Spearman of S against the position
+error and ROC AUC of "within 1 cm" over the successful trials, the mean S per band of
+position error, and the score stage's wall time. The input size (or the precision) is the one
+setting that changes between rows.
 
     .venv/bin/python benchmarks/bench_sn_resolution.py [--sizes 32,64] [--scenes 30]
         [--spread-deg 5 --out benchmarks/results/bench_sn_resolution_spread5.json]
+        [--sizes 32 --precisions fp32,bf16 --out benchmarks/results/bench_sn_precision.json]
 """
 
 import argparse
-import dataclasses
+import itertools
 import json
 import os
 import tempfile
@@ -42,7 +44,12 @@ SEEDS = {"presample": 0, "collect": 1, "score": 0}
 
 
 def design_figures(
-    root: Path, design: str, sizes: list[int], scenes: int, policy: RandomPolicyConfig
+    root: Path,
+    design: str,
+    sizes: list[int],
+    precisions: list[str],
+    scenes: int,
+    policy: RandomPolicyConfig,
 ) -> dict:
     store = RunStore(root)
     quiet = lambda _line: None  # noqa: E731
@@ -58,8 +65,8 @@ def design_figures(
         log=quiet,
     ).version
     out = {"trials": trials.ref, "trials_content_hash": trials.content_hash}
-    for size in sizes:
-        config = dataclasses.replace(SiameseConfig(), input_size=size)
+    for size, precision in itertools.product(sizes, precisions):
+        config = SiameseConfig(input_size=size, train_precision=precision)
         started = time.perf_counter()
         _, scored = score(
             store,
@@ -69,7 +76,9 @@ def design_figures(
             continue_latest=False,
             log=quiet,
         )
-        out[f"input_size_{size}"] = {
+        # fp32 rows keep the key of the records made before the SN had a precision
+        row = f"input_size_{size}" + ("" if precision == "fp32" else f"_{precision}")
+        out[row] = {
             **s_figures(scored.version.path),
             "score_stage_s": round(time.perf_counter() - started, 1),
         }
@@ -101,6 +110,9 @@ def main() -> None:
     parser.add_argument("--scenes", type=int, default=30)
     parser.add_argument("--designs", default="center,left,right")
     parser.add_argument(
+        "--precisions", default="fp32", help="SN training precisions, e.g. fp32,bf16 (rows)"
+    )
+    parser.add_argument(
         "--spread-deg",
         type=float,
         default=RandomPolicyConfig().angle_spread_deg,
@@ -112,6 +124,7 @@ def main() -> None:
     args = parser.parse_args()
     pin_process_threads()
     sizes = [int(s) for s in args.sizes.split(",")]
+    precisions = args.precisions.split(",")
     policy = RandomPolicyConfig(angle_spread_deg=args.spread_deg)
     record = {
         "machine": machine_record(),
@@ -119,8 +132,9 @@ def main() -> None:
             "scenes": args.scenes,
             "objects_per_scene": CollectConfig().n_obj,
             "policy_angle_spread_deg": args.spread_deg,
-            "sn": SiameseConfig().to_dict(),
+            "sn": SiameseConfig().to_dict(),  # train_precision: the rows
             "sizes": sizes,
+            "precisions": precisions,
             "seeds": SEEDS,
         },
         "designs": {},
@@ -128,7 +142,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench-sn-resolution-") as work:
         for design in args.designs.split(","):
             record["designs"][design] = design_figures(
-                Path(work) / design, design, sizes, args.scenes, policy
+                Path(work) / design, design, sizes, precisions, args.scenes, policy
             )
             print(design, json.dumps(record["designs"][design], indent=1), flush=True)
     record["machine"]["load_average_at_end"] = os.getloadavg()
