@@ -38,9 +38,6 @@ from siamgrasp.sim import WorldConfig
 
 EPISODES = 24  # scenes of 5 cylinders: ~120 successful trials
 ANGLE_SPREAD_DEG = 5.0  # see the module docstring
-# An end design's 24 scenes can hold too few condition-(1) successes for an AUC (the right
-# design's hold 3 since the parked-slot change of the world); the ranking targets are the same.
-END_EPISODES = 32
 COLLECT_SEED = 1
 SCORE_SEED = 0
 
@@ -49,7 +46,7 @@ def cli(*args: str | Path) -> int:
     return main([str(a) for a in args])
 
 
-def presample_and_collect(root: Path, optimum: str, episodes: int = EPISODES) -> None:
+def presample_and_collect(root: Path, optimum: str) -> None:
     assert cli("presample", "--root", root, "--seed", 0, "--world.optimum", optimum) == 0
     cell = {
         "world": WorldConfig(optimum=optimum),
@@ -58,7 +55,7 @@ def presample_and_collect(root: Path, optimum: str, episodes: int = EPISODES) ->
     store = RunStore(root)
     collect(
         store,
-        episodes=episodes,
+        episodes=EPISODES,
         seed=COLLECT_SEED,
         config=CollectConfig(),
         **cell,
@@ -71,8 +68,8 @@ def score_cli(root: Path) -> int:
     return cli("score", "--root", root, "--seed", SCORE_SEED)
 
 
-def scored_run(root: Path, optimum: str, episodes: int = EPISODES) -> Path:
-    presample_and_collect(root, optimum, episodes)
+def scored_run(root: Path, optimum: str) -> Path:
+    presample_and_collect(root, optimum)
     assert score_cli(root) == 0
     return root
 
@@ -127,7 +124,7 @@ def test_s_ranks_centre_grasps_by_distance_from_the_optimum(center_run: Path) ->
 def test_s_follows_the_designed_optimum_not_the_centre(
     optimum: str, tmp_path: Path, center_run: Path
 ) -> None:
-    scored = RunStore(scored_run(tmp_path, optimum, END_EPISODES)).latest(TRIALS)
+    scored = RunStore(scored_run(tmp_path, optimum)).latest(TRIALS)
     result = figures(scored)
     assert result["n_strict"] >= 4, result
     assert result["spearman"] <= -0.6, result
