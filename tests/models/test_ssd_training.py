@@ -19,6 +19,7 @@ from siamgrasp.models.ssd import (
     train_ssd,
 )
 from siamgrasp.models.ssd.geometry import angle_difference
+from siamgrasp.models.ssd.training import prepare_samples
 
 torch.set_num_threads(1)
 
@@ -55,6 +56,19 @@ def test_same_seed_gives_identical_weights_and_losses() -> None:
     other = build_ssd(TINY, seed=1)
     train_ssd(other, samples, TINY, iterations=3, seed=10)
     assert not all(torch.equal(a[k], other.state_dict()[k]) for k in a)
+
+
+def test_batches_drawn_beside_the_steps_are_the_batches_drawn_before_each() -> None:
+    """`train` draws batch k+1 in a second thread during step k: the same weights and losses
+    as drawing each batch just before its step, and the stream continues across calls."""
+    samples = bar_set(2, 5, size=80)
+    threaded, sequential = (SSDTrainer(build_ssd(TINY, seed=1), TINY, seed=4) for _ in "ab")
+    history = threaded.train(samples, 3) + threaded.train(samples, 0) + threaded.train(samples, 2)
+    prepared = prepare_samples(samples, TINY.arch.input_size)
+    expected = [sequential.step(sequential.draw_batch(prepared)) for _ in range(5)]
+    assert history == expected
+    a, b = threaded.model.state_dict(), sequential.model.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
 
 
 def test_training_continues_a_run_and_a_loaded_checkpoint(tmp_path) -> None:

@@ -8,6 +8,7 @@ the same run; `train_ssd` is the one-call form.
 
 import math
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import numpy as np
@@ -99,9 +100,18 @@ class SSDTrainer:
         if self.cfg.train.lr_horizon is None:  # the schedule ends with this call
             self.lr_horizon = self.iterations_done + self.iteration + iterations
         history = []
-        for _ in range(iterations):
-            figures = self.step(self.draw_batch(prepared))
-            history.append(figures)
+        # Each batch is drawn (and augmented) in a second thread while the step before it
+        # runs: one thread draws from self.rng in the same order as drawing each batch just
+        # before its step, so the weights are the same, and cv2, numpy and torch release the
+        # GIL for the work, which then uses a core the loop leaves idle part of the time.
+        with ThreadPoolExecutor(1, thread_name_prefix="ssd-batches") as batches:
+            # never a draw past the last step: the stream continues in the next call
+            upcoming = batches.submit(self.draw_batch, prepared) if iterations else None
+            for i in range(iterations):
+                batch = upcoming.result()
+                if i + 1 < iterations:
+                    upcoming = batches.submit(self.draw_batch, prepared)
+                history.append(self.step(batch))
         return history
 
     def step(self, batch: tuple[torch.Tensor, SSDTargets]) -> dict[str, float]:
