@@ -66,7 +66,8 @@ class SiameseConfig:
     aug_noise_std: float = 0.01  # additive Gaussian noise on [0, 1] inputs
     score_batch_size: int = 256  # images per forward pass when scoring (memory only)
     # Training arithmetic (models/device.py); "auto" is bf16 where the device has bf16 units,
-    # ~2x faster (benchmarks/bench_run.py). Scoring stays fp32. Resolved before training
+    # faster and ranking as well (benchmarks/bench_run.py, bench_sn_resolution.py). Scoring
+    # stays fp32. Resolved before training
     # (`resolved`) and recorded so; fp32, what every earlier SN trained in, is left out of
     # `to_dict` so that its records keep their keys.
     train_precision: Precision = "auto"

@@ -104,6 +104,7 @@ class SSDTrainer:
         # runs: one thread draws from self.rng in the same order as drawing each batch just
         # before its step, so the weights are the same, and cv2, numpy and torch release the
         # GIL for the work, which then uses a core the loop leaves idle part of the time.
+        # (After TrainingDiverged the stream is one batch ahead; such a trainer is discarded.)
         with ThreadPoolExecutor(1, thread_name_prefix="ssd-batches") as batches:
             # never a draw past the last step: the stream continues in the next call
             upcoming = batches.submit(self.draw_batch, prepared) if iterations else None
