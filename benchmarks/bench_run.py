@@ -38,7 +38,7 @@ from siamgrasp.datasets import RunStore, read_trial_table
 from siamgrasp.models.contrastive import contrastive_loss
 from siamgrasp.models.device import resolve_precision
 from siamgrasp.models.siamese import SiameseNet
-from siamgrasp.models.sn_training import _fit
+from siamgrasp.models.sn_training import pretrain
 from siamgrasp.models.ssd import build_ssd
 from siamgrasp.models.ssd.training import GraspSample, SSDTrainer, prepare_samples
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
@@ -146,15 +146,18 @@ def sn_step(config, steps: int = 50) -> dict:
 
 
 def sn_step_s(cfg, precision: str, steps: int) -> float:
-    """Seconds per step of the SN trainer's own loop (`_fit`) on one fixed set of pairs."""
-    cfg = dataclasses.replace(cfg, train_precision=precision)
-    inputs = torch.rand(2 * cfg.batch_pairs, 3, cfg.input_size, cfg.input_size)
-    pairs = np.arange(cfg.batch_pairs)
-    batch = (pairs, pairs + cfg.batch_pairs, (pairs % 2).astype(np.float32))
+    """Seconds per step of the SN's pre-training (pairs drawn, augmented, Adam) on random
+    images already at the input size."""
+    side = cfg.input_size
+    images = np.random.default_rng(0).integers(0, 256, (2 * cfg.batch_pairs, side, side, 3))
+    images = images.astype(np.uint8)
+    flags = np.arange(len(images)) % 2 == 0
     net = SiameseNet(cfg, seed=0)
-    _fit(net, inputs, lambda _: batch, 5, cfg, seed=0)  # warm-up
+    warm = dataclasses.replace(cfg, train_precision=precision, pretrain_steps=5)
+    pretrain(net, images, flags, warm, seed=0)
+    timed = dataclasses.replace(warm, pretrain_steps=steps)
     started = time.perf_counter()
-    _fit(net, inputs, lambda _: batch, steps, cfg, seed=0)
+    pretrain(net, images, flags, timed, seed=0)
     return (time.perf_counter() - started) / steps
 
 

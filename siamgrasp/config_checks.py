@@ -15,20 +15,44 @@ from siamgrasp.errors import ConfigError
 OMIT_IF_DEFAULT = {"omit_if_default": True}
 
 
+def omit_if(value: Any) -> dict[str, Any]:
+    """Field metadata of a setting added after runs were recorded whose records mean `value`,
+    not the new default: left out of a record when it holds `value`, and read as `value`
+    where a record lacks it (`with_omitted`)."""
+    return {"omit_if": value}
+
+
 def as_recorded(value: Any) -> Any:
     """A config as provenance and checkpoints record it: `dataclasses.asdict`, leaving out
-    the OMIT_IF_DEFAULT fields that hold their default."""
+    the OMIT_IF_DEFAULT fields that hold their default and the `omit_if` fields that hold
+    their value."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {
             f.name: as_recorded(getattr(value, f.name))
             for f in dataclasses.fields(value)
-            if not (f.metadata.get("omit_if_default") and getattr(value, f.name) == f.default)
+            if not _left_out(f, getattr(value, f.name))
         }
     if isinstance(value, list | tuple):
         return type(value)(as_recorded(item) for item in value)
     if isinstance(value, dict):
         return {key: as_recorded(item) for key, item in value.items()}
     return value
+
+
+def with_omitted(cls: type, record: dict[str, Any]) -> dict[str, Any]:
+    """A record of config class `cls` with the `omit_if` fields it leaves out put back."""
+    omitted = {
+        f.name: f.metadata["omit_if"]
+        for f in dataclasses.fields(cls)
+        if "omit_if" in f.metadata and f.name not in record
+    }
+    return omitted | record
+
+
+def _left_out(f: dataclasses.Field, value: Any) -> bool:
+    if "omit_if" in f.metadata:
+        return value == f.metadata["omit_if"]
+    return bool(f.metadata.get("omit_if_default")) and value == f.default
 
 
 def require(condition: bool, message: str) -> None:

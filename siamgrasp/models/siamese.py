@@ -9,7 +9,7 @@ The two "networks" of the Siamese pair are one module applied to both inputs (sh
 """
 
 import math
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +18,16 @@ import numpy as np
 import torch
 from torch import nn
 
-from siamgrasp.config_checks import in_range, non_negative, one_of, positive, require
+from siamgrasp.config_checks import (
+    as_recorded,
+    in_range,
+    non_negative,
+    omit_if,
+    one_of,
+    positive,
+    require,
+    with_omitted,
+)
 from siamgrasp.errors import ConfigError, DatasetError
 from siamgrasp.models.checkpoint import check_state_dict_shapes, load_checkpoint, save_checkpoint
 from siamgrasp.models.device import PRECISIONS, REFERENCE_PRECISION, Precision, resolve_precision
@@ -67,10 +76,9 @@ class SiameseConfig:
     score_batch_size: int = 256  # images per forward pass when scoring (memory only)
     # Training arithmetic (models/device.py); "auto" is bf16 where the device has bf16 units,
     # faster and ranking as well (benchmarks/bench_run.py, bench_sn_resolution.py). Scoring
-    # stays fp32. Resolved before training
-    # (`resolved`) and recorded so; fp32, what every earlier SN trained in, is left out of
-    # `to_dict` so that its records keep their keys.
-    train_precision: Precision = "auto"
+    # stays fp32. Resolved before training (`resolved`) and recorded so; fp32, what every
+    # earlier SN trained in, is left out of records so that theirs keep their keys.
+    train_precision: Precision = field(default="auto", metadata=omit_if(REFERENCE_PRECISION))
 
     def __post_init__(self) -> None:
         owner = "SiameseConfig"
@@ -110,12 +118,8 @@ class SiameseConfig:
         return replace(self, train_precision=resolve_precision(self.train_precision, device))
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict (tuples become lists; fp32 training precision left out)."""
-        return {
-            k: list(v) if isinstance(v, tuple) else v
-            for k, v in asdict(self).items()
-            if not (k == "train_precision" and v == REFERENCE_PRECISION)
-        }
+        """JSON-ready dict as records hold it (tuples become lists)."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in as_recorded(self).items()}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "SiameseConfig":
@@ -128,7 +132,7 @@ class SiameseConfig:
         unknown = sorted(set(data) - known)
         require(not unknown, f"SiameseConfig has unknown fields {unknown}")
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
-        return cls(**({"train_precision": REFERENCE_PRECISION} | values))
+        return cls(**with_omitted(cls, values))
 
 
 def feature_side(cfg: SiameseConfig) -> int:
