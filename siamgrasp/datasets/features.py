@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from siamgrasp.datasets.records import PresampleRecord, SimTruth, TrialRecord
+from siamgrasp.errors import DatasetError
 
 DEFAULT_IMAGE_SHAPE = (300, 300, 3)  # (H, W, C) of both cameras (300x300, WorldConfig)
 
@@ -129,8 +130,6 @@ def presample_features(image_shape: tuple[int, int, int] = DEFAULT_IMAGE_SHAPE) 
 
 
 def check_image_shape(image_shape: tuple[int, ...]) -> None:
-    from siamgrasp.errors import DatasetError
-
     shape = tuple(image_shape)
     if len(shape) != 3 or shape[2] != 3 or min(shape) <= 0:
         raise DatasetError(f"image shape must be (H, W, 3) with H, W > 0, got {shape}")
@@ -208,8 +207,18 @@ def _floats(row: np.ndarray) -> tuple[float, ...]:
     return tuple(float(v) for v in row)
 
 
+# The pre-sample's design group is stored in `presample.extra` under this key, and only when
+# it is not 0: a one-group cell's pre-samples keep the columns and content hashes they had
+# before groups existed, and reading an older dataset gives group 0.
+PRESAMPLE_GROUP_KEY = "group"
+
+
 def presample_frame(record: PresampleRecord) -> dict[str, Any]:
     extra = {str(k): float(v) for k, v in record.extra.items()}
+    if PRESAMPLE_GROUP_KEY in extra:
+        raise DatasetError(f"pre-sample {record.index}: extra may not use the key 'group'")
+    if record.group != 0:
+        extra[PRESAMPLE_GROUP_KEY] = float(record.group)
     return {
         SIDE: np.ascontiguousarray(record.image_side),
         "grasp.pose": np.asarray(record.pose, dtype=np.float32),
@@ -221,13 +230,18 @@ def presample_frame(record: PresampleRecord) -> dict[str, Any]:
 
 
 def presample_from_row(table: dict[str, np.ndarray], i: int, side: np.ndarray) -> PresampleRecord:
+    extra = {k: float(v) for k, v in json.loads(str(table["presample.extra"][i])).items()}
+    group = extra.pop(PRESAMPLE_GROUP_KEY, 0.0)
+    if not (group.is_integer() and group >= 0):
+        raise DatasetError(f"pre-sample row {i}: design group {group} is not an index")
     return PresampleRecord(
         index=int(table["presample.index"][i]),
         image_side=side,
         pose=_floats(table["grasp.pose"][i]),
         optimal=bool(table["presample.optimal"][i]),
         offset_cm=float(table["presample.offset_cm"][i]),
-        extra={k: float(v) for k, v in json.loads(str(table["presample.extra"][i])).items()},
+        extra=extra,
+        group=int(group),
     )
 
 

@@ -70,3 +70,6 @@ class PresampleRecord:
     optimal: bool  # True: at the optimum; False: slightly sub-optimal
     offset_cm: float  # signed offset along the object from the optimum (ground truth)
     extra: dict[str, float] = field(default_factory=dict)
+    # Which designed optimum it shows (the cell's design group: one per kind and size, see
+    # `sim.config.group_of_slot`); a person knows which object they hold. 0 in a one-group cell.
+    group: int = 0

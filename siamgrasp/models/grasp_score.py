@@ -74,11 +74,34 @@ def normalise(D: np.ndarray, method: str, margin: float) -> np.ndarray:
     return np.clip(1.0 - D / np.sqrt(margin), 0.0, 1.0)
 
 
+def optimum_centres(optimum_embeddings: np.ndarray, groups: np.ndarray | None) -> np.ndarray:
+    """One `optimum_centre` per design group: (M, E), groups (M,) ints -> (G, E), in the order
+    of the groups present. `groups` None: one group."""
+    emb = _as_embeddings(optimum_embeddings, "optimum_embeddings")
+    if groups is None:
+        return optimum_centre(emb)[None, :]
+    groups = np.asarray(groups)
+    if groups.shape != (emb.shape[0],):
+        raise DatasetError(f"need one group per optimum embedding: {groups.shape} vs {len(emb)}")
+    return np.stack([optimum_centre(emb[groups == g]) for g in np.unique(groups)])
+
+
 def grasp_scores(
-    embeddings: np.ndarray, optimum_embeddings: np.ndarray, method: str, margin: float
+    embeddings: np.ndarray,
+    optimum_embeddings: np.ndarray,
+    method: str,
+    margin: float,
+    groups: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Eq. 6 end to end: `(S, D)` of each embedding (N, E) against the optimum group (M, E)."""
-    D = distances(embeddings, optimum_centre(optimum_embeddings))
+    """Eq. 6 end to end: `(S, D)` of each embedding (N, E) against the optimum group (M, E).
+
+    With several designed optima (a cell of several kinds or sizes; `groups` (M,) names each
+    optimum embedding's), D is the distance to the nearest group's centre: the paper's
+    "distance from the optimum grasping-position group" for a group that has one centre per
+    design. The nearest, not the trial's own, because the robot does not know what it picked.
+    """
+    centres = optimum_centres(optimum_embeddings, groups)
+    D = np.min([distances(embeddings, centre) for centre in centres], axis=0)
     return normalise(D, method, margin), D
 
 

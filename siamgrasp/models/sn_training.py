@@ -117,16 +117,19 @@ def score_images(
     optimum_images: np.ndarray,
     cfg: SiameseConfig,
     scoring: ScoreConfig = DEFAULT_SCORING,
+    optimum_groups: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 6 for each image: `(S, D)`, both (N,) float64, against the optimum pre-samples.
 
-    images: (N, H, W, 3) uint8; optimum_images: (M, H, W, 3) uint8, M >= 1. S uses
+    images: (N, H, W, 3) uint8; optimum_images: (M, H, W, 3) uint8, M >= 1; optimum_groups:
+    (M,) design groups, D then to the nearest group's centre (`grasp_scores`). S uses
     `scoring.norm`; with "minmax" the scored set is `images`.
     """
     if len(optimum_images) == 0:
         raise DatasetError("score_images needs at least one optimum pre-sample")
     optimum = embed_images(net, optimum_images, cfg)
-    return grasp_scores(embed_images(net, images, cfg), optimum, scoring.norm, cfg.margin)
+    embeddings = embed_images(net, images, cfg)
+    return grasp_scores(embeddings, optimum, scoring.norm, cfg.margin, optimum_groups)
 
 
 def _fit(

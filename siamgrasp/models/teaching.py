@@ -70,17 +70,26 @@ class TeachingSignal:
         """y = 1 for the pair (a, b): their difference count is above `count_threshold`."""
         return self.count(a, b) > self.count_threshold
 
-    def label_against(self, image: np.ndarray, optimum_images: Sequence[np.ndarray]) -> int:
+    def label_against(
+        self,
+        image: np.ndarray,
+        optimum_images: Sequence[np.ndarray],
+        groups: np.ndarray | None = None,
+    ) -> int:
         """The per-trial y stored in a dataset: `image` against the optimum pre-samples.
 
         LABEL_SAME (0) when the median difference count of `image` against the optimum
         images is <= `count_threshold`, else LABEL_DIFFERENT (1). The median makes one odd
-        pre-sample unable to flip the label.
+        pre-sample unable to flip the label. With several design groups (`groups` (M,), one
+        per optimum image) the median is taken per group and the nearest group's counts, as
+        for S (grasp_score.grasp_scores): an image of one kind is not compared with another's.
         """
         if len(optimum_images) == 0:
             raise DatasetError("label_against needs at least one optimum image")
-        counts = [self.count(image, opt) for opt in optimum_images]
-        return LABEL_SAME if float(np.median(counts)) <= self.count_threshold else LABEL_DIFFERENT
+        counts = np.array([self.count(image, opt) for opt in optimum_images], dtype=np.float64)
+        groups = np.zeros(len(counts), int) if groups is None else np.asarray(groups)
+        median = min(float(np.median(counts[groups == g])) for g in np.unique(groups))
+        return LABEL_SAME if median <= self.count_threshold else LABEL_DIFFERENT
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -102,11 +111,15 @@ def calibrate(
     optimal_images: Sequence[np.ndarray],
     suboptimal_images: Sequence[np.ndarray],
     pixel_threshold: int = DEFAULT_PIXEL_THRESHOLD,
+    optimal_groups: np.ndarray | None = None,
+    suboptimal_groups: np.ndarray | None = None,
 ) -> TeachingSignal:
     """Choose the count threshold that best separates same pairs from different pairs.
 
     Same pairs: every optimum pre-sample against every other (i < j). Different pairs:
-    every optimum pre-sample against every sub-optimum one. Each distinct count value c is a
+    every optimum pre-sample against every sub-optimum one. With design groups (one per
+    pre-sample, both or neither given), only pairs within a group: two kinds' optima are not
+    "the same" pixels, and the threshold is one for all groups. Each distinct count value c is a
     candidate split ("different iff count > c"); the split with the best balanced accuracy
     wins, ties going to the one with the widest gap to the next count value, then the lowest.
     The threshold is set in the middle of that gap, so it sits between the same and the
@@ -117,10 +130,42 @@ def calibrate(
             "calibration needs at least 2 optimum and 1 sub-optimum pre-sample, got "
             f"{len(optimal_images)} and {len(suboptimal_images)}"
         )
-    same = _pair_counts_within(optimal_images, pixel_threshold)
-    different = _pair_counts_between(optimal_images, suboptimal_images, pixel_threshold)
+    if (optimal_groups is None) != (suboptimal_groups is None):
+        raise DatasetError("calibrate needs the groups of both pre-sample sets, or neither")
+    if optimal_groups is None:
+        same = _pair_counts_within(optimal_images, pixel_threshold)
+        different = _pair_counts_between(optimal_images, suboptimal_images, pixel_threshold)
+    else:
+        same, different = _pair_counts_by_group(
+            optimal_images, suboptimal_images, optimal_groups, suboptimal_groups, pixel_threshold
+        )
     threshold, accuracy = best_count_threshold(same, different)
     return TeachingSignal(pixel_threshold, threshold, accuracy)
+
+
+def _pair_counts_by_group(
+    optimal: Sequence[np.ndarray],
+    suboptimal: Sequence[np.ndarray],
+    optimal_groups: np.ndarray,
+    suboptimal_groups: np.ndarray,
+    pixel_threshold: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Same and different pair counts within each group, concatenated in group order."""
+    opt_g, sub_g = np.asarray(optimal_groups), np.asarray(suboptimal_groups)
+    if opt_g.shape != (len(optimal),) or sub_g.shape != (len(suboptimal),):
+        raise DatasetError("calibrate needs one group per pre-sample")
+    same, different = [], []
+    for g in np.unique(np.concatenate([opt_g, sub_g])):
+        opt = [optimal[i] for i in np.flatnonzero(opt_g == g)]
+        sub = [suboptimal[i] for i in np.flatnonzero(sub_g == g)]
+        if len(opt) < 2 or len(sub) < 1:
+            raise DatasetError(
+                f"calibration needs at least 2 optimum and 1 sub-optimum pre-sample in each "
+                f"design group, got {len(opt)} and {len(sub)} in group {g}"
+            )
+        same.append(_pair_counts_within(opt, pixel_threshold))
+        different.append(_pair_counts_between(opt, sub, pixel_threshold))
+    return np.concatenate(same), np.concatenate(different)
 
 
 def best_count_threshold(same: np.ndarray, different: np.ndarray) -> tuple[float, float]:

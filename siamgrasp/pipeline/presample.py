@@ -10,6 +10,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -77,6 +78,8 @@ def presample(
     pictures. `make_robot(world)` must also be an `OptimumOracle`: the simulator knows the
     optimum; with a real arm, a person shows it."""
 
+    presample_plan(config, world.n_design_groups)  # refuse too few before anything runs
+
     def build(out_dir: Path) -> None:
         robot = make_robot(world)
         if not isinstance(robot, OptimumOracle):
@@ -104,23 +107,48 @@ def presample(
     )
 
 
-def make_presamples(
-    world: GraspingRobot, config: PresampleConfig, seed: int
-) -> list[PresampleRecord]:
+class PresampleRobot(GraspingRobot, OptimumOracle, Protocol):
+    """A robot that can also show each designed optimum: what `make_presamples` is handed."""
+
+
+def presample_plan(config: PresampleConfig, n_groups: int) -> list[tuple[bool, int]]:
+    """(optimal, design group) of each pre-sample, in index order: the optimum ones first,
+    then the sub-optimal ones, each cycling through the groups, so that every designed
+    optimum (one per kind and size) is shown about equally often. Every group needs 2 optimum
+    pre-samples and 1 sub-optimal one (the SN's and the teaching signal's minimum)."""
     n_optimal = max(1, round(config.n_presamples * config.optimal_fraction))
-    records = []
-    for index in range(config.n_presamples):
-        optimal = index < n_optimal
-        records.append(_one_presample(world, config, seed, index, optimal))
-    return records
+    n_suboptimal = config.n_presamples - n_optimal
+    require(
+        n_optimal >= 2 * n_groups and n_suboptimal >= n_groups,
+        f"PresampleConfig.n_presamples = {config.n_presamples} (optimal_fraction "
+        f"{config.optimal_fraction}) gives {n_optimal} optimum and {n_suboptimal} sub-optimal "
+        f"pre-samples; the {n_groups} design groups need at least {2 * n_groups} and {n_groups}",
+    )
+    optimum = [(True, i % n_groups) for i in range(n_optimal)]
+    return optimum + [(False, i % n_groups) for i in range(n_suboptimal)]
+
+
+def make_presamples(
+    world: PresampleRobot, config: PresampleConfig, seed: int
+) -> list[PresampleRecord]:
+    plan = presample_plan(config, world.n_design_groups)
+    return [
+        _one_presample(world, config, seed, index, optimal, group)
+        for index, (optimal, group) in enumerate(plan)
+    ]
 
 
 def _one_presample(
-    world: GraspingRobot, config: PresampleConfig, seed: int, index: int, optimal: bool
+    world: PresampleRobot,
+    config: PresampleConfig,
+    seed: int,
+    index: int,
+    optimal: bool,
+    group: int,
 ) -> PresampleRecord:
     rng = rng_for(seed, "presample", index)
     for retry in range(config.max_retries):
-        world.reset(seed=derive_seed(seed, "presample-scene", index, retry), n_objects=1)
+        world.reset_group(seed=derive_seed(seed, "presample-scene", index, retry), group=group)
         offset_cm = _draw_offset_cm(config, optimal, rng)
         pose = offset_along_object(world.optimum_grasps()[0], offset_cm)
         theta = pose.theta + math.radians(rng.normal(0.0, config.angle_jitter_deg))
@@ -132,6 +160,7 @@ def _one_presample(
                 pose=(pose.x, pose.y, theta),
                 optimal=optimal,
                 offset_cm=offset_cm,
+                group=group,
             )
     raise SiamgraspError(f"pre-sample {index}: {config.max_retries} scripted grasps all slipped")
 

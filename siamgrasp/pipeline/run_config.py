@@ -11,7 +11,7 @@ from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.models.ssd import SSDConfig
 from siamgrasp.pipeline.collect import CollectConfig
 from siamgrasp.pipeline.evaluate import EvaluateConfig
-from siamgrasp.pipeline.presample import PresampleConfig
+from siamgrasp.pipeline.presample import PresampleConfig, presample_plan
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.train_ssd import Method, TrainSSDConfig, check_method
 from siamgrasp.sim import WorldConfig
@@ -56,6 +56,7 @@ class RunConfig:
         check_method(owner, self.method, self.ssd)
         self.world.require_room(owner, "collect.n_obj", self.collect.n_obj)
         self.world.require_room(owner, "evaluate.max_objects", self.evaluate.max_objects)
+        presample_plan(self.presample, self.world.n_design_groups)  # enough for every design
 
     @property
     def baseline(self) -> bool:

@@ -41,10 +41,15 @@ from siamgrasp.pipeline.threads import torch_threads
 class PresampleSet:
     images: np.ndarray  # (P, H, W, 3) uint8 camera-2 images
     optimal: np.ndarray  # (P,) bool
+    groups: np.ndarray  # (P,) int: the designed optimum each shows (one per kind and size)
 
     @property
     def optimum_images(self) -> np.ndarray:
         return self.images[self.optimal]
+
+    @property
+    def optimum_groups(self) -> np.ndarray:
+        return self.groups[self.optimal]
 
 
 def load_presample_set(version: VersionInfo) -> PresampleSet:
@@ -52,6 +57,7 @@ def load_presample_set(version: VersionInfo) -> PresampleSet:
     return PresampleSet(
         images=np.stack([r.image_side for r in records]),
         optimal=np.array([r.optimal for r in records], dtype=bool),
+        groups=np.array([r.group for r in records], dtype=np.int64),
     )
 
 
@@ -211,7 +217,10 @@ def _pretrained(
     pre: PresampleSet, config: SiameseConfig, seed: int, device: str, log: Callable[[str], None]
 ) -> tuple[SiameseNet, TeachingSignal]:
     """Algorithm 1, line 1: calibrate the teaching signal and pre-train on the pre-samples."""
-    teaching = calibrate(pre.images[pre.optimal], pre.images[~pre.optimal], config.pixel_threshold)
+    opt, sub = pre.optimal, ~pre.optimal
+    teaching = calibrate(
+        pre.images[opt], pre.images[sub], config.pixel_threshold, pre.groups[opt], pre.groups[sub]
+    )
     log(
         f"score: teaching signal count threshold {teaching.count_threshold:.0f} px "
         f"(balanced accuracy {teaching.balanced_accuracy:.2f} on the pre-samples)"
@@ -258,8 +267,13 @@ def write_scores(
         if len(rows):
             sides = read_side_images(trials.path, rows)
             with torch.no_grad():
-                S[rows], _ = score_images(net, sides, pre.optimum_images, config, scoring)
-            y[rows] = [teaching.label_against(image, pre.optimum_images) for image in sides]
+                S[rows], _ = score_images(
+                    net, sides, pre.optimum_images, config, scoring, pre.optimum_groups
+                )
+            y[rows] = [
+                teaching.label_against(image, pre.optimum_images, pre.optimum_groups)
+                for image in sides
+            ]
         log(f"{stage}: S and y of {len(rows)} trials (norm '{scoring.norm}')")
         with_scores(trials.path, out_dir, S, y)
 

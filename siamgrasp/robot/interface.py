@@ -100,9 +100,18 @@ class GraspingRobot(Protocol):
 class OptimumOracle(Protocol):
     """What `presample` needs besides a robot: where each object's designed optimum is. The
     simulator knows it; with a real arm, a person places the gripper (the paper's ~30 human
-    pre-samples) and this reports the pose they chose."""
+    pre-samples) and this reports the pose they chose.
+
+    A cell of several kinds or sizes has a designed optimum per kind and size, its design
+    groups (0 .. `n_design_groups` - 1); `reset_group` lays out one object of one group, so
+    that each group's optimum is shown (a person places that object)."""
 
     def optimum_grasps(self) -> list[GraspPose]: ...
+
+    @property
+    def n_design_groups(self) -> int: ...
+
+    def reset_group(self, seed: int, group: int) -> Observation: ...
 
 
 # What the stages are handed to build their cell from its config: the simulator's class by

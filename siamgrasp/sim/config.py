@@ -251,9 +251,14 @@ class WorldConfig:
         return scales
 
     @property
+    def n_design_groups(self) -> int:
+        """How many designed optima the cell has: one per kind and size (see `group_of_slot`)."""
+        return len(self.kinds) * len(self.scales)
+
+    @property
     def n_slots(self) -> int:
         """Object slots of the cell: `max_objects` per kind and size (see `kind_of_slot`)."""
-        return len(self.kinds) * len(self.scales) * self.max_objects
+        return self.n_design_groups * self.max_objects
 
     def require_room(self, owner: str, name: str, n_objects: int) -> None:
         """Refuse a scene size the cell has no slots for (`owner.name` says whose it is)."""
@@ -275,9 +280,11 @@ def _scale_list(sizes: object) -> tuple[float, ...] | None:
     return scales if finite and len(set(scales)) == len(scales) else None
 
 
-def _block_of_slot(world: WorldConfig, object_index: int) -> int | None:
-    """Slots come in blocks of `max_objects`, one block per kind and size: kind by kind in the
-    `kinds` order, each kind's sizes in the `scales` order (one size: a block per kind)."""
+def group_of_slot(world: WorldConfig, object_index: int) -> int | None:
+    """The design group of object slot `object_index`: slots come in blocks of `max_objects`,
+    one block per kind and size (each with its own designed optimum), kind by kind in the
+    `kinds` order, each kind's sizes in the `scales` order (one size: a block per kind). None
+    for -1 (no object)."""
     if object_index < 0:
         return None
     if object_index >= world.n_slots:
@@ -285,14 +292,28 @@ def _block_of_slot(world: WorldConfig, object_index: int) -> int | None:
     return object_index // world.max_objects
 
 
+def first_slot_of_group(world: WorldConfig, group: int) -> int:
+    """The first object slot of design group `group` (`group_of_slot`'s inverse)."""
+    if not 0 <= group < world.n_design_groups:
+        raise ValueError(f"design group {group} outside the {world.n_design_groups} groups")
+    return group * world.max_objects
+
+
+def group_label(world: WorldConfig, group: int) -> str:
+    """A design group's name for people: its kind, and its size where the cell has several."""
+    slot = first_slot_of_group(world, group)
+    kind, scale = kind_of_slot(world, slot), size_of_slot(world, slot)
+    return kind if len(world.scales) == 1 else f"{kind} x{scale:g}"
+
+
 def kind_of_slot(world: WorldConfig, object_index: int) -> str | None:
     """The kind of object slot `object_index` (a trial's `sim.object_index`; see
-    `_block_of_slot` for the layout). None for -1 (no object)."""
-    block = _block_of_slot(world, object_index)
+    `group_of_slot` for the layout). None for -1 (no object)."""
+    block = group_of_slot(world, object_index)
     return None if block is None else world.kinds[block // len(world.scales)]
 
 
 def size_of_slot(world: WorldConfig, object_index: int) -> float | None:
     """The scale factor of object slot `object_index`'s size. None for -1 (no object)."""
-    block = _block_of_slot(world, object_index)
+    block = group_of_slot(world, object_index)
     return None if block is None else world.scales[block % len(world.scales)]

@@ -25,7 +25,7 @@ from siamgrasp.errors import ConfigError, PhysicsFault
 from siamgrasp.robot.camera import TopCamera, wrap_half_turn
 from siamgrasp.robot.conditions import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.robot.interface import GraspOutcome, GraspPose, Observation
-from siamgrasp.sim.config import WorldConfig, kind_of_slot, size_of_slot
+from siamgrasp.sim.config import WorldConfig, first_slot_of_group, kind_of_slot, size_of_slot
 from siamgrasp.sim.objects import GraspDesign, slot_objects
 from siamgrasp.sim.sampling import Placement, sample_placements
 from siamgrasp.sim.scene_xml import build_scene_xml
@@ -156,9 +156,28 @@ class PickingWorld:
             raise ConfigError(
                 f"n_objects must be an int in [1, {self.config.max_objects}], got {n_objects!r}"
             )
+        return self._reset_slots(seed, self._draw_slots(seed, n_objects))
+
+    @property
+    def n_design_groups(self) -> int:
+        """How many designed optima the cell has (one per kind and size; `group_of_slot`)."""
+        return self.config.n_design_groups
+
+    def reset_group(self, seed: int, group: int) -> Observation:
+        """A new scene of one object of design group `group`, at a random pose from
+        default_rng(seed), settled: what a person does to show that group's optimum. With one
+        group this is `reset(seed, 1)`."""
+        if not isinstance(group, int) or not 0 <= group < self.config.n_design_groups:
+            raise ConfigError(
+                f"group must be an int in [0, {self.config.n_design_groups}), got {group!r}"
+            )
+        return self._reset_slots(seed, [first_slot_of_group(self.config, group)])
+
+    def _reset_slots(self, seed: int, slots: list[int]) -> Observation:
+        """The objects of `slots` at random poses from default_rng(seed), settled."""
         rng = np.random.default_rng(seed)
         self._steps = 0
-        slots = self._draw_slots(seed, n_objects)
+        n_objects = len(slots)
         optimum = self.config.optimum
         objects = [(self._objects[i], self._objects[i].design_name(optimum)) for i in slots]
         for _attempt in range(self.config.physics.settle_retries + 1):

@@ -31,6 +31,7 @@ from siamgrasp.datasets import RunStore, read_side_images, read_top_images
 from siamgrasp.datasets.features import BOX, EPISODE_INDEX, LABEL, SCORE
 from siamgrasp.datasets.features import SUCCESS as SUCCESS_COLUMN
 from siamgrasp.datasets.metrics import COLLECT_EVENT, EVAL_EVENT, TRAIN_EVENT
+from siamgrasp.models.grasp_score import optimum_centres
 from siamgrasp.viz.candidates import CandidatePredictor, Candidates
 from siamgrasp.viz.colors import CANDIDATE, FAILURE, OPTIMUM, SUBOPTIMUM, SUCCESS, score_colors
 from siamgrasp.viz.geometry import box_outline
@@ -164,10 +165,14 @@ def _log_presamples(rec: rr.RecordingStream, sn: Any, presamples: list) -> None:
         static=True,
     )
     if optimal.any():
-        centre = points[optimal].mean(axis=0, keepdims=True)
+        # One centre per designed optimum (kind and size), as Eq. 6 measures S against them.
+        groups = np.array([p.group for p in presamples])[optimal]
+        centres = optimum_centres(points[optimal], groups)
+        names = np.unique(groups)
+        labels = ["optimum"] if len(names) == 1 else [f"optimum, group {g}" for g in names]
         rec.log(
             "feature_space/optimum_centre",
-            rr.Points2D(centre, colors=[0, 0, 0], radii=CENTRE_RADIUS, labels=["optimum"]),
+            rr.Points2D(centres, colors=[0, 0, 0], radii=CENTRE_RADIUS, labels=labels),
             static=True,
         )
 

@@ -6,13 +6,14 @@ from itertools import product
 import numpy as np
 import pytest
 
-from siamgrasp.errors import ConfigError
+from siamgrasp.errors import ConfigError, DatasetError
 from siamgrasp.models.grasp_score import (
     ScoreConfig,
     distances,
     grasp_scores,
     normalise,
     optimum_centre,
+    optimum_centres,
     rank_average,
     ranking_figures,
     roc_auc,
@@ -93,3 +94,23 @@ def test_ranking_figures() -> None:
     error = np.array([0.2, 0.9, 2.0, 4.0])
     figures = ranking_figures(S, error, error < 1.0)
     assert figures == {"spearman": pytest.approx(-1.0), "roc_auc": 1.0, "n": 4, "n_strict": 2}
+
+
+def test_several_design_groups_score_against_the_nearest_centre() -> None:
+    """Two designed optima (two kinds): each trial's D is to its nearest group's centre, not to
+    the mean of both (which lies between them, near neither)."""
+    optimum = np.array(
+        [[0.0, 0.0], [0.2, 0.0], [1.0, 1.0], [1.0, 1.2]]
+    )  # centres (0.1, 0), (1, 1.1)
+    groups = np.array([0, 0, 3, 3])
+    trials = np.array([[0.1, 0.0], [1.0, 1.1], [0.55, 0.55]])
+    assert np.allclose(optimum_centres(optimum, groups), [[0.1, 0.0], [1.0, 1.1]])
+    S, D = grasp_scores(trials, optimum, "exp", 1.0, groups)
+    assert np.allclose(D, [0.0, 0.0, math.hypot(0.45, 0.55)])
+    assert np.allclose(S[:2], 1.0)
+    # one group named for all: bit-identical to no groups
+    S_one, D_one = grasp_scores(TRIALS, OPTIMUM, "exp", 1.0, np.zeros(2, int))
+    S_none, D_none = grasp_scores(TRIALS, OPTIMUM, "exp", 1.0)
+    assert np.array_equal(S_one, S_none) and np.array_equal(D_one, D_none)
+    with pytest.raises(DatasetError, match="one group per"):
+        optimum_centres(optimum, groups[:3])

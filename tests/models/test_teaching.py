@@ -91,3 +91,30 @@ def test_calibration_needs_both_groups_and_signal_validates() -> None:
         TeachingSignal.from_dict({"pixel_threshold": 30, "bogus": 1})
     signal = TeachingSignal(30, 11.5, 0.9)
     assert TeachingSignal.from_dict(signal.to_dict()) == signal
+
+
+def test_design_groups_calibrate_and_label_within_their_own_group() -> None:
+    """Two kinds: the second's images are the first's with a 30-pixel block more (a bigger
+    object, far in pixels). Calibrated per group, the threshold is the one-group threshold;
+    pooled, the cross-kind "same" pairs (count 30-32) would move it. A trial of either kind is
+    labelled against its nearest group."""
+    optimal, suboptimal = _images()
+
+    def bigger(image: np.ndarray) -> np.ndarray:
+        image = image.copy()
+        image[3:6] = 120
+        return image
+
+    other, other_sub = [bigger(i) for i in optimal], [bigger(i) for i in suboptimal]
+    opt, sub = [*optimal, *other], [*suboptimal, *other_sub]
+    opt_g, sub_g = np.repeat([0, 1], 4), np.repeat([0, 1], 2)
+    signal = calibrate(opt, sub, 30, opt_g, sub_g)
+    assert signal.count_threshold == pytest.approx((2 + 21) / 2)
+    assert calibrate(opt, sub, 30).count_threshold != signal.count_threshold
+    assert signal.label_against(other[1], opt, opt_g) == LABEL_SAME
+    assert signal.label_against(optimal[1], opt, opt_g) == LABEL_SAME
+    assert signal.label_against(other_sub[0], opt, opt_g) == LABEL_DIFFERENT
+    with pytest.raises(DatasetError, match="each design group"):
+        calibrate(opt, sub, 30, opt_g, np.array([0, 0, 0, 0]))
+    with pytest.raises(DatasetError, match="or neither"):
+        calibrate(opt, sub, 30, opt_g, None)
