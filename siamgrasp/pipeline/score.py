@@ -189,7 +189,14 @@ def train_sn(
         if len(sides):
             net.train()
             history = train_on_trials(
-                net, pre.images, pre.optimal, sides, teaching, config, derive_seed(seed, "sn-train")
+                net,
+                pre.images,
+                pre.optimal,
+                sides,
+                teaching,
+                config,
+                derive_seed(seed, "sn-train"),
+                pre.groups,
             )
             log(
                 f"score: SN trained {len(history)} steps on {len(sides)} successful trials, "
@@ -228,7 +235,7 @@ def _pretrained(
     # Initialised on the CPU from its seed, then moved: the same start on every device.
     net = SiameseNet(config, seed=derive_seed(seed, "sn-init")).to(device)
     net.train()
-    pretrain(net, pre.images, pre.optimal, config, derive_seed(seed, "sn-pretrain"))
+    pretrain(net, pre.images, pre.optimal, config, derive_seed(seed, "sn-pretrain"), pre.groups)
     return net, teaching
 
 
