@@ -12,12 +12,18 @@ import numpy as np
 import pytest
 
 from siamgrasp.cli import main
-from siamgrasp.datasets import RunStore
+from siamgrasp.datasets import RunStore, read_side_images, read_trial_table
+from siamgrasp.datasets.features import SCORE, SUCCESS
 from siamgrasp.datasets.presamples import open_presamples
 from siamgrasp.errors import ConfigError
+from siamgrasp.models.grasp_score import grasp_scores
+from siamgrasp.models.siamese import SiameseConfig, load_siamese
+from siamgrasp.models.sn_training import embed_images
+from siamgrasp.pipeline.collect import CollectConfig, collect
 from siamgrasp.pipeline.presample import PresampleConfig, presample, presample_plan
+from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.run_config import preset
-from siamgrasp.pipeline.score import load_presample_set
+from siamgrasp.pipeline.score import load_presample_set, score
 from siamgrasp.sim import PickingWorld, WorldConfig
 from siamgrasp.sim.config import group_label, group_of_slot, kind_of_slot, size_of_slot
 
@@ -99,3 +105,34 @@ def test_too_few_presamples_for_the_groups_is_exit_2(tmp_path: Path, capsys) -> 
     assert main([*args, "--world.object", "ladle,rice_paddle"]) == 2
     assert "design groups need" in capsys.readouterr().err
     assert RunStore(tmp_path).latest("presamples") is None
+
+
+def test_the_score_stage_measures_s_against_the_nearest_groups_centre(tmp_path: Path) -> None:
+    """A mixed cell through presample, collect and score: each trial's stored S is Eq. 6
+    against the nearest of the two kinds' optimum centres, which is not the one-centre S."""
+    store, world = RunStore(tmp_path), WorldConfig(object="ladle,rice_paddle")
+    quiet = lambda _line: None  # noqa: E731
+    presample(store, seed=0, config=PresampleConfig(n_presamples=8), world=world, log=quiet)
+    collect_config = CollectConfig(n_obj=3, max_attempts=8)
+    trials = collect(
+        store,
+        episodes=2,
+        seed=0,
+        config=collect_config,
+        world=world,
+        policy=RandomPolicyConfig(),
+        log=quiet,
+    )
+    config = SiameseConfig(pretrain_steps=5, train_steps=2, score_batch_size=8)
+    sn, scored = score(store, seed=0, config=config, trials=trials.version, log=quiet)
+    table = read_trial_table(scored.version.path)
+    rows = np.flatnonzero(table[SUCCESS].astype(bool))
+    assert len(rows) >= 2
+    net, sn_config, _ = load_siamese(sn.version.path, "cpu")
+    pre = load_presample_set(store.latest("presamples"))
+    optimum = embed_images(net, pre.optimum_images, sn_config)
+    points = embed_images(net, read_side_images(scored.version.path, rows), sn_config)
+    nearest, _ = grasp_scores(points, optimum, "exp", sn_config.margin, pre.optimum_groups)
+    one_centre, _ = grasp_scores(points, optimum, "exp", sn_config.margin)
+    assert np.allclose(table[SCORE][rows], nearest, atol=1e-6)
+    assert not np.allclose(nearest, one_centre, atol=1e-3)
