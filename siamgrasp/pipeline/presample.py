@@ -18,7 +18,7 @@ from siamgrasp.artifacts import PRESAMPLES
 from siamgrasp.config_checks import in_range, non_negative, positive, require
 from siamgrasp.datasets import RunStore, write_presamples
 from siamgrasp.datasets.records import PresampleRecord
-from siamgrasp.errors import ConfigError, SiamgraspError
+from siamgrasp.errors import ConfigError, PhysicsFault, SiamgraspError
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
 from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
 from siamgrasp.robot import GraspingRobot, GraspPose, OptimumOracle, RobotFactory
@@ -83,7 +83,10 @@ def presample(
     def build(out_dir: Path) -> None:
         robot = make_robot(world)
         if not isinstance(robot, OptimumOracle):
-            raise ConfigError("presample needs a robot that reports the optimum (OptimumOracle)")
+            raise ConfigError(
+                "presample needs a robot that shows each designed optimum (OptimumOracle: "
+                "optimum_grasps, n_design_groups, reset_group)"
+            )
         records = make_presamples(robot, config, seed)
         size = world.image_size
         write_presamples(
@@ -148,11 +151,15 @@ def _one_presample(
 ) -> PresampleRecord:
     rng = rng_for(seed, "presample", index)
     for retry in range(config.max_retries):
-        world.reset_group(seed=derive_seed(seed, "presample-scene", index, retry), group=group)
         offset_cm = _draw_offset_cm(config, optimal, rng)
-        pose = offset_along_object(world.optimum_grasps()[0], offset_cm)
-        theta = pose.theta + math.radians(rng.normal(0.0, config.angle_jitter_deg))
-        outcome = world.grasp(pose.x, pose.y, theta)
+        # A scene that faults (an object knocked off the table) is one more retry, as a slip.
+        try:
+            world.reset_group(seed=derive_seed(seed, "presample-scene", index, retry), group=group)
+            pose = offset_along_object(world.optimum_grasps()[0], offset_cm)
+            theta = pose.theta + math.radians(rng.normal(0.0, config.angle_jitter_deg))
+            outcome = world.grasp(pose.x, pose.y, theta)
+        except PhysicsFault:
+            continue
         if outcome.success and outcome.side is not None:
             return PresampleRecord(
                 index=index,
@@ -162,7 +169,9 @@ def _one_presample(
                 offset_cm=offset_cm,
                 group=group,
             )
-    raise SiamgraspError(f"pre-sample {index}: {config.max_retries} scripted grasps all slipped")
+    raise SiamgraspError(
+        f"pre-sample {index}: {config.max_retries} scripted grasps all slipped or faulted"
+    )
 
 
 def _draw_offset_cm(config: PresampleConfig, optimal: bool, rng: np.random.Generator) -> float:
