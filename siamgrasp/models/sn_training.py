@@ -1,7 +1,7 @@
 """Training the SN (Algorithm 1) and scoring camera-2 images with it (Eq. 6).
 
 - `pretrain`: pairs of pre-samples labelled by their optimum / sub-optimum flags
-  (same flag -> y = 0, different -> y = 1; and 1 across design groups); Algorithm 1, line 1.
+  (same flag -> y = 0, different -> y = 1); Algorithm 1, line 1.
 - `train_on_trials`: pairs drawn among pre-samples and successful trials, y from the
   pixel-difference teaching signal (Section III-D; pre-sample pairs keep their flags);
   Algorithm 1, lines 2 and 14-16. The network is updated, never re-initialised (III-C).
@@ -39,24 +39,20 @@ def pretrain(
     presample_optimal_flags: np.ndarray,
     cfg: SiameseConfig,
     seed: int,
-    presample_groups: np.ndarray | None = None,
 ) -> list[dict[str, float]]:
-    """Pre-train on pre-sample pairs: y = 1 iff the two pre-samples' flags differ, or their
-    design groups do (`presample_different`).
+    """Pre-train on pre-sample pairs: y = 1 iff the two pre-samples' flags differ.
 
     presample_images: (P, H, W, 3) uint8 camera-2 images; presample_optimal_flags: (P,)
-    bools; presample_groups: (P,) ints (None: one group). Runs `cfg.pretrain_steps` steps of
-    `cfg.batch_pairs` pairs; returns one dict per step: {"step", "loss", "L_pos", "L_neg",
-    "frac_different"}.
+    bools. Runs `cfg.pretrain_steps` steps of `cfg.batch_pairs` pairs; returns one dict per
+    step: {"step", "loss", "L_pos", "L_neg", "frac_different"}.
     """
     flags = _check_presamples(presample_images, presample_optimal_flags)
-    groups = _groups_of(presample_groups, len(flags))
     rng = np.random.default_rng(seed)
     n = len(flags)
 
     def draw(_step: int) -> PairBatch:
         first, second = _distinct_pairs(rng, np.arange(n), n, cfg.batch_pairs)
-        return first, second, presample_different(flags, groups, first, second)
+        return first, second, (flags[first] != flags[second]).astype(np.float32)
 
     inputs = to_input(presample_images, cfg.input_size)
     return _fit(net, inputs, draw, cfg.pretrain_steps, cfg, seed)
@@ -70,7 +66,6 @@ def train_on_trials(
     teaching: TeachingSignal,
     cfg: SiameseConfig,
     seed: int,
-    presample_groups: np.ndarray | None = None,
 ) -> list[dict[str, float]]:
     """Online update on pairs among pre-samples and successful trials (Algorithm 1).
 
@@ -78,8 +73,7 @@ def train_on_trials(
     are excluded by the caller, Section III-C), the same H, W as the pre-samples. A share
     `cfg.optimum_anchor_fraction` of each batch pairs an optimum pre-sample with any image;
     the rest are uniform over all images. y: pre-sample/pre-sample pairs keep their flags,
-    any pair with a trial takes `teaching.is_different` on the raw images (a trial's design
-    group is not known: the robot does not know what it picked). Runs
+    any pair with a trial takes `teaching.is_different` on the raw images. Runs
     `cfg.train_steps` steps; returns per-step dicts as `pretrain`.
     """
     flags = _check_presamples(presample_images, presample_optimal_flags)
@@ -90,7 +84,7 @@ def train_on_trials(
             "differ in size; the pixel-difference signal needs equal sizes"
         )
     raw = np.concatenate([presample_images, trials])  # (P + T, H, W, 3)
-    label = _PairLabeller(raw, flags, _groups_of(presample_groups, len(flags)), teaching)
+    label = _PairLabeller(raw, flags, teaching)
     rng = np.random.default_rng(seed)
     optimum = np.flatnonzero(flags)
     n_anchor = round(cfg.batch_pairs * cfg.optimum_anchor_fraction)
@@ -178,32 +172,11 @@ def _device(net: SiameseNet) -> torch.device:
     return next(net.parameters()).device
 
 
-def presample_different(
-    flags: np.ndarray, groups: np.ndarray, first: np.ndarray, second: np.ndarray
-) -> np.ndarray:
-    """y of pre-sample pairs (float32): 1 unless both show the same design group with the same
-    flag. Two groups' optima are different pictures (another kind or size, which the pixel
-    signal calls different too), and each group's optimum gets its own place in feature
-    space, its own centre for Eq. 6."""
-    return ((flags[first] != flags[second]) | (groups[first] != groups[second])).astype(np.float32)
-
-
-def _groups_of(groups: np.ndarray | None, n: int) -> np.ndarray:
-    if groups is None:
-        return np.zeros(n, dtype=np.int64)
-    groups = np.asarray(groups)
-    if groups.shape != (n,):
-        raise DatasetError(f"need one design group per pre-sample: {groups.shape} vs {n}")
-    return groups
-
-
 class _PairLabeller:
     """y for index pairs into [pre-samples; trials], caching each pair's pixel count."""
 
-    def __init__(
-        self, raw: np.ndarray, flags: np.ndarray, groups: np.ndarray, teaching: TeachingSignal
-    ) -> None:
-        self.raw, self.flags, self.groups, self.teaching = raw, flags, groups, teaching
+    def __init__(self, raw: np.ndarray, flags: np.ndarray, teaching: TeachingSignal) -> None:
+        self.raw, self.flags, self.teaching = raw, flags, teaching
         self.n_pre = len(flags)
         self.cache: dict[tuple[int, int], float] = {}
 
@@ -212,7 +185,7 @@ class _PairLabeller:
 
     def one(self, i: int, j: int) -> np.float32:
         if i < self.n_pre and j < self.n_pre:
-            return presample_different(self.flags, self.groups, np.array([i]), np.array([j]))[0]
+            return np.float32(self.flags[i] != self.flags[j])
         key = (min(i, j), max(i, j))
         if key not in self.cache:
             self.cache[key] = float(self.teaching.is_different(self.raw[i], self.raw[j]))

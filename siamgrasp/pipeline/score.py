@@ -189,14 +189,7 @@ def train_sn(
         if len(sides):
             net.train()
             history = train_on_trials(
-                net,
-                pre.images,
-                pre.optimal,
-                sides,
-                teaching,
-                config,
-                derive_seed(seed, "sn-train"),
-                pre.groups,
+                net, pre.images, pre.optimal, sides, teaching, config, derive_seed(seed, "sn-train")
             )
             log(
                 f"score: SN trained {len(history)} steps on {len(sides)} successful trials, "
@@ -235,7 +228,7 @@ def _pretrained(
     # Initialised on the CPU from its seed, then moved: the same start on every device.
     net = SiameseNet(config, seed=derive_seed(seed, "sn-init")).to(device)
     net.train()
-    pretrain(net, pre.images, pre.optimal, config, derive_seed(seed, "sn-pretrain"), pre.groups)
+    pretrain(net, pre.images, pre.optimal, config, derive_seed(seed, "sn-pretrain"))
     return net, teaching
 
 

@@ -8,12 +8,7 @@ from synthetic_side import SyntheticSideCamera, side_images
 from siamgrasp.errors import DatasetError, TrainingDiverged
 from siamgrasp.models.grasp_score import ScoreConfig, ranking_figures
 from siamgrasp.models.siamese import SiameseConfig, SiameseNet
-from siamgrasp.models.sn_training import (
-    presample_different,
-    pretrain,
-    score_images,
-    train_on_trials,
-)
+from siamgrasp.models.sn_training import pretrain, score_images, train_on_trials
 from siamgrasp.models.teaching import calibrate
 
 torch.set_num_threads(1)
@@ -103,32 +98,3 @@ def test_scores_rank_synthetic_grasps_by_their_offset() -> None:
     figures = ranking_figures(S, np.abs(test_offsets), np.abs(test_offsets) < 1.0)
     assert figures["spearman"] <= -0.6, figures
     assert figures["roc_auc"] >= 0.85, figures
-
-
-def test_presample_pairs_of_two_design_groups_are_different() -> None:
-    flags = np.array([True, True, False, True, False])
-    groups = np.array([0, 0, 0, 1, 1])
-    first, second = np.array([0, 0, 0, 2, 3]), np.array([1, 2, 3, 4, 4])
-    y = presample_different(flags, groups, first, second)
-    assert y.dtype == np.float32
-    # same group and flag; flags differ; optima of two groups; sub-optima of two groups; flags
-    assert y.tolist() == [0.0, 1.0, 1.0, 1.0, 1.0]
-    one = presample_different(flags, np.zeros(5, int), first, second)
-    assert one.tolist() == (flags[first] != flags[second]).astype(np.float32).tolist()
-
-
-def test_one_design_group_named_trains_the_same_weights() -> None:
-    """Groups all 0 are the one-group cell of before: bit-identical weights."""
-    cfg = SiameseConfig(input_size=32, batch_pairs=8, pretrain_steps=3, train_steps=3)
-    images, flags, _ = _presamples(0, n=4)
-    trials = side_images(np.array([-4.0, 0.5, 2.0]), CAMERA, 9)
-    teaching = calibrate(images[flags], images[~flags])
-    nets = []
-    for groups in (None, np.zeros(len(flags), int)):
-        net = SiameseNet(cfg, seed=0)
-        pretrain(net, images, flags, cfg, 1, groups)
-        train_on_trials(net, images, flags, trials, teaching, cfg, 1, groups)
-        nets.append(_state_bytes(net))
-    assert nets[0] == nets[1]
-    with pytest.raises(DatasetError, match="design group per pre-sample"):
-        pretrain(SiameseNet(cfg, seed=0), images, flags, cfg, 1, np.zeros(3, int))
