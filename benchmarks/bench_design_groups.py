@@ -52,41 +52,54 @@ def run_figures(root: Path) -> dict:
     rows = np.flatnonzero(table[SUCCESS].astype(bool))
     own = np.array([group_of_slot(world, int(i)) for i in table[OBJECT_INDEX][rows]])
     S, error = table[SCORE][rows].astype(float), table[POSITION_ERROR][rows].astype(float)
-    net, sn_config, _ = load_siamese(store.latest(SN, kind="checkpoint").path, "cpu")
+    record = {
+        "world": {"object": world.object, "sizes": world.scales},
+        "method": final.get("method"),
+        "seed": final.get("seed"),
+        "final_eval": final_figures(final),
+        "collected_successes": len(rows),
+    }
+    sn = store.latest(SN, kind="checkpoint")
+    if sn is None:  # the baseline: no SN, S = alpha = 1
+        return record
+    net, sn_config, _ = load_siamese(sn.path, "cpu")
     pre = load_presample_set(presamples)
     optimum = embed_images(net, pre.optimum_images, sn_config)
     centres = optimum_centres(optimum, pre.optimum_groups)
     points = embed_images(net, read_side_images(trials.path, rows), sn_config)
     nearest = np.linalg.norm(points[:, None, :] - centres[None], axis=2).argmin(axis=1)
+    # Pre-samples made before design groups existed are all group 0: one centre for the cell.
+    one_centre = len(centres) == 1
     groups = {}
     for g in range(world.n_design_groups):
         mine = own == g
-        spread = np.linalg.norm(optimum[pre.optimum_groups == g] - centres[g], axis=1)
+        centre = centres[0 if one_centre else g]
+        spread = np.linalg.norm(
+            optimum[pre.optimum_groups == (0 if one_centre else g)] - centre, axis=1
+        )
+        agree = float((nearest[mine] == g).mean()) if mine.any() and not one_centre else None
         groups[group_label(world, g)] = {
             "successes": int(mine.sum()),
             "spearman_S_error": spearman(S[mine], error[mine]) if mine.sum() > 1 else None,
-            "nearest_centre_is_own": float((nearest[mine] == g).mean()) if mine.any() else None,
-            "centre": centres[g].round(4).tolist(),
+            "nearest_centre_is_own": agree,
+            "centre": centre.round(4).tolist(),
             "optimum_spread_max": float(spread.max()),
             "by_position_error_cm": band_figures(S[mine], error[mine]),
         }
-    cond1 = final["cond1"]
-    return {
-        "world": {"object": world.object, "sizes": world.scales},
-        "method": final.get("method"),
-        "seed": final.get("seed"),
-        "final_eval": {k: final.get(k) for k in FINAL_KEYS}
-        | {
-            "trials": final["trials"],
-            "cond1_wilson_95": wilson_interval(round(cond1 * final["trials"]), final["trials"]),
-            "median_position_error_cm": final["median_position_error_cm"],
-            "median_angle_error_deg": final["median_angle_error_deg"],
-            "per_kind": final.get("per_kind"),
-            "per_size": final.get("per_size"),
-            "ssd_iterations": final["ssd_iterations"],
-        },
-        "collected_successes": len(rows),
-        "groups": groups,
+    centres_kind = "one for the cell (pre-samples without groups)" if one_centre else "per group"
+    return record | {"centres": centres_kind, "groups": groups}
+
+
+def final_figures(final: dict) -> dict:
+    cond1, n = final["cond1"], final["trials"]
+    return {k: final.get(k) for k in FINAL_KEYS} | {
+        "trials": n,
+        "cond1_wilson_95": wilson_interval(round(cond1 * n), n),
+        "median_position_error_cm": final["median_position_error_cm"],
+        "median_angle_error_deg": final["median_angle_error_deg"],
+        "per_kind": final.get("per_kind"),
+        "per_size": final.get("per_size"),
+        "ssd_iterations": final["ssd_iterations"],
     }
 
 
@@ -111,7 +124,7 @@ def main() -> None:
     for name, fig in figures.items():
         final = fig["final_eval"]
         print(name, "cond1", final["cond1"], final["cond1_wilson_95"], final["per_kind"] or "")
-        for label, g in fig["groups"].items():
+        for label, g in fig.get("groups", {}).items():
             bands = {
                 k: (v["n"], v["mean_S"] and round(v["mean_S"], 2))
                 for k, v in g["by_position_error_cm"].items()
