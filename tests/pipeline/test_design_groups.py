@@ -13,9 +13,10 @@ import pytest
 
 from siamgrasp.cli import main
 from siamgrasp.datasets import RunStore, read_side_images, read_trial_table
-from siamgrasp.datasets.features import SCORE, SUCCESS
+from siamgrasp.datasets.features import SCORE, SUCCESS, presample_frame, presample_from_row
 from siamgrasp.datasets.presamples import open_presamples
-from siamgrasp.errors import ConfigError
+from siamgrasp.datasets.records import PresampleRecord
+from siamgrasp.errors import ConfigError, DatasetError
 from siamgrasp.models.grasp_score import grasp_scores
 from siamgrasp.models.siamese import SiameseConfig, load_siamese
 from siamgrasp.models.sn_training import embed_images
@@ -136,3 +137,21 @@ def test_the_score_stage_measures_s_against_the_nearest_groups_centre(tmp_path: 
     one_centre, _ = grasp_scores(points, optimum, "exp", sn_config.margin)
     assert np.allclose(table[SCORE][rows], nearest, atol=1e-6)
     assert not np.allclose(nearest, one_centre, atol=1e-3)
+
+
+def test_a_group_that_is_not_an_index_is_refused() -> None:
+    side = np.zeros((4, 4, 3), np.uint8)
+    row = {
+        "presample.index": np.array([3]),
+        "grasp.pose": np.zeros((1, 3), np.float32),
+        "presample.optimal": np.array([True]),
+        "presample.offset_cm": np.array([0.0], np.float32),
+    }
+    for bad in ('{"group": 1.5}', '{"group": -1.0}'):
+        with pytest.raises(DatasetError, match="design group"):
+            presample_from_row(row | {"presample.extra": np.array([bad])}, 0, side)
+    back = presample_from_row(row | {"presample.extra": np.array(['{"group": 2.0}'])}, 0, side)
+    assert (back.group, back.extra) == (2, {})
+    record = PresampleRecord(0, side, (0.0, 0.0, 0.0), True, 0.0, extra={"group": 1.0})
+    with pytest.raises(DatasetError, match="may not use the key"):
+        presample_frame(record)
