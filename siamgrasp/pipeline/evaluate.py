@@ -231,13 +231,27 @@ def figures_of(version: VersionInfo, world: WorldConfig) -> dict:
     if len(world.kinds) > 1:
         kinds = np.array([kind_of_slot(world, int(i)) or NO_KIND for i in table[OBJECT_INDEX]])
         present = [k for k in (*world.kinds, NO_KIND) if (kinds == k).any()]
-        figures["per_kind"] = _rates_by(present, present, kinds, strict, success)
+        figures["per_kind"] = _with_parts(
+            _rates_by(present, present, kinds, strict, success), kinds, table, success
+        )
     if len(world.scales) > 1:
         sizes = np.array([_size_label(world, int(i)) for i in table[OBJECT_INDEX]])
         labels = [f"{s:g}" for s in world.scales]
         present = [s for s in (*labels, NO_KIND) if (sizes == s).any()]
-        figures["per_size"] = _rates_by(present, present, sizes, strict, success)
+        figures["per_size"] = _with_parts(
+            _rates_by(present, present, sizes, strict, success), sizes, table, success
+        )
     return figures
+
+
+def _with_parts(rates: dict, groups: np.ndarray, table: dict, success: np.ndarray) -> dict:
+    """Each kind's (or size's) rates with its `condition_parts`: which half of condition (1)
+    each designed optimum loses."""
+    return {
+        name: entry
+        | condition_parts({k: v[groups == name] for k, v in table.items()}, success[groups == name])
+        for name, entry in rates.items()
+    }
 
 
 def _size_label(world: WorldConfig, object_index: int) -> str:

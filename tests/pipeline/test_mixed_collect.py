@@ -123,6 +123,10 @@ def test_figures_split_a_mix_per_kind(mixed_run) -> None:
         assert rates["trials"] == len(mine)
         assert rates["cond2"] == pytest.approx(np.mean([r.success for r in mine]))
         assert rates["cond1"] == pytest.approx(np.mean([r.success and r.sim.strict for r in mine]))
+        errors = [r.sim.position_error_cm for r in mine]
+        assert rates["median_position_error_cm"] == pytest.approx(np.median(errors), abs=1e-5)
+        near = [r.success and r.sim.position_error_cm <= 1.0 for r in mine]
+        assert rates["position_ok"] == pytest.approx(np.mean(near))
 
 
 def test_single_kind_figures_keep_their_keys(tmp_path: Path) -> None:
