@@ -9,6 +9,7 @@ against) is the trial's own group's. Also the centres and each group's spread in
 space.
 
     .venv/bin/python benchmarks/bench_design_groups.py NAME=ROOT [NAME=ROOT ...] --out OUT.json
+        [--settings "how the runs were made"]
 """
 
 import argparse
@@ -116,10 +117,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("runs", nargs="+", help="NAME=ROOT of a finished `siamgrasp run`")
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--settings", default="", help="how the runs were made, for the record")
     args = parser.parse_args()
     runs = dict(item.split("=", 1) for item in args.runs)
     figures = {name: run_figures(Path(root)) for name, root in runs.items()}
-    record = {"runs": figures, "roots": runs, "machine": machine_record()}
+    record = {
+        "runs": figures,
+        "roots": runs,
+        "settings": args.settings,
+        "machine": machine_record(),
+    }
     args.out.write_text(json.dumps(record, indent=2) + "\n")
     for name, fig in figures.items():
         final = fig["final_eval"]
