@@ -31,6 +31,7 @@ from siamgrasp.datasets.metrics import EVAL_EVENT
 from siamgrasp.models.grasp_score import optimum_centres, spearman
 from siamgrasp.models.siamese import load_siamese
 from siamgrasp.models.sn_training import embed_images
+from siamgrasp.pipeline.collect import TRIALS
 from siamgrasp.pipeline.score import load_presample_set
 from siamgrasp.sim import WorldConfig
 from siamgrasp.sim.config import group_label, group_of_slot
@@ -48,7 +49,7 @@ def run_figures(root: Path) -> dict:
     world = WorldConfig(object=recorded["object"], sizes=recorded.get("sizes", "1"))
     events = load_metrics(root)
     final = [e for e in events if e.get("event") == EVAL_EVENT][-1]
-    trials = store.latest("trials")
+    trials = store.latest(TRIALS)
     table = read_trial_table(trials.path)
     rows = np.flatnonzero(table[SUCCESS].astype(bool))
     own = np.array([group_of_slot(world, int(i)) for i in table[OBJECT_INDEX][rows]])

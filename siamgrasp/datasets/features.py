@@ -216,7 +216,9 @@ PRESAMPLE_GROUP_KEY = "group"
 def presample_frame(record: PresampleRecord) -> dict[str, Any]:
     extra = {str(k): float(v) for k, v in record.extra.items()}
     if PRESAMPLE_GROUP_KEY in extra:
-        raise DatasetError(f"pre-sample {record.index}: extra may not use the key 'group'")
+        raise DatasetError(
+            f"pre-sample {record.index}: extra may not use the key '{PRESAMPLE_GROUP_KEY}'"
+        )
     if record.group != 0:
         extra[PRESAMPLE_GROUP_KEY] = float(record.group)
     return {

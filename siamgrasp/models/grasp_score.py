@@ -78,9 +78,7 @@ def optimum_centres(optimum_embeddings: np.ndarray, groups: np.ndarray | None) -
     """One `optimum_centre` per design group: (M, E), groups (M,) ints -> (G, E), in the order
     of the groups present. `groups` None: one group."""
     emb = _as_embeddings(optimum_embeddings, "optimum_embeddings")
-    if groups is None:
-        return optimum_centre(emb)[None, :]
-    groups = np.asarray(groups)
+    groups = np.zeros(emb.shape[0], dtype=np.int64) if groups is None else np.asarray(groups)
     if groups.shape != (emb.shape[0],):
         raise DatasetError(f"need one group per optimum embedding: {groups.shape} vs {len(emb)}")
     return np.stack([optimum_centre(emb[groups == g]) for g in np.unique(groups)])

@@ -132,13 +132,12 @@ def calibrate(
         )
     if (optimal_groups is None) != (suboptimal_groups is None):
         raise DatasetError("calibrate needs the groups of both pre-sample sets, or neither")
-    if optimal_groups is None:
-        same = _pair_counts_within(optimal_images, pixel_threshold)
-        different = _pair_counts_between(optimal_images, suboptimal_images, pixel_threshold)
-    else:
-        same, different = _pair_counts_by_group(
-            optimal_images, suboptimal_images, optimal_groups, suboptimal_groups, pixel_threshold
-        )
+    if optimal_groups is None:  # one group: every pair
+        optimal_groups = np.zeros(len(optimal_images), dtype=np.int64)
+        suboptimal_groups = np.zeros(len(suboptimal_images), dtype=np.int64)
+    same, different = _pair_counts_by_group(
+        optimal_images, suboptimal_images, optimal_groups, suboptimal_groups, pixel_threshold
+    )
     threshold, accuracy = best_count_threshold(same, different)
     return TeachingSignal(pixel_threshold, threshold, accuracy)
 

@@ -230,27 +230,23 @@ def figures_of(version: VersionInfo, world: WorldConfig) -> dict:
     }
     if len(world.kinds) > 1:
         kinds = np.array([kind_of_slot(world, int(i)) or NO_KIND for i in table[OBJECT_INDEX]])
-        present = [k for k in (*world.kinds, NO_KIND) if (kinds == k).any()]
-        figures["per_kind"] = _with_parts(
-            _rates_by(present, present, kinds, strict, success), kinds, table, success
-        )
+        figures["per_kind"] = _figures_by(kinds, world.kinds, table, strict, success)
     if len(world.scales) > 1:
         sizes = np.array([_size_label(world, int(i)) for i in table[OBJECT_INDEX]])
         labels = [f"{s:g}" for s in world.scales]
-        present = [s for s in (*labels, NO_KIND) if (sizes == s).any()]
-        figures["per_size"] = _with_parts(
-            _rates_by(present, present, sizes, strict, success), sizes, table, success
-        )
+        figures["per_size"] = _figures_by(sizes, labels, table, strict, success)
     return figures
 
 
-def _with_parts(rates: dict, groups: np.ndarray, table: dict, success: np.ndarray) -> dict:
-    """Each kind's (or size's) rates with its `condition_parts`: which half of condition (1)
-    each designed optimum loses."""
+def _figures_by(labels: np.ndarray, order, table: dict, strict, success) -> dict:
+    """Rates and `condition_parts` per label present (in `order`, then "none"): which half of
+    condition (1) each kind's (or size's) designed optimum loses."""
+    present = [name for name in (*order, NO_KIND) if (labels == name).any()]
+    rates = _rates_by(present, present, labels, strict, success)
     return {
-        name: entry
-        | condition_parts({k: v[groups == name] for k, v in table.items()}, success[groups == name])
-        for name, entry in rates.items()
+        name: rates[name]
+        | condition_parts({k: v[labels == name] for k, v in table.items()}, success[labels == name])
+        for name in present
     }
 
 

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from typing import Literal, get_args
 
 from siamgrasp.config_checks import OMIT_IF_DEFAULT, in_range, one_of, positive, require
+from siamgrasp.errors import ConfigError
 
 # The kinds an object can be; `WorldConfig.object` names one, or a comma list of several
 # placed together (a mixed scene).
@@ -294,8 +295,9 @@ def group_of_slot(world: WorldConfig, object_index: int) -> int | None:
 
 def first_slot_of_group(world: WorldConfig, group: int) -> int:
     """The first object slot of design group `group` (`group_of_slot`'s inverse)."""
-    if not 0 <= group < world.n_design_groups:
-        raise ValueError(f"design group {group} outside the {world.n_design_groups} groups")
+    n = world.n_design_groups
+    if not isinstance(group, int) or isinstance(group, bool) or not 0 <= group < n:
+        raise ConfigError(f"design group must be an int in [0, {n}), got {group!r}")
     return group * world.max_objects
 
 

@@ -167,10 +167,6 @@ class PickingWorld:
         """A new scene of one object of design group `group`, at a random pose from
         default_rng(seed), settled: what a person does to show that group's optimum. With one
         group this is `reset(seed, 1)`."""
-        if not isinstance(group, int) or not 0 <= group < self.config.n_design_groups:
-            raise ConfigError(
-                f"group must be an int in [0, {self.config.n_design_groups}), got {group!r}"
-            )
         return self._reset_slots(seed, [first_slot_of_group(self.config, group)])
 
     def _reset_slots(self, seed: int, slots: list[int]) -> Observation:
