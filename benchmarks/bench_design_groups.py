@@ -27,7 +27,7 @@ from machine import machine_record
 from siamgrasp.artifacts import PRESAMPLES, SN
 from siamgrasp.datasets import RunStore, read_side_images, read_trial_table
 from siamgrasp.datasets.features import OBJECT_INDEX, POSITION_ERROR, SCORE, SUCCESS
-from siamgrasp.datasets.metrics import EVAL_EVENT
+from siamgrasp.datasets.metrics import EVAL_EVENT, PER_KIND, PER_SIZE
 from siamgrasp.models.grasp_score import optimum_centres, spearman
 from siamgrasp.models.siamese import load_siamese
 from siamgrasp.models.sn_training import embed_images
@@ -99,8 +99,8 @@ def final_figures(final: dict) -> dict:
         "cond1_wilson_95": wilson_interval(round(cond1 * n), n),
         "median_position_error_cm": final["median_position_error_cm"],
         "median_angle_error_deg": final["median_angle_error_deg"],
-        "per_kind": final.get("per_kind"),
-        "per_size": final.get("per_size"),
+        PER_KIND: final.get(PER_KIND),
+        PER_SIZE: final.get(PER_SIZE),
         "ssd_iterations": final["ssd_iterations"],
     }
 
@@ -131,7 +131,7 @@ def main() -> None:
     args.out.write_text(json.dumps(record, indent=2) + "\n")
     for name, fig in figures.items():
         final = fig["final_eval"]
-        print(name, "cond1", final["cond1"], final["cond1_wilson_95"], final["per_kind"] or "")
+        print(name, "cond1", final["cond1"], final["cond1_wilson_95"], final[PER_KIND] or "")
         for label, g in fig.get("groups", {}).items():
             bands = {
                 k: (v["n"], v["mean_S"] and round(v["mean_S"], 2))

@@ -15,6 +15,9 @@ from siamgrasp.datasets.store import METRICS_FILE
 EVAL_EVENT = "eval"  # an evaluation's figures: pipeline.evaluate.eval_event
 COLLECT_EVENT = "collect"  # a scene's trials and the SSD's share of them: pipeline.run
 TRAIN_EVENT = "train"  # an SSD checkpoint after a scene: pipeline.run
+# An eval event's breakdowns of a cell of several kinds / sizes (pipeline.evaluate.figures_of),
+# and their entry for trials measured against no object (sim.object_index -1).
+PER_KIND, PER_SIZE, NO_KIND = "per_kind", "per_size", "none"
 
 
 def events_of(events: list[dict], kind: str) -> list[dict]:

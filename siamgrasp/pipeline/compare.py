@@ -12,7 +12,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from siamgrasp.datasets.metrics import COLLECT_EVENT, EVAL_EVENT, events_of
+from siamgrasp.datasets.metrics import COLLECT_EVENT, EVAL_EVENT, NO_KIND, PER_KIND, events_of
 from siamgrasp.pipeline.executors import run_jobs
 from siamgrasp.pipeline.run_config import RunConfig
 from siamgrasp.pipeline.train_ssd import METHODS
@@ -120,7 +120,9 @@ def summarise(events: list[dict]) -> dict:
     summary: dict = {}
     for (obj, optimum, method, _), event in sorted(final.items()):
         entry = summary.setdefault(f"{obj}-{optimum}", {}).setdefault(method, {"runs": []})
-        run_figures = {k: event.get(k) for k in ("seed", "ssd_iterations", "trials", *FIGURES)}
+        run_figures = {
+            k: event.get(k) for k in ("seed", "ssd_iterations", "trials", PER_KIND, *FIGURES)
+        }
         run_figures["run"] = run_name(obj, optimum, method, event["seed"])
         run_figures["cond1_wilson95"] = wilson_interval(
             round(event["cond1"] * event["trials"]), event["trials"]
@@ -134,9 +136,23 @@ def summarise(events: list[dict]) -> dict:
                 run_figures["ssd_share_per_scene"] = per_scene
     for methods in summary.values():
         for entry in methods.values():
-            for condition in FIGURES:
-                entry[condition] = t_interval([r[condition] for r in entry["runs"]])
+            entry.update(_over_seeds(entry["runs"]))
+            kinds = {name for r in entry["runs"] for name in r.get(PER_KIND) or {}} - {NO_KIND}
+            if kinds:  # a mixed cell: each kind's figures over the seeds, as for the cell
+                entry[PER_KIND] = {
+                    name: _over_seeds(
+                        [(r.get(PER_KIND) or {}).get(name, {}) for r in entry["runs"]]
+                    )
+                    for name in sorted(kinds)
+                }
     return summary
+
+
+def _over_seeds(runs: list[dict]) -> dict:
+    """Each final figure's mean and 95 % t interval over the runs' (seeds') values; a figure
+    a run lacks (a kind its evaluation never met) is missing there, not 0."""
+    values = {c: [r[c] for r in runs if r.get(c) is not None] for c in FIGURES}
+    return {c: t_interval(v) for c, v in values.items() if v}
 
 
 def _ssd_shares(events: list[dict]) -> dict[tuple, list[float]]:

@@ -34,7 +34,7 @@ from siamgrasp.datasets.features import (
     STRICT,
     SUCCESS,
 )
-from siamgrasp.datasets.metrics import EVAL_EVENT, append_events
+from siamgrasp.datasets.metrics import EVAL_EVENT, NO_KIND, PER_KIND, PER_SIZE, append_events
 from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, TrialRecord
 from siamgrasp.errors import PhysicsFault
 from siamgrasp.models.device import device_facts
@@ -50,7 +50,6 @@ from siamgrasp.sim import PickingWorld, WorldConfig
 from siamgrasp.sim.config import kind_of_slot, size_of_slot
 
 MAX_REDRAWS = 3  # scenes drawn again when a trial's physics faults
-NO_KIND = "none"  # per_kind, per_size: trials measured against no object (sim.object_index -1)
 
 
 @dataclass(frozen=True)
@@ -230,11 +229,11 @@ def figures_of(version: VersionInfo, world: WorldConfig) -> dict:
     }
     if len(world.kinds) > 1:
         kinds = np.array([kind_of_slot(world, int(i)) or NO_KIND for i in table[OBJECT_INDEX]])
-        figures["per_kind"] = _figures_by(kinds, world.kinds, table, strict, success)
+        figures[PER_KIND] = _figures_by(kinds, world.kinds, table, strict, success)
     if len(world.scales) > 1:
         sizes = np.array([_size_label(world, int(i)) for i in table[OBJECT_INDEX]])
         labels = [f"{s:g}" for s in world.scales]
-        figures["per_size"] = _figures_by(sizes, labels, table, strict, success)
+        figures[PER_SIZE] = _figures_by(sizes, labels, table, strict, success)
     return figures
 
 

@@ -15,7 +15,14 @@ import numpy as np
 from siamgrasp import __version__
 from siamgrasp.datasets import RunStore, VersionInfo, read_side_images, read_top_images
 from siamgrasp.datasets.features import BOX, OPTIMUM_POSE, POSE, SIM_KNOWN, SUCCESS
-from siamgrasp.datasets.metrics import COLLECT_EVENT, EVAL_EVENT, events_of
+from siamgrasp.datasets.metrics import (
+    COLLECT_EVENT,
+    EVAL_EVENT,
+    NO_KIND,
+    PER_KIND,
+    PER_SIZE,
+    events_of,
+)
 from siamgrasp.statistics import t_interval
 from siamgrasp.viz.candidates import CandidatePredictor
 from siamgrasp.viz.figures import (
@@ -144,23 +151,34 @@ def run_object(history: TrialHistory) -> str:
 
 
 def final_rates(events: list[dict], condition: str, default_object: str) -> dict:
-    """{(object label, method): [rate % per seed]} from each seed's last evaluation."""
+    """{(row label, method): [rate % per seed]} from each seed's last evaluation; a cell of
+    several kinds or sizes adds a row per kind or size (`table_rows`)."""
     last: dict[tuple[str, str, object], tuple[float, float]] = {}
-    for order, event in enumerate(events):
-        if event.get("event") != "eval" or not isinstance(event.get(condition), int | float):
-            continue
-        key = (
-            object_label(event, default_object),
-            str(event.get("method", "proposed")),
-            event.get("seed"),
-        )
+    for order, event in enumerate(events_of(events, EVAL_EVENT)):
+        method, seed = str(event.get("method", "proposed")), event.get("seed")
         progress = float(event.get("ssd_iterations", event.get("scene", order)))
-        if key not in last or progress >= last[key][0]:
-            last[key] = (progress, 100.0 * float(event[condition]))
+        for label, figures in table_rows(event, object_label(event, default_object)):
+            if not isinstance(figures.get(condition), int | float):
+                continue
+            key = (label, method, seed)
+            if key not in last or progress >= last[key][0]:
+                last[key] = (progress, 100.0 * float(figures[condition]))
     rates: dict[tuple[str, str], list[float]] = defaultdict(list)
     for (label, method, _), (_, rate) in sorted(last.items(), key=lambda kv: str(kv[0])):
         rates[(label, method)].append(rate)
     return rates
+
+
+def table_rows(event: dict, label: str) -> list[tuple[str, dict]]:
+    """An eval event's rows of Table II: the cell, then each kind of a mixed cell ("ladle and
+    rice paddle: ladle") and each size of a sized one ("cylinder (sizes 0.7,1,1.3): x0.7"),
+    from the event's per-kind and per-size figures (trials against no object left out)."""
+    rows = [(label, event)]
+    for breakdown, prefix in ((PER_KIND, ""), (PER_SIZE, "x")):
+        for name, figures in event.get(breakdown, {}).items():
+            if name != NO_KIND:
+                rows.append((f"{label}: {prefix}{name.replace('_', ' ')}", figures))
+    return rows
 
 
 def _cell(values: list[float] | None) -> str:

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from siamgrasp.datasets import RunStore, read_trials
-from siamgrasp.datasets.metrics import EVAL_EVENT
+from siamgrasp.datasets.metrics import EVAL_EVENT, NO_KIND, PER_KIND
 from siamgrasp.pipeline.collect import CollectConfig, collect
-from siamgrasp.pipeline.compare import parse_designs
-from siamgrasp.pipeline.evaluate import NO_KIND, figures_of
+from siamgrasp.pipeline.compare import parse_designs, summarise
+from siamgrasp.pipeline.evaluate import figures_of
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.robot import GraspOutcome
 from siamgrasp.sim import PickingWorld, WorldConfig
@@ -149,6 +149,48 @@ def test_table2_names_the_mix() -> None:
     rows = table2_markdown(events, default_object="cylinder").splitlines()
     assert [r.split(" | ")[0] for r in rows[2:]] == ["| ladle", "| ladle and rice paddle"]
     assert rows[3].split(" | ")[1] == "25.0"
+
+
+def mixed_eval_events() -> list[dict]:
+    """Two seeds' final evaluations of the mix with their per-kind figures; seed 1 never met
+    a rice paddle, and one trial of seed 0 was measured against no object."""
+    per_kind = [
+        {"ladle": {"cond1": 0.5, "cond2": 1.0, "held_cond1": 0.5, "trials": 60},
+         "rice_paddle": {"cond1": 0.1, "cond2": 0.9, "held_cond1": 0.2, "trials": 39},
+         NO_KIND: {"cond1": 0.0, "cond2": 0.0, "trials": 1}},
+        {"ladle": {"cond1": 0.3, "cond2": 1.0, "held_cond1": 0.4, "trials": 100}},
+    ]  # fmt: skip
+    return [
+        {"event": EVAL_EVENT, "object": "ladle,rice_paddle", "optimum": "center",
+         "method": "proposed", "seed": seed, "ssd_iterations": 10, "trials": 100,
+         "cond1": 0.3 + 0.1 * seed, "cond2": 0.95, "held_cond1": 0.35, PER_KIND: kinds}
+        for seed, kinds in enumerate(per_kind)
+    ]  # fmt: skip
+
+
+def test_table2_has_a_row_per_kind_of_the_mix() -> None:
+    rows = table2_markdown(mixed_eval_events(), default_object="cylinder").splitlines()[2:]
+    cells = {r.split(" | ")[0].removeprefix("| "): r.split(" | ")[2] for r in rows}
+    assert list(cells) == [
+        "ladle and rice paddle",
+        "ladle and rice paddle: ladle",
+        "ladle and rice paddle: rice paddle",
+    ]  # the trial against no object makes no row
+    assert (
+        cells["ladle and rice paddle: ladle"].startswith("40.0 [")
+        and "n=2" in cells["ladle and rice paddle: ladle"]
+    )
+    assert cells["ladle and rice paddle: rice paddle"] == "10.0"  # one seed met a paddle
+
+
+def test_compare_summarises_each_kind_of_the_mix_over_seeds() -> None:
+    entry = summarise(mixed_eval_events())["ladle,rice_paddle-center"]["proposed"]
+    assert entry["cond1"]["n"] == 2 and entry["cond1"]["mean"] == pytest.approx(0.35)
+    assert set(entry[PER_KIND]) == {"ladle", "rice_paddle"}
+    ladle, paddle = entry[PER_KIND]["ladle"], entry[PER_KIND]["rice_paddle"]
+    assert ladle["cond1"]["n"] == 2 and ladle["cond1"]["mean"] == pytest.approx(0.4)
+    assert paddle["cond1"] == {"mean": 0.1, "low": 0.1, "high": 0.1, "n": 1, "t": None}
+    assert "position_ok" not in paddle  # a figure no run has is left out, not 0
 
 
 def test_compare_joins_a_mix_with_plus() -> None:

@@ -9,8 +9,9 @@ import pytest
 from test_mixed_collect import SINGLE_FIGURES, WatchedWorld, watched_collect
 
 from siamgrasp.datasets import RunStore, read_trials
+from siamgrasp.datasets.metrics import NO_KIND
 from siamgrasp.pipeline.collect import CollectConfig
-from siamgrasp.pipeline.evaluate import NO_KIND, figures_of
+from siamgrasp.pipeline.evaluate import figures_of
 from siamgrasp.robot import GraspOutcome
 from siamgrasp.sim import WorldConfig
 from siamgrasp.sim.config import size_of_slot
