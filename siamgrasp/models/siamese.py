@@ -74,11 +74,15 @@ class SiameseConfig:
     aug_brightness: float = 0.1  # multiply by a factor drawn from [1 - b, 1 + b]
     aug_noise_std: float = 0.01  # additive Gaussian noise on [0, 1] inputs
     score_batch_size: int = 256  # images per forward pass when scoring (memory only)
-    # Training arithmetic (models/device.py); "auto" is bf16 where the device has bf16 units,
-    # faster and ranking as well (benchmarks/bench_run.py, bench_sn_resolution.py). Scoring
-    # stays fp32. Resolved before training (`resolved`) and recorded so; fp32, what every
-    # earlier SN trained in, is left out of records so that theirs keep their keys.
-    train_precision: Precision = field(default="auto", metadata=omit_if(REFERENCE_PRECISION))
+    # Training arithmetic (models/device.py). fp32 by default: in bf16 the online update can
+    # saturate the embedding's tanh, where bf16's gradient is exactly 0 and Adam cannot bring
+    # it back, so every image maps to one corner and S is 1 for every trial (measured in
+    # 5 of 12 medium runs; benchmarks/bench_sn_collapse.py). "auto" / "bf16" stay choices
+    # (bf16 where the device has bf16 units: faster). Scoring stays fp32. Resolved before
+    # training (`resolved`) and recorded so; fp32 is left out of records (earlier keys stay).
+    train_precision: Precision = field(
+        default=REFERENCE_PRECISION, metadata=omit_if(REFERENCE_PRECISION)
+    )
 
     def __post_init__(self) -> None:
         owner = "SiameseConfig"

@@ -28,7 +28,6 @@ from siamgrasp.datasets import (
 )
 from siamgrasp.datasets.records import LABEL_UNSCORED
 from siamgrasp.errors import TrainingDiverged
-from siamgrasp.models.device import resolve_precision
 from siamgrasp.models.grasp_score import ranking_figures
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.pipeline.collect import TRIALS, CollectConfig, collect
@@ -194,8 +193,8 @@ def test_rescore_changes_only_s_and_y(center_run: Path) -> None:
 def test_sn_precision_is_recorded_as_the_one_this_machine_trained_in(
     center_run: Path,
 ) -> None:
-    resolved = resolve_precision("auto", "cpu")
-    sn = RunStore(center_run).get(SN, 1, kind="checkpoint")  # trained with the default "auto"
+    resolved = SiameseConfig().resolved("cpu").train_precision
+    sn = RunStore(center_run).get(SN, 1, kind="checkpoint")  # trained with the default
     recorded = sn.config.get("train_precision", "fp32")  # fp32 records leave it out
     assert recorded == resolved
     saved = json.loads((sn.path / "checkpoint.json").read_text())["config"]

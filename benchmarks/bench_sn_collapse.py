@@ -1,0 +1,104 @@
+"""Does the SN's embedding collapse in bf16 training? (issue 10: where the optimum is lost)
+
+For each run root given (a `siamgrasp run`): the S its own records hold (how many distinct
+values over the successful trials of its last trials version: 1 means the SN maps every
+image to one point and S is 1 for every trial, the baseline's loss), and the run's first
+`score-sn` stage (pre-training on the pre-samples, then the online update on scene 0's
+successes: Algorithm 1's first SN) made again from the run's own pre-samples and first
+trials, in fp32 and in bf16 side by side, with the spread of the pre-samples' embeddings
+after it (per dimension, standard deviation; 0 is a collapse) and the last loss.
+
+    .venv/bin/python benchmarks/bench_sn_collapse.py NAME=ROOT [NAME=ROOT ...] --out OUT.json
+"""
+
+import argparse
+import dataclasses
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np
+from machine import machine_record
+
+from siamgrasp.artifacts import PRESAMPLES, SN
+from siamgrasp.datasets import RunStore, read_trial_table
+from siamgrasp.datasets.features import SCORE, SUCCESS
+from siamgrasp.datasets.store import KIND_DIRS
+from siamgrasp.models.siamese import load_siamese
+from siamgrasp.models.sn_training import embed_images
+from siamgrasp.pipeline.collect import TRIALS
+from siamgrasp.pipeline.score import load_presample_set, train_sn
+from siamgrasp.pipeline.threads import pin_process_threads
+
+PRECISIONS = ("fp32", "bf16")
+
+
+def recorded_scores(store: RunStore) -> dict:
+    table = read_trial_table(store.latest(TRIALS).path)
+    S = table[SCORE][table[SUCCESS].astype(bool)]
+    return {
+        "successes": len(S),
+        "distinct_S": len(np.unique(S)),
+        "median_S": float(np.median(S)),
+    }
+
+
+def first_sn(store: RunStore, precision: str, tmp: Path) -> dict:
+    """The run's first score-sn stage again, in `precision`, in a scratch store holding the
+    run's datasets (the run root itself is left as it is)."""
+    recorded = store.versions(SN, kind="checkpoint")[0]
+    scratch = RunStore(tmp / precision)
+    datasets = KIND_DIRS["dataset"]
+    shutil.copytree(store.root / datasets, scratch.root / datasets)
+    config = dataclasses.replace(load_siamese(recorded.path)[1], train_precision=precision)
+    lines: list[str] = []
+    result = train_sn(
+        scratch,
+        seed=recorded.seed,
+        config=config,
+        trials=scratch.get(TRIALS, 1),
+        presamples=scratch.latest(PRESAMPLES),
+        previous=None,
+        redo=True,
+        log=lines.append,
+    )
+    net, cfg, _ = load_siamese(result.version.path)
+    pre = load_presample_set(scratch.latest(PRESAMPLES))
+    spread = embed_images(net, pre.images, cfg).std(axis=0)
+    return {
+        "embedding_std": [round(float(v), 4) for v in spread],
+        "collapsed": bool(spread.max() < 1e-3),
+        "same_as_recorded": result.version.content_hash == recorded.content_hash,
+        "log": [line for line in lines if "SN trained" in line],
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("runs", nargs="+", help="NAME=ROOT")
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    pin_process_threads()
+    machine = machine_record()
+    out: dict = {"machine": machine, "runs": {}}
+    for spec in args.runs:
+        name, _, root = spec.partition("=")
+        store = RunStore(Path(root))
+        with tempfile.TemporaryDirectory() as tmp:
+            record = {"root": root, "recorded": recorded_scores(store)}
+            for precision in PRECISIONS:
+                record[precision] = first_sn(store, precision, Path(tmp))
+        out["runs"][name] = record
+        print(name, record["recorded"], {p: record[p]["embedding_std"] for p in PRECISIONS})
+    machine["load_average_at_end"] = os.getloadavg()
+    args.out.write_text(json.dumps(out, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
