@@ -1,4 +1,4 @@
-"""Does the SN's embedding collapse in bf16 training? (issue 10: where the optimum is lost)
+"""Does the SN's embedding collapse, in fp32 or bf16? (issue 10: where the optimum is lost)
 
 For each run root given (a `siamgrasp run`): the S its own records hold (how many distinct
 values over the successful trials of its last trials version: 1 means the SN maps every

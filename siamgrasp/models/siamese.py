@@ -74,12 +74,13 @@ class SiameseConfig:
     aug_brightness: float = 0.1  # multiply by a factor drawn from [1 - b, 1 + b]
     aug_noise_std: float = 0.01  # additive Gaussian noise on [0, 1] inputs
     score_batch_size: int = 256  # images per forward pass when scoring (memory only)
-    # Training arithmetic (models/device.py). fp32 by default: in bf16 the online update can
-    # saturate the embedding's tanh, where bf16's gradient is exactly 0 and Adam cannot bring
-    # it back, so every image maps to one corner and S is 1 for every trial (measured in
-    # 5 of 12 medium runs; benchmarks/bench_sn_collapse.py). "auto" / "bf16" stay choices
-    # (bf16 where the device has bf16 units: faster). Scoring stays fp32. Resolved before
-    # training (`resolved`) and recorded so; fp32 is left out of records (earlier keys stay).
+    # Training arithmetic (models/device.py). fp32 by default: the online update on the first
+    # scene's few trials can saturate the embedding's tanh, every image then maps to one
+    # corner and S is 1 for every trial; in bf16 (whose tanh gradient there is exactly 0)
+    # that happened more often than in fp32, which it does not spare either
+    # (benchmarks/bench_sn_collapse.py). "auto" / "bf16" stay choices (faster). Scoring
+    # stays fp32. Resolved before training (`resolved`) and recorded so; fp32 is left out of
+    # records (earlier keys stay).
     train_precision: Precision = field(
         default=REFERENCE_PRECISION, metadata=omit_if(REFERENCE_PRECISION)
     )
