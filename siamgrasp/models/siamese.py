@@ -74,13 +74,11 @@ class SiameseConfig:
     aug_brightness: float = 0.1  # multiply by a factor drawn from [1 - b, 1 + b]
     aug_noise_std: float = 0.01  # additive Gaussian noise on [0, 1] inputs
     score_batch_size: int = 256  # images per forward pass when scoring (memory only)
-    # Training arithmetic (models/device.py). fp32 by default: the online update on the first
-    # scene's few trials can saturate the embedding's tanh, every image then maps to one
-    # corner and S is 1 for every trial; in bf16 (whose tanh gradient there is exactly 0)
-    # that happened more often than in fp32, which it does not spare either
-    # (benchmarks/bench_sn_collapse.py). "auto" / "bf16" stay choices (faster). Scoring
-    # stays fp32. Resolved before training (`resolved`) and recorded so; fp32 is left out of
-    # records (earlier keys stay).
+    # Training arithmetic (models/device.py). fp32 by default, the reference arithmetic.
+    # "auto" / "bf16" stay choices (faster). Either can collapse the embedding in the first
+    # online update (every image at one tanh corner, S 1 for every trial), at alike rates
+    # (benchmarks/bench_sn_collapse.py). Scoring stays fp32. Resolved before training
+    # (`resolved`) and recorded so; fp32 is left out of records (earlier keys stay).
     train_precision: Precision = field(
         default=REFERENCE_PRECISION, metadata=omit_if(REFERENCE_PRECISION)
     )

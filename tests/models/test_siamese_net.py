@@ -136,7 +136,7 @@ def test_precision_is_recorded_resolved_and_fp32_keeps_the_old_records() -> None
     assert SiameseConfig.from_dict(fp32.to_dict()) == fp32
     assert bf16.to_dict()["train_precision"] == "bf16"
     assert SiameseConfig.from_dict(bf16.to_dict()) == bf16
-    assert SiameseConfig().train_precision == "fp32"  # bf16 can collapse the embedding
+    assert SiameseConfig().train_precision == "fp32"  # the reference arithmetic
     resolved = SiameseConfig(train_precision="auto").resolved("cpu")
     assert resolved.train_precision == resolve_precision("auto", "cpu") != "auto"
     assert fp32.resolved("cpu") == fp32 and bf16.resolved("cpu") == bf16
