@@ -1,4 +1,4 @@
-"""Does the SN's embedding collapse, in fp32 or bf16? (issue 10: where the optimum is lost)
+"""Does the SN's embedding collapse: fp32, bf16, centred inputs? (issue 10: where it is lost)
 
 For each run root given (a `siamgrasp run`): the S its own records hold (how many distinct
 values over the successful trials of its last trials version: 1 means the SN maps every
@@ -33,10 +33,15 @@ from siamgrasp.datasets.store import KIND_DIRS
 from siamgrasp.models.siamese import load_siamese
 from siamgrasp.models.sn_training import embed_images
 from siamgrasp.pipeline.collect import TRIALS
-from siamgrasp.pipeline.score import load_presample_set, train_sn
+from siamgrasp.pipeline.score import pretrained_sn, load_presample_set, train_sn
 from siamgrasp.pipeline.threads import pin_process_threads
 
-PRECISIONS = ("fp32", "bf16")
+# Name -> SiameseConfig fields changed from the run's recorded SN config.
+VARIANTS = {
+    "fp32": {"train_precision": "fp32", "centre_inputs": False},
+    "bf16": {"train_precision": "bf16", "centre_inputs": False},
+    "fp32_centred": {"train_precision": "fp32", "centre_inputs": True},
+}
 
 
 def recorded_scores(store: RunStore) -> dict:
@@ -49,14 +54,16 @@ def recorded_scores(store: RunStore) -> dict:
     }
 
 
-def first_sn(store: RunStore, precision: str, tmp: Path) -> dict:
-    """The run's first score-sn stage again, in `precision`, in a scratch store holding the
+def first_sn(store: RunStore, variant: str, tmp: Path) -> dict:
+    """The run's first score-sn stage again as `variant`, in a scratch store holding the
     run's datasets (the run root itself is left as it is)."""
     recorded = store.versions(SN, kind="checkpoint")[0]
-    scratch = RunStore(tmp / precision)
+    scratch = RunStore(tmp / variant)
     datasets = KIND_DIRS["dataset"]
     shutil.copytree(store.root / datasets, scratch.root / datasets)
-    config = dataclasses.replace(load_siamese(recorded.path)[1], train_precision=precision)
+    config = dataclasses.replace(load_siamese(recorded.path)[1], **VARIANTS[variant])
+    pre = load_presample_set(scratch.latest(PRESAMPLES))
+    net = pretrained_sn(pre, config, recorded.seed, "cpu", lambda _line: None)[0]
     lines: list[str] = []
     result = train_sn(
         scratch,
@@ -68,14 +75,22 @@ def first_sn(store: RunStore, precision: str, tmp: Path) -> dict:
         redo=True,
         log=lines.append,
     )
-    net, cfg, _ = load_siamese(result.version.path)
-    pre = load_presample_set(scratch.latest(PRESAMPLES))
-    spread = embed_images(net, pre.images, cfg).std(axis=0)
     return {
-        "embedding_std": [round(float(v), 4) for v in spread],
-        "collapsed": bool(spread.max() < 1e-3),
+        "pretrain_only": spread_of(net, pre, config),
+        **spread_of(load_siamese(result.version.path)[0], pre, config),
         "same_as_recorded": result.version.content_hash == recorded.content_hash,
         "log": [line for line in lines if "SN trained" in line],
+    }
+
+
+def spread_of(net, pre, cfg) -> dict:
+    embeddings = embed_images(net, pre.images, cfg)
+    spread = embeddings.std(axis=0)
+    centres = embeddings[pre.optimal].mean(axis=0) - embeddings[~pre.optimal].mean(axis=0)
+    return {
+        "embedding_std": [round(float(v), 4) for v in spread],
+        "optimum_sub_optimum_distance": round(float(np.linalg.norm(centres)), 4),
+        "collapsed": bool(spread.max() < 1e-3),
     }
 
 
@@ -92,10 +107,10 @@ def main() -> None:
         store = RunStore(Path(root))
         with tempfile.TemporaryDirectory() as tmp:
             record = {"root": root, "recorded": recorded_scores(store)}
-            for precision in PRECISIONS:
-                record[precision] = first_sn(store, precision, Path(tmp))
+            for variant in VARIANTS:
+                record[variant] = first_sn(store, variant, Path(tmp))
         out["runs"][name] = record
-        print(name, record["recorded"], {p: record[p]["embedding_std"] for p in PRECISIONS})
+        print(name, record["recorded"], {v: record[v]["collapsed"] for v in VARIANTS}, flush=True)
     machine["load_average_at_end"] = os.getloadavg()
     args.out.write_text(json.dumps(out, indent=2) + "\n")
 

@@ -5,6 +5,7 @@ Architecture (Table I; all convs kernel 5, stride 1, padding 1):
     (run as conv -> maxpool -> ReLU: max and ReLU commute, so the values and gradients are
     bit-identical, and the ReLU touches a quarter of the elements)
     -> fc 500 -> ReLU -> fc 10 -> ReLU -> fc 2 -> tanh  (entries in [-1, 1], Section III-B)
+The input is centred on the pre-samples' mean image first (`SiameseConfig.centre_inputs`).
 The two "networks" of the Siamese pair are one module applied to both inputs (shared weights).
 """
 
@@ -82,6 +83,14 @@ class SiameseConfig:
     train_precision: Precision = field(
         default=REFERENCE_PRECISION, metadata=omit_if(REFERENCE_PRECISION)
     )
+    # Subtract the pre-samples' mean image (at the input size, set in pre-training) from every
+    # input. The paper is silent on preprocessing. Uncentred, a freshly initialised net maps
+    # every image to nearly one point, and Eq. 5's push (-2D) vanishes there: for small
+    # objects (pen, scissors, whose images differ in few pixels) pre-training often falls
+    # into that point for good, S is then 1 for every trial and the method is the baseline.
+    # Centred, the camera's fixed background cancels and only the hand and object remain
+    # (benchmarks/bench_sn_collapse.py). Records before it lack the field: read as False.
+    centre_inputs: bool = field(default=True, metadata=omit_if(False))
 
     def __post_init__(self) -> None:
         owner = "SiameseConfig"
@@ -112,6 +121,7 @@ class SiameseConfig:
         _non_negative_int(owner, "pixel_threshold", self.pixel_threshold)
         in_range(owner, "pixel_threshold", self.pixel_threshold, 0, 254)
         require(isinstance(self.augment, bool), f"{owner}.augment must be a bool")
+        require(isinstance(self.centre_inputs, bool), f"{owner}.centre_inputs must be a bool")
         in_range(owner, "aug_brightness", self.aug_brightness, 0.0, 0.5)
         non_negative(owner, "aug_noise_std", self.aug_noise_std)
         one_of(owner, "train_precision", self.train_precision, PRECISIONS)
@@ -177,6 +187,11 @@ class SiameseNet(nn.Module):
             nn.Tanh(),  # Section III-B: entries in [-1, 1]
         )
         init_weights(self, torch.Generator().manual_seed(seed))
+        # Zero (no centring) until `set_input_mean`; saved with the weights when centring.
+        side = cfg.input_size
+        self.register_buffer(
+            "input_mean", torch.zeros(1, 3, side, side), persistent=cfg.centre_inputs
+        )
         # NHWC convs: oneDNN runs the 5x5 convs over 3 and 20 channels faster than in NCHW
         # (README, "Where a paper-size run's time goes"); the network is the same.
         self.to(memory_format=torch.channels_last)
@@ -186,9 +201,16 @@ class SiameseNet(nn.Module):
         side = self.cfg.input_size
         if x.ndim != 4 or tuple(x.shape[1:]) != (3, side, side):
             raise DatasetError(f"SN input must be (N, 3, {side}, {side}), got {tuple(x.shape)}")
+        x = x - self.input_mean
         maps = self.features(x.contiguous(memory_format=torch.channels_last))
         # flatten in (C, H, W) order, as the fc weights expect whatever the memory layout
         return self.head(maps.contiguous().flatten(1))  # (N, C2*F*F) -> (N, E)
+
+    @torch.no_grad()
+    def set_input_mean(self, inputs: torch.Tensor) -> None:
+        """Centre on the mean of (N, 3, S, S) inputs (the pre-samples), if the config says so."""
+        if self.cfg.centre_inputs:
+            self.input_mean.copy_(inputs.mean(dim=0, keepdim=True))
 
     def forward(self, x1: torch.Tensor, x2: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Both branches (shared weights): (N, 3, S, S) x 2 -> (f1, f2), each (N, E)."""

@@ -1,7 +1,8 @@
 """Training the SN (Algorithm 1) and scoring camera-2 images with it (Eq. 6).
 
 - `pretrain`: pairs of pre-samples labelled by their optimum / sub-optimum flags
-  (same flag -> y = 0, different -> y = 1); Algorithm 1, line 1.
+  (same flag -> y = 0, different -> y = 1); Algorithm 1, line 1. It also sets the net's
+  input centring from the pre-samples (kept through every later update).
 - `train_on_trials`: pairs drawn among pre-samples and successful trials, y from the
   pixel-difference teaching signal (Section III-D; pre-sample pairs keep their flags);
   Algorithm 1, lines 2 and 14-16. The network is updated, never re-initialised (III-C).
@@ -55,6 +56,7 @@ def pretrain(
         return first, second, (flags[first] != flags[second]).astype(np.float32)
 
     inputs = to_input(presample_images, cfg.input_size)
+    net.set_input_mean(inputs.to(_device(net)))
     return _fit(net, inputs, draw, cfg.pretrain_steps, cfg, seed)
 
 

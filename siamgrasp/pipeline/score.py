@@ -182,7 +182,7 @@ def train_sn(
     def build(out_dir: Path) -> None:
         pre = load_presample_set(presamples)
         if previous is None:
-            net, teaching = _pretrained(pre, config, seed, device, log)
+            net, teaching = pretrained_sn(pre, config, seed, device, log)
         else:
             net, _, teaching = load_siamese(previous.path, device)
         sides = successful_side_images(trials.path)
@@ -213,7 +213,7 @@ def train_sn(
     )
 
 
-def _pretrained(
+def pretrained_sn(
     pre: PresampleSet, config: SiameseConfig, seed: int, device: str, log: Callable[[str], None]
 ) -> tuple[SiameseNet, TeachingSignal]:
     """Algorithm 1, line 1: calibrate the teaching signal and pre-train on the pre-samples."""

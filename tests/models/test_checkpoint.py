@@ -44,6 +44,14 @@ def test_siamese_round_trip_gives_identical_outputs(tmp_path: Path) -> None:
     assert load_checkpoint(directory)[2]["stage"] == "score"
 
 
+def test_siamese_round_trip_keeps_the_input_centring(tmp_path: Path) -> None:
+    net = SiameseNet(CFG, seed=5)
+    net.set_input_mean(torch.rand(4, 3, CFG.input_size, CFG.input_size))
+    loaded = load_siamese(save_siamese(tmp_path / "sn", net, CFG, TEACHING))[0]
+    assert torch.count_nonzero(net.input_mean) > 0
+    assert torch.equal(loaded.input_mean, net.input_mean)
+
+
 def test_missing_and_truncated_files_are_dataset_errors(tmp_path: Path) -> None:
     with pytest.raises(DatasetError, match="missing"):
         load_siamese(tmp_path / "nothing")
@@ -63,7 +71,8 @@ def test_malformed_json_and_bad_config_are_dataset_errors(tmp_path: Path) -> Non
     with pytest.raises(DatasetError, match="not valid JSON"):
         load_siamese(directory)
     meta_path.write_text(json.dumps({**meta, "config": {**meta["config"], "input_size": 64}}))
-    with pytest.raises(DatasetError, match=r"weight 'head\.0\.weight'"):
+    # The first tensor whose shape the config does not fit is named (the input centring).
+    with pytest.raises(DatasetError, match=r"weight 'input_mean' is \(1, 3, 32, 32\)"):
         load_siamese(directory)
     meta_path.write_text(json.dumps({**meta, "config": {**meta["config"], "margin": -1}}))
     with pytest.raises(DatasetError, match="margin"):

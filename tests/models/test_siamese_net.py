@@ -1,5 +1,6 @@
 """The SN of Table I: config validation, shapes, output range, preprocessing, augmentation."""
 
+import dataclasses
 import numpy as np
 import pytest
 import torch
@@ -140,6 +141,30 @@ def test_precision_is_recorded_resolved_and_fp32_keeps_the_old_records() -> None
     resolved = SiameseConfig(train_precision="auto").resolved("cpu")
     assert resolved.train_precision == resolve_precision("auto", "cpu") != "auto"
     assert fp32.resolved("cpu") == fp32 and bf16.resolved("cpu") == bf16
+
+
+def test_centring_subtracts_the_mean_it_was_given_and_only_when_configured() -> None:
+    centred = SiameseConfig()
+    plain = dataclasses.replace(centred, centre_inputs=False)
+    x = torch.rand(5, 3, 32, 32)
+    a, b = SiameseNet(centred, seed=2), SiameseNet(plain, seed=2)
+    a.set_input_mean(x)
+    b.set_input_mean(x)  # not centring: stays zero
+    with torch.no_grad():
+        assert torch.equal(a.embed(x), b.embed(x - x.mean(dim=0, keepdim=True)))
+        assert not torch.equal(a.embed(x), b.embed(x))
+    assert torch.count_nonzero(b.input_mean) == 0
+    # Saved with the weights only when centring: uncentred checkpoints keep their old keys.
+    assert "input_mean" in a.state_dict() and "input_mean" not in b.state_dict()
+
+
+def test_centring_is_recorded_and_old_records_read_as_uncentred() -> None:
+    assert SiameseConfig().to_dict()["centre_inputs"] is True
+    plain = SiameseConfig(centre_inputs=False)
+    assert "centre_inputs" not in plain.to_dict()
+    assert SiameseConfig.from_dict(plain.to_dict()) == plain
+    with pytest.raises(ConfigError, match="centre_inputs"):
+        SiameseConfig(centre_inputs=1)
 
 
 def test_pool_before_relu_is_table_i_order_bit_for_bit() -> None:
