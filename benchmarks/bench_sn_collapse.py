@@ -33,7 +33,7 @@ from siamgrasp.datasets.store import KIND_DIRS
 from siamgrasp.models.siamese import load_siamese
 from siamgrasp.models.sn_training import embed_images
 from siamgrasp.pipeline.collect import TRIALS
-from siamgrasp.pipeline.score import pretrained_sn, load_presample_set, train_sn
+from siamgrasp.pipeline.score import load_presample_set, pretrained_sn, train_sn
 from siamgrasp.pipeline.threads import pin_process_threads
 
 # Name -> SiameseConfig fields changed from the run's recorded SN config.

@@ -1,6 +1,7 @@
 """The SN of Table I: config validation, shapes, output range, preprocessing, augmentation."""
 
 import dataclasses
+
 import numpy as np
 import pytest
 import torch
