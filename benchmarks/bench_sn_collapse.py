@@ -5,8 +5,12 @@ values over the successful trials of its last trials version: 1 means the SN map
 image to one point and S is 1 for every trial, the baseline's loss), and the run's first
 `score-sn` stage (pre-training on the pre-samples, then the online update on scene 0's
 successes: Algorithm 1's first SN) made again from the run's own pre-samples and first
-trials, in fp32 and in bf16 side by side, with the spread of the pre-samples' embeddings
-after it (per dimension, standard deviation; 0 is a collapse) and the last loss.
+trials, as recorded (uncentred inputs) in fp32 and in bf16, and with the inputs centred on
+the pre-samples' mean image in fp32, side by side: the spread of the pre-samples' embeddings
+(per dimension, standard deviation; 0 is a collapse), the distance between the optimum and
+sub-optimum pre-samples' centres, the last loss, and what the collapse guard did (`guard`:
+the first SN as the pipeline makes it). `pretrain_only` is the same after pre-training alone
+from the first initialisation, unguarded.
 
     .venv/bin/python benchmarks/bench_sn_collapse.py NAME=ROOT [NAME=ROOT ...] --out OUT.json
 """
@@ -30,10 +34,12 @@ from siamgrasp.artifacts import PRESAMPLES, SN
 from siamgrasp.datasets import RunStore, read_trial_table
 from siamgrasp.datasets.features import SCORE, SUCCESS
 from siamgrasp.datasets.store import KIND_DIRS
+from siamgrasp.models.checkpoint import checkpoint_extra
 from siamgrasp.models.siamese import load_siamese
-from siamgrasp.models.sn_training import embed_images
+from siamgrasp.models.sn_training import embed_images, pretrain_from_inits
 from siamgrasp.pipeline.collect import TRIALS
-from siamgrasp.pipeline.score import load_presample_set, pretrained_sn, train_sn
+from siamgrasp.pipeline.score import SN_GUARD, load_presample_set, train_sn
+from siamgrasp.pipeline.seeding import derive_seed
 from siamgrasp.pipeline.threads import pin_process_threads
 
 # Name -> SiameseConfig fields changed from the run's recorded SN config.
@@ -63,7 +69,10 @@ def first_sn(store: RunStore, variant: str, tmp: Path) -> dict:
     shutil.copytree(store.root / datasets, scratch.root / datasets)
     config = dataclasses.replace(load_siamese(recorded.path)[1], **VARIANTS[variant])
     pre = load_presample_set(scratch.latest(PRESAMPLES))
-    net = pretrained_sn(pre, config, recorded.seed, "cpu", lambda _line: None)[0]
+    # Pre-training alone from the first initialisation only: what the guard starts from.
+    first_init = [derive_seed(recorded.seed, "sn-init")]
+    pretrain_seed = derive_seed(recorded.seed, "sn-pretrain")
+    net = pretrain_from_inits(pre.images, pre.optimal, config, first_init, pretrain_seed)[0]
     lines: list[str] = []
     result = train_sn(
         scratch,
@@ -79,6 +88,7 @@ def first_sn(store: RunStore, variant: str, tmp: Path) -> dict:
         "pretrain_only": spread_of(net, pre, config),
         **spread_of(load_siamese(result.version.path)[0], pre, config),
         "same_as_recorded": result.version.content_hash == recorded.content_hash,
+        "guard": checkpoint_extra(result.version.path).get(SN_GUARD, {}),
         "log": [line for line in lines if "SN trained" in line],
     }
 

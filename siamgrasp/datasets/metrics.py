@@ -14,6 +14,8 @@ from siamgrasp.datasets.store import METRICS_FILE
 # The event types of metrics.jsonl (the "event" key), each built in one place.
 EVAL_EVENT = "eval"  # an evaluation's figures: pipeline.evaluate.eval_event
 COLLECT_EVENT = "collect"  # a scene's trials and the SSD's share of them: pipeline.run
+# In a proposed run's collect event: whether the SN's collapse guard refused its update.
+SN_REFUSED = "sn_update_refused"
 TRAIN_EVENT = "train"  # an SSD checkpoint after a scene: pipeline.run
 # An eval event's breakdowns of a cell of several kinds / sizes (pipeline.evaluate.figures_of),
 # and their entry for trials measured against no object (sim.object_index -1).

@@ -84,11 +84,12 @@ class SiameseConfig:
         default=REFERENCE_PRECISION, metadata=omit_if(REFERENCE_PRECISION)
     )
     # Subtract the pre-samples' mean image (at the input size, set in pre-training) from every
-    # input. The paper is silent on preprocessing. Uncentred, a freshly initialised net maps
-    # every image to nearly one point, and Eq. 5's push (-2D) vanishes there: for small
-    # objects (pen, scissors, whose images differ in few pixels) pre-training often falls
-    # into that point for good, S is then 1 for every trial and the method is the baseline.
-    # Centred, the camera's fixed background cancels and only the hand and object remain
+    # input, and augment the deviation from it (`augment`). The paper is silent on
+    # preprocessing. Uncentred, a freshly initialised net maps every image to nearly one
+    # point, and Eq. 5's push (-2D) vanishes there: for small objects (pen, scissors, whose
+    # images differ in few pixels) pre-training often falls into that point for good, S is
+    # then 1 for every trial and the method is the baseline. Centred, the camera's fixed
+    # background cancels and only the hand and object remain
     # (benchmarks/bench_sn_collapse.py). Records before it lack the field: read as False.
     centre_inputs: bool = field(default=True, metadata=omit_if(False))
 
@@ -247,20 +248,35 @@ def to_input(images: np.ndarray, input_size: int) -> torch.Tensor:
     return tensor.to(torch.float32) / 255.0
 
 
-def augment(x: torch.Tensor, cfg: SiameseConfig, generator: torch.Generator) -> torch.Tensor:
+def augment(
+    x: torch.Tensor,
+    cfg: SiameseConfig,
+    generator: torch.Generator,
+    centre: torch.Tensor | None = None,
+) -> torch.Tensor:
     """Mild training augmentation of (N, 3, S, S) inputs in [0, 1], drawn from `generator`.
 
     Per image: an integer shift up to `aug_shift_px` (edges replicated), a brightness factor
     in [1 - b, 1 + b], and Gaussian noise of std `aug_noise_std`; clamped back to [0, 1].
+    With `centre` (the net's input centring, (1, 3, S, S)) the same draws act on the
+    deviation from it, unclamped, and the centre is added back: the factor then scales the
+    hand and object, not the fixed background, whose +-10 % alone would be several times a
+    small object's signal and drowns it (benchmarks/bench_sn_collapse.py).
     """
     if not cfg.augment:
         return x
+    if centre is not None:
+        return centre + _jitter(x - centre, cfg, generator)
+    return _jitter(x, cfg, generator).clamp(0.0, 1.0)
+
+
+def _jitter(x: torch.Tensor, cfg: SiameseConfig, generator: torch.Generator) -> torch.Tensor:
     n = x.shape[0]
     if cfg.aug_shift_px > 0:
         x = _random_shift(x, cfg.aug_shift_px, generator)
     factor = 1.0 + cfg.aug_brightness * (2.0 * torch.rand(n, 1, 1, 1, generator=generator) - 1.0)
     noise = cfg.aug_noise_std * torch.randn(x.shape, generator=generator)
-    return (x * factor + noise).clamp(0.0, 1.0)
+    return x * factor + noise
 
 
 def _random_shift(x: torch.Tensor, max_shift: int, generator: torch.Generator) -> torch.Tensor:

@@ -7,6 +7,8 @@
   pixel-difference teaching signal (Section III-D; pre-sample pairs keep their flags);
   Algorithm 1, lines 2 and 14-16. The network is updated, never re-initialised (III-C).
 - `score_images`: S and D of Eq. 6 against the optimum pre-samples, batched.
+- `pretrain_from_inits` / `update_unless_collapsed`: both phases guarded against a collapse
+  of the feature space (`collapsed`): another initialisation, or the update refused.
 
 Both trainers use Adam (Section IV-C), a fresh optimiser per call (its moments are not part of
 a checkpoint), in `cfg.train_precision` (bf16 autocasts the forward pass only), and draw every
@@ -17,12 +19,12 @@ here, and a net that raised must be discarded by the caller.
 """
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch
 
-from siamgrasp.errors import DatasetError, TrainingDiverged
+from siamgrasp.errors import ConfigError, DatasetError, TrainingDiverged
 from siamgrasp.models.contrastive import contrastive_loss
 from siamgrasp.models.device import resolve_precision
 from siamgrasp.models.grasp_score import DEFAULT_SCORING, ScoreConfig, grasp_scores
@@ -32,6 +34,11 @@ from siamgrasp.models.teaching import TeachingSignal
 
 # (first indices (B,), second indices (B,), y (B,) float32) for one optimiser step.
 PairBatch = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+# Below this spread of the pre-samples in feature space (standard deviation, the largest over
+# the dimensions) they all sit at one point: Eq. 6 then gives every trial S = 1 (the baseline's
+# loss) and Eq. 5's push, -2D, is 0 there, so no later update leaves it.
+COLLAPSED_SPREAD = 1e-3
 
 
 def pretrain(
@@ -101,6 +108,58 @@ def train_on_trials(
     return _fit(net, inputs, draw, cfg.train_steps, cfg, seed)
 
 
+def collapsed(net: SiameseNet, presample_images: np.ndarray, cfg: SiameseConfig) -> bool:
+    """Whether the SN maps every pre-sample to one point (`COLLAPSED_SPREAD`)."""
+    spread = embed_images(net, presample_images, cfg).std(axis=0)
+    return float(spread.max()) < COLLAPSED_SPREAD
+
+
+def pretrain_from_inits(
+    presample_images: np.ndarray,
+    presample_optimal_flags: np.ndarray,
+    cfg: SiameseConfig,
+    init_seeds: Sequence[int],
+    seed: int,
+    device: str = "cpu",
+) -> tuple[SiameseNet, int]:
+    """`pretrain` from each initialisation in turn until one does not collapse.
+
+    Returns `(net, tried)`: the first net that kept the pre-samples apart (the last one if
+    none did: the caller sees it with `collapsed`) and how many initialisations it took.
+    Nets are initialised on the CPU, then moved: the same start on every device.
+    """
+    if not init_seeds:
+        raise ConfigError("pretrain_from_inits needs at least one initialisation seed")
+    for tried, init_seed in enumerate(init_seeds, start=1):  # noqa: B007 (returned)
+        net = SiameseNet(cfg, seed=init_seed).to(device)
+        net.train()
+        pretrain(net, presample_images, presample_optimal_flags, cfg, seed)
+        if not collapsed(net, presample_images, cfg):
+            break
+    return net, tried
+
+
+def update_unless_collapsed(
+    net: SiameseNet,
+    presample_images: np.ndarray,
+    presample_optimal_flags: np.ndarray,
+    trial_side_images: np.ndarray,
+    teaching: TeachingSignal,
+    cfg: SiameseConfig,
+    seed: int,
+) -> tuple[list[dict[str, float]], bool]:
+    """`train_on_trials`, refused when it collapses the feature space: `(history, kept)`;
+    when not kept, `net` holds its weights from before the update."""
+    before = {name: value.clone() for name, value in net.state_dict().items()}
+    history = train_on_trials(
+        net, presample_images, presample_optimal_flags, trial_side_images, teaching, cfg, seed
+    )
+    if collapsed(net, presample_images, cfg):
+        net.load_state_dict(before)
+        return history, False
+    return history, True
+
+
 @torch.no_grad()
 def embed_images(net: SiameseNet, images: np.ndarray, cfg: SiameseConfig) -> np.ndarray:
     """SN embeddings of (N, H, W, 3) uint8 images -> (N, embedding_dim) float64, batched."""
@@ -149,12 +208,13 @@ def _fit(
     generator = torch.Generator().manual_seed(seed)
     device = _device(net)
     bf16 = resolve_precision(cfg.train_precision, device.type) == "bf16"
+    centre = net.input_mean.cpu() if cfg.centre_inputs else None  # augmented around it
     net.train()
     history: list[dict[str, float]] = []
     for step in range(steps):
         first, second, y = draw(step)
-        x1 = augment(inputs[first], cfg, generator).to(device)  # (B, 3, S, S)
-        x2 = augment(inputs[second], cfg, generator).to(device)
+        x1 = augment(inputs[first], cfg, generator, centre).to(device)  # (B, 3, S, S)
+        x2 = augment(inputs[second], cfg, generator, centre).to(device)
         with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
             f1, f2 = net(x1, x2)  # (B, E) each
         y_t = torch.from_numpy(y).to(device)

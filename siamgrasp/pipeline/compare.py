@@ -12,7 +12,14 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from siamgrasp.datasets.metrics import COLLECT_EVENT, EVAL_EVENT, NO_KIND, PER_KIND, events_of
+from siamgrasp.datasets.metrics import (
+    COLLECT_EVENT,
+    EVAL_EVENT,
+    NO_KIND,
+    PER_KIND,
+    SN_REFUSED,
+    events_of,
+)
 from siamgrasp.pipeline.executors import run_jobs
 from siamgrasp.pipeline.run_config import RunConfig
 from siamgrasp.pipeline.train_ssd import METHODS
@@ -128,12 +135,14 @@ def summarise(events: list[dict]) -> dict:
             round(event["cond1"] * event["trials"]), event["trials"]
         )
         entry["runs"].append(run_figures)
-    shares = _ssd_shares(events)
-    for (obj, optimum, method, seed), per_scene in shares.items():
+    for (obj, optimum, method, seed), scenes in _collect_events(events).items():
         entry = summary.get(f"{obj}-{optimum}", {}).get(method)
         for run_figures in entry["runs"] if entry else []:
             if run_figures["seed"] == seed:
-                run_figures["ssd_share_per_scene"] = per_scene
+                run_figures["ssd_share_per_scene"] = [round(e["ssd_share"], 3) for e in scenes]
+                refused = [e[SN_REFUSED] for e in scenes if SN_REFUSED in e]  # proposed only
+                if refused:
+                    run_figures["sn_updates_refused"] = sum(refused)
     for methods in summary.values():
         for entry in methods.values():
             entry.update(_over_seeds(entry["runs"]))
@@ -155,13 +164,13 @@ def _over_seeds(runs: list[dict]) -> dict:
     return {c: t_interval(v) for c, v in values.items() if v}
 
 
-def _ssd_shares(events: list[dict]) -> dict[tuple, list[float]]:
-    """Per run, the share of each scene's trials that were SSD candidates (Algorithm 1)."""
-    shares: dict[tuple, dict[int, float]] = {}
+def _collect_events(events: list[dict]) -> dict[tuple, list[dict]]:
+    """Per run, its collect events (one per scene: the SSD's share, the SN guard) in order."""
+    runs: dict[tuple, dict[int, dict]] = {}
     for event in (e for e in events_of(events, COLLECT_EVENT) if "method" in e):
         key = (event["object"], event["optimum"], event["method"], event["seed"])
-        shares.setdefault(key, {})[event["scene"]] = round(event["ssd_share"], 3)
-    return {key: [by_scene[s] for s in sorted(by_scene)] for key, by_scene in shares.items()}
+        runs.setdefault(key, {})[event["scene"]] = event
+    return {key: [by_scene[s] for s in sorted(by_scene)] for key, by_scene in runs.items()}
 
 
 def parse_designs(objects: str, optima: str) -> list[tuple[str, str]]:

@@ -26,6 +26,7 @@ from siamgrasp.datasets import RunStore, VersionInfo
 from siamgrasp.datasets.metrics import (
     COLLECT_EVENT,
     EVAL_EVENT,
+    SN_REFUSED,
     TRAIN_EVENT,
     append_events,
     events_of,
@@ -36,7 +37,7 @@ from siamgrasp.pipeline.collect import collect, scene_summary
 from siamgrasp.pipeline.evaluate import eval_event, evaluate
 from siamgrasp.pipeline.presample import presample
 from siamgrasp.pipeline.run_config import RunConfig
-from siamgrasp.pipeline.score import train_sn, write_scores
+from siamgrasp.pipeline.score import SN_GUARD, train_sn, write_scores
 from siamgrasp.pipeline.stage import StageResult
 from siamgrasp.pipeline.threads import pin_process_threads
 from siamgrasp.pipeline.train_ssd import train_ssd
@@ -149,11 +150,12 @@ def _collect_scene(
         )
     )
     # Algorithm 1 tries the SSD's candidates first: the share of trials they make up per scene.
-    state.events.append(
+    event = (
         {"event": COLLECT_EVENT, "scene": n, "ssd": ssd.ref if ssd else None, "trials": trials.ref}
         | _run_keys(config, seed)
         | scene_summary(trials, n)
     )
+    state.events.append(event)
     if not config.baseline:
         state.sn = state.timed(
             train_sn(
@@ -168,6 +170,9 @@ def _collect_scene(
                 log=log,
             )
         )
+        # The SN's collapse guard refused this scene's update (the scene's trials still count).
+        guard = checkpoint_extra(state.sn.path).get(SN_GUARD, {})
+        event[SN_REFUSED] = bool(guard.get("update_refused"))
         trials = state.timed(
             write_scores(
                 store,

@@ -28,13 +28,24 @@ from siamgrasp.errors import DatasetError
 from siamgrasp.models.device import device_facts
 from siamgrasp.models.grasp_score import DEFAULT_SCORING, ScoreConfig
 from siamgrasp.models.siamese import SiameseConfig, SiameseNet, load_siamese, save_siamese
-from siamgrasp.models.sn_training import pretrain, score_images, train_on_trials
+from siamgrasp.models.sn_training import (
+    collapsed,
+    pretrain_from_inits,
+    score_images,
+    update_unless_collapsed,
+)
 from siamgrasp.models.teaching import TeachingSignal, calibrate
 from siamgrasp.pipeline.collect import TRIALS
 from siamgrasp.pipeline.presample import PRESAMPLES
 from siamgrasp.pipeline.seeding import derive_seed
 from siamgrasp.pipeline.stage import StageResult, run_stage
 from siamgrasp.pipeline.threads import torch_threads
+
+# Initialisations pre-training may try before it gives up on keeping the pre-samples apart:
+# the paper trained "on random seeds with five values of initial weighting schemes" (IV-A).
+N_INITS = 5
+# What a checkpoint's extra says when its collapse guard acted (absent when it did not).
+SN_GUARD = "collapse_guard"
 
 
 @dataclass(frozen=True)
@@ -181,14 +192,17 @@ def train_sn(
     @torch_threads()
     def build(out_dir: Path) -> None:
         pre = load_presample_set(presamples)
+        guard: dict[str, object] = {}
         if previous is None:
-            net, teaching = pretrained_sn(pre, config, seed, device, log)
+            net, teaching, tried = pretrained_sn(pre, config, seed, device, log)
+            if tried > 1:
+                guard["inits_tried"] = tried
         else:
             net, _, teaching = load_siamese(previous.path, device)
         sides = successful_side_images(trials.path)
         if len(sides):
             net.train()
-            history = train_on_trials(
+            history, kept = update_unless_collapsed(
                 net, pre.images, pre.optimal, sides, teaching, config, derive_seed(seed, "sn-train")
             )
             log(
@@ -197,7 +211,10 @@ def train_sn(
                 if history
                 else "score: no SN steps"
             )
-        save_siamese(out_dir, net, config, teaching)
+            if not kept:
+                guard["update_refused"] = True
+                log("score: the update put every pre-sample at one point; kept the SN before it")
+        save_siamese(out_dir, net, config, teaching, {SN_GUARD: guard} if guard else None)
 
     return run_stage(
         store,
@@ -215,8 +232,9 @@ def train_sn(
 
 def pretrained_sn(
     pre: PresampleSet, config: SiameseConfig, seed: int, device: str, log: Callable[[str], None]
-) -> tuple[SiameseNet, TeachingSignal]:
-    """Algorithm 1, line 1: calibrate the teaching signal and pre-train on the pre-samples."""
+) -> tuple[SiameseNet, TeachingSignal, int]:
+    """Algorithm 1, line 1: calibrate the teaching signal and pre-train on the pre-samples
+    (from up to `N_INITS` initialisations); also returns how many it tried."""
     opt, sub = pre.optimal, ~pre.optimal
     teaching = calibrate(
         pre.images[opt], pre.images[sub], config.pixel_threshold, pre.groups[opt], pre.groups[sub]
@@ -225,11 +243,16 @@ def pretrained_sn(
         f"score: teaching signal count threshold {teaching.count_threshold:.0f} px "
         f"(balanced accuracy {teaching.balanced_accuracy:.2f} on the pre-samples)"
     )
-    # Initialised on the CPU from its seed, then moved: the same start on every device.
-    net = SiameseNet(config, seed=derive_seed(seed, "sn-init")).to(device)
-    net.train()
-    pretrain(net, pre.images, pre.optimal, config, derive_seed(seed, "sn-pretrain"))
-    return net, teaching
+    # The first initialisation's seed is the one before the guard: the same SN where it holds.
+    inits = [derive_seed(seed, "sn-init", *([k] if k else [])) for k in range(N_INITS)]
+    net, tried = pretrain_from_inits(
+        pre.images, pre.optimal, config, inits, derive_seed(seed, "sn-pretrain"), device
+    )
+    if collapsed(net, pre.images, config):
+        log(f"score: pre-training put every pre-sample at one point from {tried} initialisations")
+    elif tried > 1:
+        log(f"score: pre-training kept the pre-samples apart from initialisation {tried}")
+    return net, teaching, tried
 
 
 def successful_side_images(trials: Path) -> np.ndarray:

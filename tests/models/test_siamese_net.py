@@ -103,6 +103,20 @@ def test_augment_is_mild_seeded_and_optional() -> None:
     assert float((augment(flat, cfg, torch.Generator().manual_seed(1)) - 0.5).abs().mean()) < 0.1
 
 
+def test_augment_around_a_centre_scales_the_object_not_the_background() -> None:
+    cfg = SiameseConfig(input_size=32, aug_noise_std=0.0, aug_shift_px=0)  # the gain alone
+    background = torch.full((1, 3, 32, 32), 0.6)
+    x = background.repeat(6, 1, 1, 1)
+    x[:, :, 10:14, 10:14] = 0.9  # a small object on the fixed background
+    plain = augment(x, cfg, torch.Generator().manual_seed(3))
+    centred = augment(x, cfg, torch.Generator().manual_seed(3), background)
+    assert float((plain[:, :, 0, 0] - 0.6).abs().max()) > 0.01  # the background moves
+    assert torch.allclose(centred[:, :, 0, 0], background[:, :, 0, 0])  # it stays
+    gain = (centred[:, 0, 12, 12] - 0.6) / 0.3  # the same draws scale the object's deviation
+    assert float((gain - 1).abs().max()) <= cfg.aug_brightness + 1e-6
+    assert torch.allclose(gain, plain[:, 0, 12, 12] / 0.9, atol=1e-6)
+
+
 @pytest.mark.parametrize(
     ("field", "value", "match"),
     [

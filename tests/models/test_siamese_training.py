@@ -1,5 +1,7 @@
 """SN training: determinism, divergence, and a learning check on synthetic camera-2 images."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -8,7 +10,14 @@ from synthetic_side import SyntheticSideCamera, side_images
 from siamgrasp.errors import DatasetError, TrainingDiverged
 from siamgrasp.models.grasp_score import ScoreConfig, ranking_figures
 from siamgrasp.models.siamese import SiameseConfig, SiameseNet
-from siamgrasp.models.sn_training import pretrain, score_images, train_on_trials
+from siamgrasp.models.sn_training import (
+    collapsed,
+    pretrain,
+    pretrain_from_inits,
+    score_images,
+    train_on_trials,
+    update_unless_collapsed,
+)
 from siamgrasp.models.teaching import calibrate
 
 torch.set_num_threads(1)
@@ -53,6 +62,39 @@ def test_each_precision_is_deterministic_and_bf16_is_its_own_arithmetic() -> Non
     assert _state_bytes(fp32) == _state_bytes(_small_run(1, "fp32"))
     assert _state_bytes(fp32) != _state_bytes(bf16)  # autocast ran the forward pass in bf16
     assert all(p.dtype == torch.float32 for p in bf16.parameters())  # weights stay fp32
+
+
+# Uncentred (the inputs as before session 10), this pre-training from init 3 puts every
+# pre-sample at one point and from init 0 does not.
+UNCENTRED = SiameseConfig(batch_pairs=16, pretrain_steps=30, train_steps=30, centre_inputs=False)
+COLLAPSING_INIT, SEPARATING_INIT = 3, 0
+
+
+def test_pretraining_tries_the_next_initialisation_when_it_collapses() -> None:
+    images, flags, _ = _presamples(0, n=8)
+    alone, tried = pretrain_from_inits(images, flags, UNCENTRED, [COLLAPSING_INIT], 0)
+    assert tried == 1 and collapsed(alone, images, UNCENTRED)  # all tried: the last, collapsed
+    net, tried = pretrain_from_inits(
+        images, flags, UNCENTRED, [COLLAPSING_INIT, SEPARATING_INIT], 0
+    )
+    assert tried == 2 and not collapsed(net, images, UNCENTRED)
+    direct = SiameseNet(UNCENTRED, seed=SEPARATING_INIT)
+    pretrain(direct, images, flags, UNCENTRED, 0)
+    assert _state_bytes(net) == _state_bytes(direct)
+    assert pretrain_from_inits(images, flags, UNCENTRED, [SEPARATING_INIT, 9], 0)[1] == 1
+
+
+def test_an_update_that_collapses_the_feature_space_is_refused() -> None:
+    images, flags, _ = _presamples(0, n=8)
+    trials = side_images(np.array([-4.0, -1.0, 0.5, 2.0, 4.5]), CAMERA, 9)
+    teaching = calibrate(images[flags], images[~flags])
+    net = pretrain_from_inits(images, flags, UNCENTRED, [SEPARATING_INIT], 0)[0]
+    before = _state_bytes(net)
+    hot = dataclasses.replace(UNCENTRED, lr=1e-2)  # steps this large kill every ReLU
+    _, kept = update_unless_collapsed(net, images, flags, trials, teaching, hot, 1)
+    assert not kept and _state_bytes(net) == before
+    _, kept = update_unless_collapsed(net, images, flags, trials, teaching, UNCENTRED, 1)
+    assert kept and _state_bytes(net) != before and not collapsed(net, images, UNCENTRED)
 
 
 def test_huge_learning_rate_raises_training_diverged() -> None:

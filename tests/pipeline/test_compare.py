@@ -26,3 +26,8 @@ def test_compare_with_two_workers_matches_one(tmp_path) -> None:
     # Algorithm 1 exploits: the share of SSD candidates per scene is recorded for each run.
     assert len(entry["runs"][0]["ssd_share_per_scene"]) == 2
     assert entry["runs"][0]["ssd_share_per_scene"][0] == 0.0  # no SSD before scene 1
+    # The SN's collapse guard is counted per proposed run (these tiny SNs keep apart).
+    assert [run["sn_updates_refused"] for run in entry["runs"]] == [0, 0]
+    assert all(
+        "sn_updates_refused" not in run for run in one["cylinder-center"]["baseline"]["runs"]
+    )

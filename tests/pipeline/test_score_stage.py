@@ -28,11 +28,14 @@ from siamgrasp.datasets import (
 )
 from siamgrasp.datasets.records import LABEL_UNSCORED
 from siamgrasp.errors import TrainingDiverged
+from siamgrasp.models.checkpoint import checkpoint_extra
 from siamgrasp.models.grasp_score import ranking_figures
-from siamgrasp.models.siamese import SiameseConfig
+from siamgrasp.models.siamese import SiameseConfig, load_siamese
+from siamgrasp.models.sn_training import collapsed
 from siamgrasp.pipeline.collect import TRIALS, CollectConfig, collect
+from siamgrasp.pipeline.presample import PRESAMPLES
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
-from siamgrasp.pipeline.score import SN, score
+from siamgrasp.pipeline.score import N_INITS, SN, SN_GUARD, load_presample_set, score
 from siamgrasp.sim import WorldConfig
 
 EPISODES = 24  # scenes of 5 cylinders: ~120 successful trials
@@ -225,6 +228,29 @@ def test_diverging_training_stops_and_writes_nothing(collected: Path, tmp_path: 
         score(store, seed=0, config=absurd, log=lambda _: None)
     assert "\n" not in str(raised.value) and "SN" in str(raised.value)
     assert [(v.name, v.version) for v in store.versions()] == before
+
+
+def test_a_collapsing_sn_is_recorded_and_its_update_refused(
+    collected: Path, center_run: Path, tmp_path: Path
+) -> None:
+    """Uncentred and with steps this large, every initialisation puts the pre-samples at one
+    point and so does the update: the stage says so, records what its guard did, and
+    publishes the last pre-trained net (a retry that succeeds: test_siamese_training)."""
+    root = tmp_path / "run"
+    shutil.copytree(collected, root)
+    lines: list[str] = []
+    hot = SiameseConfig(lr=1e-2, pretrain_steps=20, train_steps=10, centre_inputs=False)
+    store = RunStore(root)
+    sn, _ = score(store, seed=SCORE_SEED, config=hot, log=lines.append)
+    guard = checkpoint_extra(sn.version.path)[SN_GUARD]
+    assert guard == {"inits_tried": N_INITS, "update_refused": True}
+    assert any(f"from {N_INITS} initialisations" in line for line in lines)
+    assert any("kept the SN before it" in line for line in lines)
+    net, config, _ = load_siamese(sn.version.path)
+    assert collapsed(net, load_presample_set(store.latest(PRESAMPLES)).images, config)
+    # The default SN on the same trials needs no guard: its checkpoint carries none.
+    default = RunStore(center_run).get(SN, 1, kind="checkpoint")
+    assert SN_GUARD not in checkpoint_extra(default.path)
 
 
 def test_score_before_presample_is_a_one_line_error(
