@@ -7,7 +7,7 @@
   pixel-difference teaching signal (Section III-D; pre-sample pairs keep their flags);
   Algorithm 1, lines 2 and 14-16. The network is updated, never re-initialised (III-C).
 - `score_images`: S and D of Eq. 6 against the optimum pre-samples, batched.
-- `pretrain_from_inits` / `update_unless_collapsed`: both phases guarded against a collapse
+- `pretrain_from_inits` / `unless_collapsed`: both phases guarded against a collapse
   of the feature space (`collapsed`): another initialisation, or the update refused.
 
 Both trainers use Adam (Section IV-C), a fresh optimiser per call (its moments are not part of
@@ -139,21 +139,17 @@ def pretrain_from_inits(
     return net, tried
 
 
-def update_unless_collapsed(
+def unless_collapsed(
     net: SiameseNet,
     presample_images: np.ndarray,
-    presample_optimal_flags: np.ndarray,
-    trial_side_images: np.ndarray,
-    teaching: TeachingSignal,
     cfg: SiameseConfig,
-    seed: int,
+    update: Callable[[], list[dict[str, float]]],
 ) -> tuple[list[dict[str, float]], bool]:
-    """`train_on_trials`, refused when it collapses the feature space: `(history, kept)`;
-    when not kept, `net` holds its weights from before the update."""
+    """Run `update` (a training call on `net`, e.g. `train_on_trials`), refused when it
+    collapses the feature space: `(its history, kept)`; when not kept, `net` holds its
+    weights from before the update."""
     before = {name: value.clone() for name, value in net.state_dict().items()}
-    history = train_on_trials(
-        net, presample_images, presample_optimal_flags, trial_side_images, teaching, cfg, seed
-    )
+    history = update()
     if collapsed(net, presample_images, cfg):
         net.load_state_dict(before)
         return history, False

@@ -32,7 +32,8 @@ from siamgrasp.models.sn_training import (
     collapsed,
     pretrain_from_inits,
     score_images,
-    update_unless_collapsed,
+    train_on_trials,
+    unless_collapsed,
 )
 from siamgrasp.models.teaching import TeachingSignal, calibrate
 from siamgrasp.pipeline.collect import TRIALS
@@ -202,8 +203,14 @@ def train_sn(
         sides = successful_side_images(trials.path)
         if len(sides):
             net.train()
-            history, kept = update_unless_collapsed(
-                net, pre.images, pre.optimal, sides, teaching, config, derive_seed(seed, "sn-train")
+            train_seed = derive_seed(seed, "sn-train")
+            history, kept = unless_collapsed(
+                net,
+                pre.images,
+                config,
+                lambda: train_on_trials(
+                    net, pre.images, pre.optimal, sides, teaching, config, train_seed
+                ),
             )
             log(
                 f"score: SN trained {len(history)} steps on {len(sides)} successful trials, "

@@ -16,7 +16,7 @@ from siamgrasp.models.sn_training import (
     pretrain_from_inits,
     score_images,
     train_on_trials,
-    update_unless_collapsed,
+    unless_collapsed,
 )
 from siamgrasp.models.teaching import calibrate
 
@@ -91,9 +91,13 @@ def test_an_update_that_collapses_the_feature_space_is_refused() -> None:
     net = pretrain_from_inits(images, flags, UNCENTRED, [SEPARATING_INIT], 0)[0]
     before = _state_bytes(net)
     hot = dataclasses.replace(UNCENTRED, lr=1e-2)  # steps this large kill every ReLU
-    _, kept = update_unless_collapsed(net, images, flags, trials, teaching, hot, 1)
+
+    def update(cfg: SiameseConfig) -> list[dict[str, float]]:
+        return train_on_trials(net, images, flags, trials, teaching, cfg, 1)
+
+    _, kept = unless_collapsed(net, images, UNCENTRED, lambda: update(hot))
     assert not kept and _state_bytes(net) == before
-    _, kept = update_unless_collapsed(net, images, flags, trials, teaching, UNCENTRED, 1)
+    _, kept = unless_collapsed(net, images, UNCENTRED, lambda: update(UNCENTRED))
     assert kept and _state_bytes(net) != before and not collapsed(net, images, UNCENTRED)
 
 
