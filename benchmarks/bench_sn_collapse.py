@@ -10,9 +10,11 @@ the pre-samples' mean image in fp32, side by side: the spread of the pre-samples
 (per dimension, standard deviation; 0 is a collapse), the distance between the optimum and
 sub-optimum pre-samples' centres, the last loss, and what the collapse guard did (`guard`:
 the first SN as the pipeline makes it). `pretrain_only` is the same after pre-training alone
-from the first initialisation, unguarded.
+from the first initialisation, unguarded; with `--inits K`, `pretrain_distance_per_init` is
+the optimum / sub-optimum distance after pre-training alone from each of the guard's first K
+initialisations.
 
-    .venv/bin/python benchmarks/bench_sn_collapse.py NAME=ROOT [NAME=ROOT ...] --out OUT.json
+    .venv/bin/python benchmarks/bench_sn_collapse.py NAME=ROOT [...] --out OUT.json [--inits K]
 """
 
 import argparse
@@ -58,6 +60,21 @@ def recorded_scores(store: RunStore) -> dict:
         "distinct_S": len(np.unique(S)),
         "median_S": float(np.median(S)),
     }
+
+
+def separation_over_inits(store: RunStore, variant: str, inits: int) -> list[float]:
+    """Pre-training alone from each of `inits` initialisations (the guard's seeds, unguarded):
+    the distance between the optimum and sub-optimum pre-samples' centres after it."""
+    recorded = store.versions(SN, kind="checkpoint")[0]
+    config = dataclasses.replace(load_siamese(recorded.path)[1], **VARIANTS[variant])
+    pre = load_presample_set(store.latest(PRESAMPLES))
+    pretrain_seed = derive_seed(recorded.seed, "sn-pretrain")
+    distances = []
+    for k in range(inits):
+        init = [derive_seed(recorded.seed, "sn-init", *([k] if k else []))]
+        net = pretrain_from_inits(pre.images, pre.optimal, config, init, pretrain_seed)[0]
+        distances.append(spread_of(net, pre, config)["optimum_sub_optimum_distance"])
+    return distances
 
 
 def first_sn(store: RunStore, variant: str, tmp: Path) -> dict:
@@ -108,6 +125,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("runs", nargs="+", help="NAME=ROOT")
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument(
+        "--inits", type=int, default=1, help="initialisations to pre-train from, per variant"
+    )
     args = parser.parse_args()
     pin_process_threads()
     machine = machine_record()
@@ -119,6 +139,10 @@ def main() -> None:
             record = {"root": root, "recorded": recorded_scores(store)}
             for variant in VARIANTS:
                 record[variant] = first_sn(store, variant, Path(tmp))
+                if args.inits > 1:
+                    record[variant]["pretrain_distance_per_init"] = separation_over_inits(
+                        store, variant, args.inits
+                    )
         out["runs"][name] = record
         print(name, record["recorded"], {v: record[v]["collapsed"] for v in VARIANTS}, flush=True)
     machine["load_average_at_end"] = os.getloadavg()
