@@ -76,10 +76,10 @@ class SiameseConfig:
     aug_noise_std: float = 0.01  # additive Gaussian noise on [0, 1] inputs
     score_batch_size: int = 256  # images per forward pass when scoring (memory only)
     # Training arithmetic (models/device.py). fp32 by default, the reference arithmetic.
-    # "auto" / "bf16" stay choices (faster). Either can collapse the embedding in the first
-    # online update (every image at one tanh corner, S 1 for every trial), at alike rates
-    # (benchmarks/bench_sn_collapse.py). Scoring stays fp32. Resolved before training
-    # (`resolved`) and recorded so; fp32 is left out of records (earlier keys stay).
+    # "auto" / "bf16" stay choices (faster). Uncentred, both collapsed the embedding at alike
+    # rates (benchmarks/bench_sn_collapse.py): the cure is `centre_inputs`, not the
+    # arithmetic. Scoring stays fp32. Resolved before training (`resolved`) and recorded so;
+    # fp32 is left out of records (earlier keys stay).
     train_precision: Precision = field(
         default=REFERENCE_PRECISION, metadata=omit_if(REFERENCE_PRECISION)
     )

@@ -37,7 +37,7 @@ from siamgrasp.pipeline.collect import collect, scene_summary
 from siamgrasp.pipeline.evaluate import eval_event, evaluate
 from siamgrasp.pipeline.presample import presample
 from siamgrasp.pipeline.run_config import RunConfig
-from siamgrasp.pipeline.score import SN_GUARD, train_sn, write_scores
+from siamgrasp.pipeline.score import train_sn, update_refused, write_scores
 from siamgrasp.pipeline.stage import StageResult
 from siamgrasp.pipeline.threads import pin_process_threads
 from siamgrasp.pipeline.train_ssd import train_ssd
@@ -170,9 +170,8 @@ def _collect_scene(
                 log=log,
             )
         )
-        # The SN's collapse guard refused this scene's update (the scene's trials still count).
-        guard = checkpoint_extra(state.sn.path).get(SN_GUARD, {})
-        event[SN_REFUSED] = bool(guard.get("update_refused"))
+        # Whether the collapse guard refused this scene's update (its trials still count).
+        event[SN_REFUSED] = update_refused(state.sn)
         trials = state.timed(
             write_scores(
                 store,

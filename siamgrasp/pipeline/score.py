@@ -25,6 +25,7 @@ from siamgrasp.datasets import (
 from siamgrasp.datasets.features import LABEL, SCORE, SUCCESS
 from siamgrasp.datasets.records import LABEL_UNSCORED
 from siamgrasp.errors import DatasetError
+from siamgrasp.models.checkpoint import checkpoint_extra
 from siamgrasp.models.device import device_facts
 from siamgrasp.models.grasp_score import DEFAULT_SCORING, ScoreConfig
 from siamgrasp.models.siamese import SiameseConfig, SiameseNet, load_siamese, save_siamese
@@ -45,8 +46,15 @@ from siamgrasp.pipeline.threads import torch_threads
 # Initialisations pre-training may try before it gives up on keeping the pre-samples apart:
 # the paper trained "on random seeds with five values of initial weighting schemes" (IV-A).
 N_INITS = 5
-# What a checkpoint's extra says when its collapse guard acted (absent when it did not).
+# What a checkpoint's extra says when its collapse guard acted (absent when it did not):
+# {INITS_TRIED: n} when pre-training needed n > 1 initialisations, {UPDATE_REFUSED: True}.
 SN_GUARD = "collapse_guard"
+INITS_TRIED, UPDATE_REFUSED = "inits_tried", "update_refused"
+
+
+def update_refused(sn: VersionInfo) -> bool:
+    """Whether the collapse guard refused the online update that made this SN checkpoint."""
+    return bool(checkpoint_extra(sn.path).get(SN_GUARD, {}).get(UPDATE_REFUSED))
 
 
 @dataclass(frozen=True)
@@ -197,7 +205,7 @@ def train_sn(
         if previous is None:
             net, teaching, tried = pretrained_sn(pre, config, seed, device, log)
             if tried > 1:
-                guard["inits_tried"] = tried
+                guard[INITS_TRIED] = tried
         else:
             net, _, teaching = load_siamese(previous.path, device)
         sides = successful_side_images(trials.path)
@@ -219,7 +227,7 @@ def train_sn(
                 else "score: no SN steps"
             )
             if not kept:
-                guard["update_refused"] = True
+                guard[UPDATE_REFUSED] = True
                 log("score: the update put every pre-sample at one point; kept the SN before it")
         save_siamese(out_dir, net, config, teaching, {SN_GUARD: guard} if guard else None)
 
