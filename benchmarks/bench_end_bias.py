@@ -7,7 +7,8 @@ matches every successful trial to its object by the optimum the record holds, an
 the offset along the object from the design point, signed + toward the object's middle
 ("inward"; for the centre design + is toward the marked end), with S by band. Then it runs
 the run's last SSD checkpoint on fresh single-object scenes and reports where its first
-candidate lies, the same way.
+candidate lies, the same way. Beside the offset it reports each grasp's skew, the signed
+angle from the design's grasp yaw: whether the loop's angle error is one bias or a spread.
 
     .venv/bin/python benchmarks/bench_end_bias.py \
         --base benchmarks/results/compare_medium/spread10 --designs left,right \
@@ -41,7 +42,7 @@ from siamgrasp.datasets.records import SOURCE_SSD
 from siamgrasp.pipeline.proposer import ssd_proposer
 from siamgrasp.pipeline.seeding import derive_seed
 from siamgrasp.pipeline.threads import pin_process_threads
-from siamgrasp.robot import STRICT_POSITION_CM
+from siamgrasp.robot import STRICT_POSITION_CM, wrap_angle
 from siamgrasp.sim import PickingWorld, WorldConfig
 
 BANDS_CM = (-10.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0, 12.0)  # signed offset bands of the S table
@@ -52,6 +53,11 @@ PROBE_SCENES = 40  # fresh single-object scenes the last checkpoint is probed on
 def inward(world: PickingWorld, along_cm: float) -> float:
     """An offset along the object (+ toward the marked end), signed + toward its middle."""
     return -along_cm if world.design.x > 0 else along_cm
+
+
+def skew_deg(theta: float, design_theta: float) -> float:
+    """A grasp's angle from the design's, signed, in degrees within (-90, 90]."""
+    return float(np.degrees(wrap_angle(theta - design_theta)))
 
 
 def loop_offsets(world: PickingWorld, root: Path, seed: int) -> list[dict]:
@@ -76,6 +82,7 @@ def loop_offsets(world: PickingWorld, root: Path, seed: int) -> list[dict]:
                     "ssd": bool(table[SOURCE][k] == SOURCE_SSD),
                     "S": round(float(table[SCORE][k]), 4),
                     "inward_cm": round(inward(world, along), 3),
+                    "skew_deg": round(skew_deg(table[POSE][k][2], table[OPTIMUM_POSE][k][2]), 2),
                 }
             )
     return rows
@@ -101,8 +108,10 @@ def probe_checkpoint(world: PickingWorld, root: Path) -> dict:
         world.reset(seed=derive_seed(0, "end-bias-probe", i), n_objects=1)
         first = propose(world.observe().top)[0]
         along, across = world.offset_from_design(first.x, first.y)[0]
-        offsets.append((inward(world, along), across))
+        skew = skew_deg(first.theta, world.optimum_grasps()[0].theta)
+        offsets.append((inward(world, along), across, skew))
     along = np.array([o[0] for o in offsets])
+    skews = np.array([o[2] for o in offsets])
     return {
         "checkpoint": checkpoint.ref,
         "scenes": PROBE_SCENES,
@@ -111,6 +120,17 @@ def probe_checkpoint(world: PickingWorld, root: Path) -> dict:
         "share_within_condition_1_cm": float(
             np.mean(np.hypot(along, [o[1] for o in offsets]) <= STRICT_POSITION_CM)
         ),
+        "skew_deg": spread(skews),
+    }
+
+
+def spread(skews: np.ndarray) -> dict:
+    """Signed skews' mean (a bias) against their spread (sd, median of the absolute value)."""
+    return {
+        "n": int(skews.size),
+        "mean": round(float(skews.mean()), 2),
+        "sd": round(float(skews.std(ddof=1)), 2) if skews.size > 1 else None,
+        "median_abs": round(float(np.median(np.abs(skews))), 2),
     }
 
 
@@ -129,6 +149,10 @@ def measure(base: Path, design: str, method: str, seed: int) -> dict:
         "ssd_median_inward_cm_by_scene": [
             round(float(np.median([r["inward_cm"] for r in ssd_rows if r["scene"] == s])), 2)
             for s in scenes
+        ],
+        "random_skew_deg": spread(np.array([r["skew_deg"] for r in rows if not r["ssd"]])),
+        "ssd_skew_deg_by_scene": [
+            spread(np.array([r["skew_deg"] for r in ssd_rows if r["scene"] == s])) for s in scenes
         ],
         "S_by_band": s_by_band(rows),
         "last_checkpoint": probe_checkpoint(world, root),
@@ -165,6 +189,8 @@ def main() -> None:
             f" {probe['inward_cm_quartiles']},"
             f" within 1 cm {probe['share_within_condition_1_cm']:.0%}"
             f"\n  S by inward offset: {bands}"
+            f"\n  skew (deg): random trials {run['random_skew_deg']},"
+            f" last checkpoint {probe['skew_deg']}"
         )
 
 

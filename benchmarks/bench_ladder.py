@@ -13,6 +13,10 @@ random-policy trial set (the same `collect` stage in every rung's root: the same
 - R4 / R5: the online loop (Algorithm 1, the SSD proposing its own trials), proposed /
   baseline: the `medium` preset, whose 2,000 iterations are the ladder's budget (its 20 scenes
   collect fewer trials than the offline set: the loop chooses its own).
+- R6: the trial set an online run collected, with its own S (`--from-run`, an R4-like run's
+  root), trained offline from fresh weights with the same budget: whether the online loop's
+  figure is lost in the trials it chose (their poses and S) or in how it trained on them
+  (growing data, each stage continuing the last).
 
 Every rung orders the candidates by p(grasp) (SSDConfig's default). `--online-root` puts the
 R4 / R5 runs where `siamgrasp compare --preset medium` keeps its seed runs
@@ -61,7 +65,7 @@ from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.sim import WorldConfig
 from siamgrasp.statistics import wilson_interval
 
-RUNGS = ("R0", "R1", "R2", "R3", "R4", "R5")
+RUNGS = ("R0", "R1", "R2", "R3", "R4", "R5")  # R6 needs --from-run, so it is asked for by name
 RUNG_NAMES = {
     "R0": "oracle grasps, S = 1",
     "R1": "random trials, true S (Eq. 6 norm of the true error)",
@@ -69,6 +73,7 @@ RUNG_NAMES = {
     "R3": "random trials, S = alpha = 1 (baseline loss)",
     "R4": "online loop, proposed",
     "R5": "online loop, baseline",
+    "R6": "the online loop's trials and S, trained offline",
 }
 
 
@@ -83,6 +88,7 @@ class LadderSettings:
     seed: int = 0
     world: WorldConfig = dataclasses.field(default_factory=WorldConfig)
     ssd: SSDConfig = PAPER.ssd  # the detector of every rung (`--precision` sets its training's)
+    from_run: str = ""  # R6: the online run whose latest trial set it trains on
 
 
 def collect_random_trials(store: RunStore, s: LadderSettings) -> VersionInfo:
@@ -90,6 +96,13 @@ def collect_random_trials(store: RunStore, s: LadderSettings) -> VersionInfo:
     config = CollectConfig(n_obj=s.n_obj)
     cell = {"world": s.world, "policy": RandomPolicyConfig()}
     return collect(store, episodes=s.scenes, seed=s.seed, config=config, **cell, log=_quiet).version
+
+
+def online_trials(s: LadderSettings) -> VersionInfo:
+    """R6's trial set: the latest trials version of an online run, as it scored them."""
+    if not s.from_run:
+        raise SystemExit("rung R6 needs --from-run (an online run's root)")
+    return RunStore(Path(s.from_run)).latest("trials")
 
 
 def true_scores(store: RunStore, trials: VersionInfo, margin: float) -> VersionInfo:
@@ -150,6 +163,8 @@ def _offline(rung: str, store: RunStore, s: LadderSettings) -> tuple[VersionInfo
     if rung == "R0":
         oracle = SupervisedCheckConfig(train_scenes=s.scenes, n_obj=s.n_obj, world=s.world)
         trials = collect_oracle_trials(store, seed=s.seed, config=oracle, log=_quiet).version
+    elif rung == "R6":
+        trials = online_trials(s)
     else:
         trials = collect_random_trials(store, s)
     extra: dict = {"trial_set": _describe(trials)}
@@ -328,6 +343,7 @@ def main() -> None:
     parser.add_argument("--online-root", type=Path, default=None)
     parser.add_argument("--precision", choices=PRECISIONS, default=PAPER.ssd.train.train_precision)
     parser.add_argument("--lr-schedule", choices=LR_SCHEDULES, default=PAPER.ssd.train.lr_schedule)
+    parser.add_argument("--from-run", default="", help="R6: an online run's root")
     args = parser.parse_args()
     settings = LadderSettings(
         scenes=args.scenes,
@@ -335,6 +351,7 @@ def main() -> None:
         seed=args.seed,
         world=WorldConfig(optimum=args.optimum),
         ssd=PAPER.ssd.replace(train_precision=args.precision, lr_schedule=args.lr_schedule),
+        from_run=args.from_run,
     )
     record = ladder(args.runs, settings, args.rungs.split(","), args.workers, args.online_root)
     args.out.parent.mkdir(parents=True, exist_ok=True)

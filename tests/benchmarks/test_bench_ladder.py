@@ -1,6 +1,7 @@
 """The ablation ladder's mechanics at a tiny size: every rung runs, shares its trial set, and
 reports the figures the README table needs."""
 
+import dataclasses
 import importlib.util
 import sys
 from pathlib import Path
@@ -50,3 +51,10 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
     assert rungs["R4"]["ssd_share_per_scene"][0] == 0.0  # no SSD exists for scene 0
     table = bench.table_markdown(record)
     assert table.count("\n") == 1 + len(bench.RUNGS)
+    # R6 trains on the trial set the online proposed run collected, scored as it scored it.
+    from_run = online / "cylinder-center" / "proposed" / "seed0"
+    offline = bench.ladder(
+        tmp_path / "runs", dataclasses.replace(settings, from_run=str(from_run)), ["R6"]
+    )["rungs"]["R6"]
+    assert offline["trial_set"]["content_hash"] == rungs["R4"]["trial_set"]["content_hash"]
+    assert offline["eval_trials"] == 5
