@@ -13,6 +13,8 @@ random-policy trial set (the same `collect` stage in every rung's root: the same
 - R4 / R5: the online loop (Algorithm 1, the SSD proposing its own trials), proposed /
   baseline: the `medium` preset, whose 2,000 iterations are the ladder's budget (its 20 scenes
   collect fewer trials than the offline set: the loop chooses its own).
+- R7: the online loop with the oracle's S (R1's teaching signal, online: `teacher="oracle"`):
+  what Algorithm 1 reaches when S is perfect, angle included.
 - R6: the trial set an online run collected, with its own S (`--from-run`, an R4-like run's
   root), trained offline from fresh weights with the same budget: whether the online loop's
   figure is lost in the trials it chose (their poses and S) or in how it trained on them
@@ -39,14 +41,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
-import numpy as np
 import torch
 from supervised_check import SupervisedCheckConfig, collect_oracle_trials
 
 from siamgrasp import __version__
-from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, with_scores
+from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table
 from siamgrasp.datasets.lock import writer_lock
-from siamgrasp.datasets.records import LABEL_DIFFERENT, LABEL_SAME, LABEL_UNSCORED
 from siamgrasp.models.device import PRECISIONS
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.models.ssd import SSDConfig
@@ -54,18 +54,18 @@ from siamgrasp.models.ssd.config import LR_SCHEDULES
 from siamgrasp.pipeline.collect import CollectConfig, collect
 from siamgrasp.pipeline.compare import FIGURES
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
+from siamgrasp.pipeline.oracle_score import oracle_score
 from siamgrasp.pipeline.presample import presample
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.run import run
 from siamgrasp.pipeline.run_config import MEDIUM, PAPER, RunConfig
 from siamgrasp.pipeline.score import score
-from siamgrasp.pipeline.stage import run_stage
 from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
-from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.sim import WorldConfig
 from siamgrasp.statistics import wilson_interval
 
-RUNGS = ("R0", "R1", "R2", "R3", "R4", "R5")  # R6 needs --from-run, so it is asked for by name
+# R6 needs --from-run, so it runs only when asked for by name.
+RUNGS = ("R0", "R1", "R2", "R3", "R4", "R5", "R7")
 RUNG_NAMES = {
     "R0": "oracle grasps, S = 1",
     "R1": "random trials, true S (Eq. 6 norm of the true error)",
@@ -74,7 +74,11 @@ RUNG_NAMES = {
     "R4": "online loop, proposed",
     "R5": "online loop, baseline",
     "R6": "the online loop's trials and S, trained offline",
+    "R7": "online loop, proposed, true S (the oracle teacher)",
 }
+
+
+ONLINE_RUNGS = {"R4": ("proposed", "sn"), "R5": ("baseline", "sn"), "R7": ("proposed", "oracle")}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -105,40 +109,13 @@ def online_trials(s: LadderSettings) -> VersionInfo:
     return RunStore(Path(s.from_run)).latest("trials")
 
 
-def true_scores(store: RunStore, trials: VersionInfo, margin: float) -> VersionInfo:
-    """R1's teaching signal: S from the simulator's true error, y from condition (1)."""
-
-    def build(out_dir: Path) -> None:
-        table = read_trial_table(trials.path)
-        success = table["grasp.success"].astype(bool)
-        d2 = (table["sim.position_error_cm"] / STRICT_POSITION_CM) ** 2 + (
-            table["sim.angle_error_deg"] / STRICT_ANGLE_DEG
-        ) ** 2
-        S = np.where(success, np.exp(-d2 / margin), 0.0)
-        strict = table["sim.strict"].astype(bool)
-        y = np.where(success, np.where(strict, LABEL_SAME, LABEL_DIFFERENT), LABEL_UNSCORED)
-        with_scores(trials.path, out_dir, S, y)
-
-    return run_stage(
-        store,
-        stage="oracle-score",
-        kind="dataset",
-        name="trials",
-        inputs=[trials],
-        config={"margin": margin, "d": "position/1.0cm, angle/5deg"},
-        seed=None,
-        build=build,
-        log=_quiet,
-    ).version
-
-
 def run_rung(rung: str, root: Path, s: LadderSettings, online_root: Path | None = None) -> dict:
     """One rung in its own run root; returns its figures (and what it trained on)."""
     torch.set_num_threads(1)
     started = time.perf_counter()
     store = RunStore(root)
     extra: dict = {}
-    if rung in ("R4", "R5"):
+    if rung in ONLINE_RUNGS:
         extra = _online(rung, _online_path(rung, root, s, online_root), s)
     else:
         ssd, extra = _offline(rung, store, s)
@@ -169,7 +146,7 @@ def _offline(rung: str, store: RunStore, s: LadderSettings) -> tuple[VersionInfo
         trials = collect_random_trials(store, s)
     extra: dict = {"trial_set": _describe(trials)}
     if rung == "R1":
-        trials = true_scores(store, trials, PAPER.sn.margin)
+        trials = oracle_score(store, trials=trials, margin=PAPER.sn.margin, log=_quiet).version
     elif rung == "R2":
         trials = _sn_scores(store, trials, s)
         extra["sn_ranking"] = _ranking(trials)
@@ -204,10 +181,12 @@ def _sn_scores(store: RunStore, trials: VersionInfo, s: LadderSettings) -> Versi
 
 
 def online_config(rung: str, s: LadderSettings) -> RunConfig:
-    """R4 / R5: the medium preset's loop with the ladder's budget, world and evaluation."""
+    """R4 / R5 / R7: the medium preset's loop with the ladder's budget, world and evaluation."""
+    method, teacher = ONLINE_RUNGS[rung]
     return dataclasses.replace(
         MEDIUM,
-        method="proposed" if rung == "R4" else "baseline",
+        method=method,
+        teacher=teacher,
         n_env=s.online_scenes,
         collect=dataclasses.replace(MEDIUM.collect, n_obj=s.n_obj),
         train_ssd=TrainSSDConfig(iterations=max(1, s.iterations // s.online_scenes)),
@@ -222,7 +201,8 @@ def online_config(rung: str, s: LadderSettings) -> RunConfig:
 def _online_path(rung: str, root: Path, s: LadderSettings, online_root: Path | None) -> Path:
     if online_root is None:
         return root
-    method = online_config(rung, s).method
+    config = online_config(rung, s)
+    method = config.method if config.teacher == "sn" else f"{config.method}-{config.teacher}"
     return online_root / f"{s.world.object}-{s.world.optimum}" / method / f"seed{s.seed}"
 
 

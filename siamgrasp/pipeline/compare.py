@@ -12,6 +12,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from siamgrasp.config_checks import require
 from siamgrasp.datasets.metrics import (
     COLLECT_EVENT,
     EVAL_EVENT,
@@ -62,6 +63,11 @@ def compare(
     found by their provenance and resumed runs end as uninterrupted ones, so the figures are
     the same for every executor and worker count.
     """
+    require(
+        base.teacher == "sn",
+        "compare runs the method (teacher sn); the oracle teacher is a diagnostic for `run` "
+        "and benchmarks/bench_ladder.py",
+    )
     parallel = workers > 1 or executor != "local"
     jobs = []
     for obj, optimum in designs:

@@ -2,7 +2,7 @@
 
 Per scene n (Algorithm 1, lines 3-21):
   collect scene n with SSD checkpoint C[n-2]     (lines 4-19; random poses while none exists)
-  proposed: update the SN, rescore every trial   (lines 14 and 20)
+  proposed: update the SN, rescore every trial   (lines 14 and 20; or the oracle's S)
   C[n-1] = train-ssd(C[n-2], trials up to n-1)   (line 2: training runs beside the trials)
   evaluate C[n-1] every `eval_every` scenes      (Section IV-D; while C[n] trains)
 
@@ -35,6 +35,7 @@ from siamgrasp.models.checkpoint import checkpoint_extra
 from siamgrasp.models.device import resolve_device
 from siamgrasp.pipeline.collect import collect, scene_summary
 from siamgrasp.pipeline.evaluate import eval_event, evaluate
+from siamgrasp.pipeline.oracle_score import oracle_score
 from siamgrasp.pipeline.presample import presample
 from siamgrasp.pipeline.run_config import RunConfig
 from siamgrasp.pipeline.score import train_sn, update_refused, write_scores
@@ -156,7 +157,9 @@ def _collect_scene(
         | scene_summary(trials, n)
     )
     state.events.append(event)
-    if not config.baseline:
+    if config.teacher == "oracle":
+        trials = state.timed(oracle_score(store, trials=trials, margin=config.sn.margin, log=log))
+    elif not config.baseline:
         state.sn = state.timed(
             train_sn(
                 store,
@@ -268,6 +271,7 @@ def _evaluate_due(
     m = state.checkpoints.index(checkpoint)
     facts = {
         "method": config.method,
+        **_teacher_key(config),
         "scene": m,
         "ssd_iterations": (m + 1) * config.train_ssd.iterations,
     }
@@ -281,10 +285,16 @@ def _run_keys(config: RunConfig, seed: int) -> dict:
     """What names the run an event came from, when runs are compared."""
     return {
         "method": config.method,
+        **_teacher_key(config),
         "object": config.world.object,
         "optimum": config.world.optimum,
         "seed": seed,
     }
+
+
+def _teacher_key(config: RunConfig) -> dict:
+    """The teacher, only when it is not the SNs: the method's own events keep their keys."""
+    return {"teacher": config.teacher} if config.teacher != "sn" else {}
 
 
 def _write_metrics(store: RunStore, state: RunState) -> None:

@@ -4,7 +4,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Literal, get_args
 
-from siamgrasp.config_checks import one_of, positive
+from siamgrasp.config_checks import one_of, positive, require
 from siamgrasp.models.device import DEVICES, Device
 from siamgrasp.models.grasp_score import ScoreConfig
 from siamgrasp.models.siamese import SiameseConfig
@@ -18,6 +18,10 @@ from siamgrasp.sim import WorldConfig
 
 Schedule = Literal["pipelined", "sequential"]
 SCHEDULES = get_args(Schedule)
+# Who gives the proposed method its S: "sn", the Siamese networks (the method), or "oracle",
+# the simulator's true error (pipeline/oracle_score.py): a diagnostic upper bound of the SNs.
+Teacher = Literal["sn", "oracle"]
+TEACHERS = get_args(Teacher)
 
 
 @dataclass(frozen=True)
@@ -26,6 +30,7 @@ class RunConfig:
     share, and each stage's own config (every field an option: `--collect.n_obj 3`)."""
 
     method: Method = "proposed"  # "proposed" (S and alpha_k, Eq. 1-2) or "baseline" (S = alpha = 1)
+    teacher: Teacher = "sn"  # S of the proposed method: "sn" (Eq. 6) or "oracle" (diagnostic)
     n_env: int = 50  # N_env: scenes of the online loop
     eval_every: int = 1  # evaluate the SSD after every this many scenes (Section IV-D)
     # "pipelined": scene n is collected with the SSD trained on scenes < n-1 while another
@@ -51,6 +56,11 @@ class RunConfig:
         owner = "RunConfig"
         one_of(owner, "schedule", self.schedule, SCHEDULES)
         one_of(owner, "device", self.device, DEVICES)
+        one_of(owner, "teacher", self.teacher, TEACHERS)
+        require(
+            self.teacher == "sn" or not self.baseline,
+            f"{owner}.teacher oracle gives S to the proposed method; the baseline has S = 1",
+        )
         for name in ("n_env", "eval_every", "eval_workers"):
             positive(owner, name, getattr(self, name))
         check_method(owner, self.method, self.ssd)
