@@ -15,6 +15,8 @@ random-policy trial set (the same `collect` stage in every rung's root: the same
   collect fewer trials than the offline set: the loop chooses its own).
 - R7: the online loop with the oracle's S (R1's teaching signal, online: `teacher="oracle"`):
   what Algorithm 1 reaches when S is perfect, angle included.
+- R8: the same with the true position error alone (`teacher="oracle-position"`): the best a
+  camera 2 blind to the grasp's skew could teach.
 - R6: the trial set an online run collected, with its own S (`--from-run`, an R4-like run's
   root), trained offline from fresh weights with the same budget: whether the online loop's
   figure is lost in the trials it chose (their poses and S) or in how it trained on them
@@ -65,7 +67,7 @@ from siamgrasp.sim import WorldConfig
 from siamgrasp.statistics import wilson_interval
 
 # R6 needs --from-run, so it runs only when asked for by name.
-RUNGS = ("R0", "R1", "R2", "R3", "R4", "R5", "R7")
+RUNGS = ("R0", "R1", "R2", "R3", "R4", "R5", "R7", "R8")
 RUNG_NAMES = {
     "R0": "oracle grasps, S = 1",
     "R1": "random trials, true S (Eq. 6 norm of the true error)",
@@ -75,10 +77,16 @@ RUNG_NAMES = {
     "R5": "online loop, baseline",
     "R6": "the online loop's trials and S, trained offline",
     "R7": "online loop, proposed, true S (the oracle teacher)",
+    "R8": "online loop, proposed, true S of the position alone",
 }
 
 
-ONLINE_RUNGS = {"R4": ("proposed", "sn"), "R5": ("baseline", "sn"), "R7": ("proposed", "oracle")}
+ONLINE_RUNGS = {
+    "R4": ("proposed", "sn"),
+    "R5": ("baseline", "sn"),
+    "R7": ("proposed", "oracle"),
+    "R8": ("proposed", "oracle-position"),
+}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -8,8 +8,10 @@ Eq. 6 norms the SN distance:
 
     S = exp(-d^2 / margin),  d^2 = (position error / 1.0 cm)^2 + (angle error / 5 deg)^2
 
-y (image2's label against the pre-samples) is condition (1). Needs simulator truth: a trial
-without it (a real arm) is bad input.
+y (image2's label against the pre-samples) is condition (1). "oracle-position" leaves the
+angle term out: the best S a camera could give where the grasp's skew leaves no trace in what
+it sees (the jaws turn a skewed cylinder into line). Needs simulator truth: a trial without it
+(a real arm) is bad input.
 """
 
 from collections.abc import Callable
@@ -28,14 +30,16 @@ from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 ORACLE_STAGE = "oracle-score"
 
 
-def true_scores(table: dict, margin: float) -> tuple[np.ndarray, np.ndarray]:
+def true_scores(
+    table: dict, margin: float, with_angle: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
     """(S, y) of every row from its recorded true error; S = 0 and y unscored on failures."""
     success = table[SUCCESS].astype(bool)
     if not table[SIM_KNOWN][success].all():
         raise DatasetError("the oracle teacher needs simulator truth; some trials have none")
-    d2 = (table[POSITION_ERROR] / STRICT_POSITION_CM) ** 2 + (
-        table[ANGLE_ERROR] / STRICT_ANGLE_DEG
-    ) ** 2
+    d2 = (table[POSITION_ERROR] / STRICT_POSITION_CM) ** 2
+    if with_angle:
+        d2 = d2 + (table[ANGLE_ERROR] / STRICT_ANGLE_DEG) ** 2
     score = np.where(success, np.exp(-d2 / margin), 0.0)
     strict = table[STRICT].astype(bool)
     label = np.where(success, np.where(strict, LABEL_SAME, LABEL_DIFFERENT), LABEL_UNSCORED)
@@ -43,12 +47,17 @@ def true_scores(table: dict, margin: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def oracle_score(
-    store: RunStore, *, trials: VersionInfo, margin: float, log: Callable[[str], None] = print
+    store: RunStore,
+    *,
+    trials: VersionInfo,
+    margin: float,
+    with_angle: bool = True,
+    log: Callable[[str], None] = print,
 ) -> StageResult:
     """A new trials version whose S and y are the oracle's (a stage: reused when published)."""
 
     def build(out_dir: Path) -> None:
-        score, label = true_scores(read_trial_table(trials.path), margin)
+        score, label = true_scores(read_trial_table(trials.path), margin, with_angle)
         with_scores(trials.path, out_dir, score, label)
 
     return run_stage(
@@ -57,7 +66,10 @@ def oracle_score(
         kind="dataset",
         name=TRIALS,
         inputs=[trials],
-        config={"margin": margin, "d": "position/1.0cm, angle/5deg"},
+        config={
+            "margin": margin,
+            "d": "position/1.0cm, angle/5deg" if with_angle else "position/1.0cm",
+        },
         seed=None,
         build=build,
         log=log,

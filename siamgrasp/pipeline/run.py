@@ -157,8 +157,12 @@ def _collect_scene(
         | scene_summary(trials, n)
     )
     state.events.append(event)
-    if config.teacher == "oracle":
-        trials = state.timed(oracle_score(store, trials=trials, margin=config.sn.margin, log=log))
+    if config.teacher != "sn":
+        with_angle = config.teacher == "oracle"
+        oracle = oracle_score(
+            store, trials=trials, margin=config.sn.margin, with_angle=with_angle, log=log
+        )
+        trials = state.timed(oracle)
     elif not config.baseline:
         state.sn = state.timed(
             train_sn(

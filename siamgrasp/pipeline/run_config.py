@@ -18,9 +18,10 @@ from siamgrasp.sim import WorldConfig
 
 Schedule = Literal["pipelined", "sequential"]
 SCHEDULES = get_args(Schedule)
-# Who gives the proposed method its S: "sn", the Siamese networks (the method), or "oracle",
-# the simulator's true error (pipeline/oracle_score.py): a diagnostic upper bound of the SNs.
-Teacher = Literal["sn", "oracle"]
+# Who gives the proposed method its S: "sn", the Siamese networks (the method), or, as
+# diagnostics (pipeline/oracle_score.py), "oracle", the simulator's true error, and
+# "oracle-position", its position term alone (what a camera blind to the skew could give).
+Teacher = Literal["sn", "oracle", "oracle-position"]
 TEACHERS = get_args(Teacher)
 
 
@@ -30,7 +31,7 @@ class RunConfig:
     share, and each stage's own config (every field an option: `--collect.n_obj 3`)."""
 
     method: Method = "proposed"  # "proposed" (S and alpha_k, Eq. 1-2) or "baseline" (S = alpha = 1)
-    teacher: Teacher = "sn"  # S of the proposed method: "sn" (Eq. 6) or "oracle" (diagnostic)
+    teacher: Teacher = "sn"  # S of the proposed method: "sn" (Eq. 6) or an oracle (diagnostic)
     n_env: int = 50  # N_env: scenes of the online loop
     eval_every: int = 1  # evaluate the SSD after every this many scenes (Section IV-D)
     # "pipelined": scene n is collected with the SSD trained on scenes < n-1 while another
@@ -59,7 +60,8 @@ class RunConfig:
         one_of(owner, "teacher", self.teacher, TEACHERS)
         require(
             self.teacher == "sn" or not self.baseline,
-            f"{owner}.teacher oracle gives S to the proposed method; the baseline has S = 1",
+            f"{owner}.teacher {self.teacher} gives S to the proposed method; the baseline has "
+            "S = 1",
         )
         for name in ("n_env", "eval_every", "eval_workers"):
             positive(owner, name, getattr(self, name))

@@ -59,3 +59,18 @@ def test_compare_runs_the_method_not_the_oracle(tmp_path, capsys) -> None:
     assert main(argv) == 2
     assert "teacher" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
+
+
+def test_the_position_oracle_leaves_the_skew_out() -> None:
+    table = {
+        SUCCESS: np.array([True, True, False]),
+        SIM_KNOWN: np.ones(3, dtype=bool),
+        POSITION_ERROR: np.array([0.5, 0.5, 0.5]),
+        ANGLE_ERROR: np.array([0.0, 20.0, 0.0]),
+        STRICT: np.array([True, False, False]),
+    }
+    full, _ = true_scores(table, margin=1.0)
+    position, label = true_scores(table, margin=1.0, with_angle=False)
+    np.testing.assert_allclose(position, [np.exp(-0.25), np.exp(-0.25), 0.0])
+    assert full[1] < 1e-6 < full[0] == position[0]  # a 20 deg skew: 4 tolerances off
+    assert list(label) == [0, 1, -1]  # y stays condition (1), angle included
