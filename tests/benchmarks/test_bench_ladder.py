@@ -3,6 +3,7 @@ reports the figures the README table needs."""
 
 import dataclasses
 import importlib.util
+import json
 import sys
 from pathlib import Path
 
@@ -11,15 +12,19 @@ from siamgrasp.models.siamese import SiameseConfig
 LADDER_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_ladder.py"
 
 
-def _ladder_module():
+def _module(name: str):
     # bench_ladder imports its sibling supervised_check.py, as when run as a script.
     if str(LADDER_PATH.parent) not in sys.path:
         sys.path.insert(0, str(LADDER_PATH.parent))
-    spec = importlib.util.spec_from_file_location("bench_ladder", LADDER_PATH)
+    spec = importlib.util.spec_from_file_location(name, LADDER_PATH.parent / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
-    sys.modules["bench_ladder"] = module  # spawned workers import it by this name
+    sys.modules[name] = module  # spawned workers import it by this name
     spec.loader.exec_module(module)
     return module
+
+
+def _ladder_module():
+    return _module("bench_ladder")
 
 
 def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
@@ -58,3 +63,10 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
     )["rungs"]["R6"]
     assert offline["trial_set"]["content_hash"] == rungs["R4"]["trial_set"]["content_hash"]
     assert offline["eval_trials"] == 5
+    # gather_ladder groups records by rung and design, over their seeds.
+    (tmp_path / "records").mkdir()
+    (tmp_path / "records" / "seed0.json").write_text(json.dumps(record))
+    groups = _module("gather_ladder").gather([tmp_path / "records"])
+    assert sorted(groups) == sorted(f"{r} center" for r in bench.RUNGS)
+    assert groups["R7 center"]["cond1"]["mean"] == rungs["R7"]["cond1"]
+    assert groups["R7 center"]["runs"][0]["seed"] == 0
