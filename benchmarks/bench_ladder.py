@@ -13,14 +13,14 @@ random-policy trial set (the same `collect` stage in every rung's root: the same
 - R4 / R5: the online loop (Algorithm 1, the SSD proposing its own trials), proposed /
   baseline: the `medium` preset, whose 2,000 iterations are the ladder's budget (its 20 scenes
   collect fewer trials than the offline set: the loop chooses its own).
-- R7: the online loop with the oracle's S (R1's teaching signal, online: `teacher="oracle"`):
-  what Algorithm 1 reaches when S is perfect, angle included.
-- R8: the same with the true position error alone (`teacher="oracle-position"`): the best a
-  camera 2 blind to the grasp's skew could teach.
 - R6: the trial set an online run collected, with its own S (`--from-run`, an R4-like run's
   root), trained offline from fresh weights with the same budget: whether the online loop's
   figure is lost in the trials it chose (their poses and S) or in how it trained on them
   (growing data, each stage continuing the last).
+- R7: the online loop with the oracle's S (R1's teaching signal, online: `teacher="oracle"`):
+  what Algorithm 1 reaches when S is perfect, angle included.
+- R8: the same with the true position error alone (`teacher="oracle-position"`): the best a
+  camera 2 blind to the grasp's skew could teach.
 
 Every rung orders the candidates by p(grasp) (SSDConfig's default). `--online-root` puts the
 R4 / R5 runs where `siamgrasp compare --preset medium` keeps its seed runs
@@ -189,7 +189,8 @@ def _sn_scores(store: RunStore, trials: VersionInfo, s: LadderSettings) -> Versi
 
 
 def online_config(rung: str, s: LadderSettings) -> RunConfig:
-    """R4 / R5 / R7: the medium preset's loop with the ladder's budget, world and evaluation."""
+    """The online rungs (ONLINE_RUNGS): the medium preset's loop with the ladder's budget,
+    world and evaluation."""
     method, teacher = ONLINE_RUNGS[rung]
     return dataclasses.replace(
         MEDIUM,
