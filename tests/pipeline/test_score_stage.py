@@ -235,11 +235,13 @@ def test_a_collapsing_sn_is_recorded_and_its_update_refused(
 ) -> None:
     """Uncentred and with steps this large, every initialisation puts the pre-samples at one
     point and so does the update: the stage says so, records what its guard did, and
-    publishes the last pre-trained net (a retry that succeeds: test_siamese_training)."""
+    publishes the last pre-trained net (a retry that succeeds: test_siamese_training).
+    At 1e-1 the tanh saturates: the spread is exactly 0 on any CPU. At 1e-2 it was marginal
+    (an AVX2 core's float sums kept the 4th initialisation apart, an AVX-512 core's did not)."""
     root = tmp_path / "run"
     shutil.copytree(collected, root)
     lines: list[str] = []
-    hot = SiameseConfig(lr=1e-2, pretrain_steps=20, train_steps=10, centre_inputs=False)
+    hot = SiameseConfig(lr=1e-1, pretrain_steps=20, train_steps=10, centre_inputs=False)
     store = RunStore(root)
     sn, _ = score(store, seed=SCORE_SEED, config=hot, log=lines.append)
     guard = checkpoint_extra(sn.version.path)[SN_GUARD]
