@@ -30,6 +30,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 import numpy as np
 import torch
+from machine import machine_record
 from torch.utils.flop_counter import FlopCounterMode
 
 from siamgrasp import __version__
@@ -41,7 +42,13 @@ from siamgrasp.models.siamese import SiameseNet
 from siamgrasp.models.sn_training import pretrain
 from siamgrasp.models.ssd import build_ssd
 from siamgrasp.models.ssd.training import GraspSample, SSDTrainer, prepare_samples
-from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
+from siamgrasp.pipeline.evaluate import (
+    EvaluateConfig,
+    EvaluationWorkers,
+    Protocol,
+    evaluate,
+    evaluation_trials,
+)
 from siamgrasp.pipeline.run import run
 from siamgrasp.pipeline.run_config import PAPER, preset
 from siamgrasp.pipeline.threads import STAGE_THREADS
@@ -183,31 +190,43 @@ def gemm_flops_per_s(n: int = 512, repeats: int = 20) -> float:
 
 
 def evaluation_workers(root: Path, seed: int) -> dict:
-    """The paper's 100 evaluation trials on a run's last SSD, with 1 and with 2 workers:
-    wall time (spawned workers included) and the eval version's hash, which must agree."""
+    """The paper's 100 evaluation trials on a run's last SSD, in one process (its cell and
+    detector kept from the `first` call) and in 2 worker processes: `cold`, started for the
+    call (the `evaluate` command), and kept by the caller: `kept_first` (start-up included, a
+    run's first evaluation) and `kept` (every later one). Wall time of the stage (the trials,
+    then writing and hashing the eval version), of the trials alone (`trials_s`, again on the
+    same workers), and the version's hash, which must agree everywhere."""
     store = RunStore(root)
     ssd = store.latest(SSD, kind="checkpoint")
     config = EvaluateConfig()  # 5 setups x 20 trials
     cell = {"world": PAPER.world, "policy": PAPER.policy}
-    out = {}
-    for workers in (1, 2):
+    protocol = Protocol(seed, config, PAPER.world, PAPER.policy)
+
+    def timed(workers) -> dict:
         started = time.perf_counter()
         result, _ = evaluate(
-            store,
-            ssd=ssd,
-            seed=seed,
-            config=config,
-            **cell,
-            workers=workers,
-            redo=True,
+            store, ssd=ssd, seed=seed, config=config, **cell, workers=workers, redo=True,
             log=lambda _: None,
-        )
-        out[f"workers_{workers}"] = {
-            "wall_s": round(time.perf_counter() - started, 2),
+        )  # fmt: skip
+        wall = time.perf_counter() - started
+        started = time.perf_counter()
+        evaluation_trials(ssd, protocol, workers)
+        return {
+            "wall_s": round(wall, 2),
+            "trials_s": round(time.perf_counter() - started, 2),
             "content_hash": result.version.content_hash,
         }
-    out["speedup"] = round(out["workers_1"]["wall_s"] / out["workers_2"]["wall_s"], 3)
-    out["same_trials"] = out["workers_1"]["content_hash"] == out["workers_2"]["content_hash"]
+
+    out = {"workers_1": {"first": timed(1), "kept": timed(1)}, "workers_2": {"cold": timed(2)}}
+    with EvaluationWorkers(2, PAPER.world) as kept:  # started after the cold call: no overlap
+        out["workers_2"] |= {"kept_first": timed(kept), "kept": timed(kept)}
+    w1, w2 = out["workers_1"]["kept"], out["workers_2"]["kept"]
+    out["kept_speedup"] = round(w1["wall_s"] / w2["wall_s"], 3)
+    out["kept_trials_speedup"] = round(w1["trials_s"] / w2["trials_s"], 3)
+    hashes = {
+        run["content_hash"] for by in (out["workers_1"], out["workers_2"]) for run in by.values()
+    }
+    out["same_trials"] = len(hashes) == 1
     return out
 
 
@@ -232,13 +251,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     results = {
-        "machine": {
-            "platform": platform.platform(),
-            "cpus": os.cpu_count(),
-            "python": platform.python_version(),
-            "siamgrasp": __version__,
-            "load_average_at_start": os.getloadavg(),
-        },
+        "machine": machine_record()
+        | {"python": platform.python_version(), "siamgrasp": __version__},
         "settings": {"preset": "quick", "seed": args.seed, "torch_threads": 1},
     }
     with tempfile.TemporaryDirectory() as tmp:

@@ -97,17 +97,19 @@ def evaluate(
     policy: RandomPolicyConfig,
     redo: bool = False,
     device: str = "cpu",
-    workers: int = 1,
+    workers: "int | EvaluationWorkers" = 1,
     make_robot: RobotFactory = PickingWorld,
     log: Callable[[str], None] = print,
 ) -> tuple[StageResult, dict]:
     """Run the protocol; returns the published eval version and its figures.
 
     `policy` poses a trial whose SSD detects nothing; `workers` processes share the trials
-    (identical results, so not in provenance); `device` runs the SSD (in provenance unless
-    the CPU); `make_robot` builds each worker's cell (a picklable factory: the simulator by
-    default, a real arm with one worker)."""
-    positive("evaluate", "workers", workers)
+    (identical results, so not in provenance): a count (processes for this call) or an
+    `EvaluationWorkers` the caller keeps between evaluations; `device` runs the SSD (in
+    provenance unless the CPU); `make_robot` builds each worker's cell (a picklable factory:
+    the simulator by default, a real arm with one worker)."""
+    if not isinstance(workers, EvaluationWorkers):
+        positive("evaluate", "workers", workers)
     world.require_room("evaluate", "max_objects", config.max_objects)
     protocol = Protocol(seed, config, world, policy, device, make_robot)
 
@@ -143,43 +145,116 @@ def evaluate(
     return result, figures
 
 
+class EvaluationWorkers:
+    """The processes evaluation trials run in, kept from one evaluation to the next.
+
+    One worker is this process. More are spawned processes, started at once (each importing
+    torch and mujoco and compiling `world`'s cell while the caller goes on) and kept until
+    `close`: a run's evaluations share them, so that start-up is paid once a run, not once a
+    checkpoint. Work is handed out in small chunks as workers come free. Every trial is its
+    own seeded scene in a cell reset before it, so the trials are those of one process
+    whatever a worker ran before (a test compares)."""
+
+    def __init__(
+        self, workers: int, world: WorldConfig, make_robot: RobotFactory = PickingWorld
+    ) -> None:
+        positive("evaluate", "workers", workers)
+        self.workers = workers
+        self._pool = None
+        if workers > 1:
+            self._pool = ProcessPoolExecutor(
+                workers,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_warm_worker,
+                initargs=(world, make_robot),
+            )
+            for _ in range(workers):  # each submit with no idle worker spawns one
+                self._pool.submit(int)
+
+    def trials(
+        self, ssd: VersionInfo, protocol: Protocol, keys: list[tuple[int, int]]
+    ) -> list[TrialRecord]:
+        """The trials `keys` ((n_objects, i) pairs), in the order of `keys`."""
+        if self._pool is None:
+            return _trials_of(ssd, protocol, keys)
+        chunks = [keys[s : s + _CHUNK_TRIALS] for s in range(0, len(keys), _CHUNK_TRIALS)]
+        parts = [self._pool.submit(_trials_of, ssd, protocol, chunk) for chunk in chunks]
+        return [record for part in parts for record in part.result()]
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(cancel_futures=True)
+            self._pool = None
+
+    def __enter__(self) -> "EvaluationWorkers":
+        return self
+
+    def __exit__(self, *_exc) -> None:
+        self.close()
+
+
+# Trials a worker takes at a time: small enough that 2 workers end together (a 5-object
+# setup's trials cost more than a 1-object one's), large enough that handing out is cheap.
+_CHUNK_TRIALS = 4
+
+
 def evaluation_trials(
-    ssd: VersionInfo, protocol: Protocol, workers: int = 1
+    ssd: VersionInfo, protocol: Protocol, workers: "int | EvaluationWorkers" = 1
 ) -> list[list[TrialRecord]]:
     """Every trial of the protocol, per setup of 1..max_objects objects.
 
-    Each trial is its own seeded scene, so `workers` spawned processes, each with its own
-    world and detector, produce exactly the trials of one process, in the same order."""
+    Each trial is its own seeded scene, so `workers` processes (a count, or kept workers),
+    each with its own cell and detector, produce exactly the trials of one process, in the
+    same order."""
     config = protocol.config
     keys = [
         (n, i) for n in range(1, config.max_objects + 1) for i in range(config.trials_per_setup)
     ]
-    if workers == 1:
-        records = _trials_of(ssd, protocol, keys)
+    if isinstance(workers, EvaluationWorkers):
+        records = workers.trials(ssd, protocol, keys)
     else:
-        chunks = [keys[w::workers] for w in range(workers)]  # interleaved: setups differ in cost
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=context) as pool:
-            parts = [pool.submit(_trials_of, ssd, protocol, chunk) for chunk in chunks]
-            by_key = {
-                key: record
-                for chunk, part in zip(chunks, parts, strict=True)
-                for key, record in zip(chunk, part.result(), strict=True)
-            }
-        records = [by_key[k] for k in keys]
+        with EvaluationWorkers(workers, protocol.world, protocol.make_robot) as pool:
+            records = pool.trials(ssd, protocol, keys)
     per_setup = config.trials_per_setup
     return [records[s : s + per_setup] for s in range(0, len(records), per_setup)]
+
+
+# This process's cell and detector, kept while the protocol's cell and the checkpoint stay
+# the same: building a cell compiles the scene and opens a renderer.
+_KEPT: dict = {}
+
+
+def _warm_worker(world: WorldConfig, make_robot: RobotFactory) -> None:
+    """A spawned worker's start: its threads pinned and its cell built before any trial."""
+    pin_process_threads()
+    _cell(world, make_robot)
+
+
+def _cell(world: WorldConfig, make_robot: RobotFactory) -> GraspingRobot:
+    key = (make_robot, world)
+    if _KEPT.get("cell_key") != key:
+        _KEPT.clear()
+        _KEPT.update(cell_key=key, cell=make_robot(world))
+    return _KEPT["cell"]
+
+
+def _proposer(ssd: VersionInfo, protocol: Protocol, cell: GraspingRobot) -> Proposer:
+    key = (str(ssd.path), ssd.content_hash, protocol.device)
+    if _KEPT.get("proposer_key") != key:
+        # The SSD's first candidate; with none (only with a threshold), its most confident box.
+        propose = ssd_proposer(ssd, cell.camera, fallback_to_best=True, device=protocol.device)
+        _KEPT.update(proposer_key=key, proposer=propose)
+    return _KEPT["proposer"]
 
 
 def _trials_of(
     ssd: VersionInfo, protocol: Protocol, keys: list[tuple[int, int]]
 ) -> list[TrialRecord]:
-    """The trials `keys` ((n_objects, i) pairs) in one process: one world, one detector."""
+    """The trials `keys` ((n_objects, i) pairs) in this process: its kept cell and detector."""
     pin_process_threads()
-    world = protocol.make_robot(protocol.world)
-    # The SSD's first candidate; with none (only with a threshold), its most confident box.
-    propose = ssd_proposer(ssd, world.camera, fallback_to_best=True, device=protocol.device)
-    return [_evaluation_trial(world, propose, protocol, n, i) for n, i in keys]
+    cell = _cell(protocol.world, protocol.make_robot)
+    propose = _proposer(ssd, protocol, cell)
+    return [_evaluation_trial(cell, propose, protocol, n, i) for n, i in keys]
 
 
 def _evaluation_trial(

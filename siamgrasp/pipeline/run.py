@@ -34,7 +34,7 @@ from siamgrasp.datasets.metrics import (
 from siamgrasp.models.checkpoint import checkpoint_extra
 from siamgrasp.models.device import resolve_device
 from siamgrasp.pipeline.collect import collect, scene_summary
-from siamgrasp.pipeline.evaluate import eval_event, evaluate
+from siamgrasp.pipeline.evaluate import EvaluationWorkers, eval_event, evaluate
 from siamgrasp.pipeline.oracle_score import oracle_score
 from siamgrasp.pipeline.presample import presample
 from siamgrasp.pipeline.run_config import RunConfig
@@ -89,21 +89,25 @@ def run(
     )
     scenes = tqdm(range(config.n_env), desc=f"run ({config.method})", unit="scene")
     due = None  # the newest checkpoint, when its evaluation is due
-    with _Trainer(config.schedule == "pipelined") as trainer:
+    # The evaluations' worker processes start here, kept for the run.
+    with (
+        _Trainer(config.schedule == "pipelined") as trainer,
+        EvaluationWorkers(config.eval_workers, config.world) as evaluators,
+    ):
         for n in scenes:
             pending = trainer.submit(_ssd_job(store, config, state, seed)) if n else None
             # The evaluation of C[n-2] runs while C[n-1] trains: it only reads C[n-2], so
             # the versions and the order of the events are those of a run that waits.
-            _evaluate_due(store, config, state, due, seed, log)
+            _evaluate_due(store, config, state, due, seed, evaluators, log)
             _collect_scene(store, config, state, seed, n, log)
             due = _finish_training(store, config, state, pending, log) if pending else None
             scenes.set_postfix(progress(state, config))
             if on_scene is not None:
                 on_scene(state)
         pending = trainer.submit(_ssd_job(store, config, state, seed))
-        _evaluate_due(store, config, state, due, seed, log)
+        _evaluate_due(store, config, state, due, seed, evaluators, log)
         due = _finish_training(store, config, state, pending, log)
-        _evaluate_due(store, config, state, due, seed, log)
+        _evaluate_due(store, config, state, due, seed, evaluators, log)
     scenes.close()  # the metrics of the last checkpoint are written
     log(f"run: {config.n_env} scenes done; final SSD {state.checkpoints[-1].ref}")
     return state
@@ -255,6 +259,7 @@ def _evaluate_due(
     state: RunState,
     checkpoint: VersionInfo | None,
     seed: int,
+    evaluators: EvaluationWorkers,
     log,
 ) -> None:
     """Section IV-D's evaluation of `checkpoint` (nothing when None), into the metrics."""
@@ -268,7 +273,7 @@ def _evaluate_due(
         world=config.world,
         policy=config.policy,
         device=config.device,
-        workers=config.eval_workers,
+        workers=evaluators,
         log=log,
     )
     state.timed(result)

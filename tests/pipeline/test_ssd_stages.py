@@ -15,7 +15,9 @@ from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD
 from siamgrasp.errors import TrainingDiverged
 from siamgrasp.models.device import resolve_precision
 from siamgrasp.models.ssd import SSDConfig
+from siamgrasp.pipeline.evaluate import EvaluateConfig, EvaluationWorkers, evaluate
 from siamgrasp.pipeline.proposer import ssd_proposer
+from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
 from siamgrasp.sim import PickingWorld, WorldConfig
 
@@ -171,6 +173,27 @@ def test_evaluation_workers_give_the_trials_of_one_process(trained: Path, tmp_pa
                    "--trials_per_setup", "2", "--workers", workers) == 0  # fmt: skip
         hashes.append(RunStore(root).latest("eval").content_hash)
     assert hashes[0] == hashes[1]
+
+
+def test_kept_evaluation_workers_give_the_trials_of_one_process(trained: Path, tmp_path: Path):
+    """Workers kept across evaluations (a run's) give each evaluation the trials of one
+    process: what a worker ran before (another seed) leaves no trace."""
+    root = tmp_path / "kept"
+    shutil.copytree(trained, root)
+    store = RunStore(root)
+    ssd = store.resolve("ssd@1", kind="checkpoint")
+    cell = {"config": EvaluateConfig(trials_per_setup=2, max_objects=3), "world": WorldConfig()}
+    cell["policy"] = RandomPolicyConfig()
+
+    def eval_hash(seed: int, workers) -> str:
+        result, _ = evaluate(store, ssd=ssd, seed=seed, workers=workers, redo=True, **cell,
+                             log=lambda _line: None)  # fmt: skip
+        return result.version.content_hash
+
+    alone = [eval_hash(seed, 1) for seed in (7, 8)]
+    with EvaluationWorkers(2, cell["world"]) as kept:
+        assert [eval_hash(seed, kept) for seed in (7, 8)] == alone
+    assert alone[0] != alone[1]  # the seeds make other scenes: the comparison can fail
 
 
 def test_collect_with_an_ssd_tries_its_candidates_first(trained: Path, tmp_path: Path) -> None:
