@@ -265,8 +265,7 @@ def _evaluation_trial(
     seed = protocol.seed
     for redraw in range(MAX_REDRAWS + 1):
         scene = ("eval", n_objects, i) + ((redraw,) if redraw else ())
-        world.reset(seed=derive_seed(seed, *scene), n_objects=n_objects)
-        top = world.observe().top
+        top = world.reset(seed=derive_seed(seed, *scene), n_objects=n_objects).top
         candidates = propose(top)
         if candidates:
             pose, source = candidates[0], SOURCE_SSD
