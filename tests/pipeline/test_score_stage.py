@@ -202,20 +202,29 @@ def test_sn_precision_is_recorded_as_the_one_this_machine_trained_in(
     assert recorded == resolved
     saved = json.loads((sn.path / "checkpoint.json").read_text())["config"]
     assert saved.get("train_precision", "fp32") == resolved
-    # Naming the resolved precision is the same stage run; naming the other one is not.
+    # Naming the resolved precision is the same stage run; naming the other one is not. The
+    # other one is trained for a few steps only: on a CPU without bf16 units (AVX2) bf16 is
+    # emulated, ~9x slower than fp32, and a different key needs no full training to show.
     other = {"fp32": "bf16", "bf16": "fp32"}[resolved]
     store = RunStore(center_run)
-    for precision, same in ((resolved, True), (other, False)):
+
+    def scored(config: SiameseConfig):
         made, _ = score(
             store,
             seed=SCORE_SEED,
-            config=SiameseConfig(train_precision=precision),
+            config=config,
             trials=store.get(TRIALS, 1),
             continue_latest=False,  # from the pre-samples, as sn@1 was
             log=lambda _: None,
         )
-        assert (made.version.ref == sn.ref) is same, (precision, made.version.ref)
-        assert (made.version.content_hash == sn.content_hash) is same
+        return made.version
+
+    again = scored(SiameseConfig(train_precision=resolved))  # reused, not trained again
+    assert (again.ref, again.content_hash) == (sn.ref, sn.content_hash)
+    brief = {"pretrain_steps": 5, "train_steps": 5}
+    base = scored(SiameseConfig(**brief))
+    made = scored(SiameseConfig(**brief, train_precision=other))
+    assert made.ref != base.ref and made.content_hash != base.content_hash, made.ref
 
 
 def test_diverging_training_stops_and_writes_nothing(collected: Path, tmp_path: Path) -> None:
