@@ -71,8 +71,12 @@ def test_run_metrics_have_both_conditions(finished: Path) -> None:
 
 
 def test_pipelined_schedule_gives_the_same_versions(finished: Path, tmp_path: Path, capsys) -> None:
+    """The pipelined schedule with 2 evaluation workers kept for the run (every evaluation
+    after the first on workers that ran one before) against the sequential run in one
+    process: the same versions and events."""
     capsys.readouterr()
-    assert main([*RUN, "--root", str(tmp_path), "--schedule", "pipelined"]) == 0
+    pipelined = ["--schedule", "pipelined", "--eval_workers", "2"]
+    assert main([*RUN, "--root", str(tmp_path), *pipelined]) == 0
     assert final_hashes(tmp_path) == final_hashes(finished)
     # Each evaluation runs beside the next training there, yet the metrics read the same.
     assert _events(tmp_path) == _events(finished)
