@@ -7,11 +7,13 @@ point (the centre design: no droop) and records success and the in-hand misalign
 (`held_angle_error_deg`: the pads' closing line against the designed closing axis, in the
 object's frame) and the as-held point's error (cm).
 
-Two checks beside it:
-- `noslip_closing`: the same grasps with MuJoCo's noslip solver on while the jaws close too
-  (the cell turns it on for the lift and hold only). MuJoCo's soft friction lets a contact
-  creep under a steady tangential load, which noslip removes: if the cylinder turned by
-  creep, it would keep its skew here.
+Checks beside it:
+- `noslip_closing`: the same grasps with noslip on while the jaws close too
+  (`PhysicsConfig.noslip_while_closing`; the cell runs it, at 3 iterations, for the lift and
+  hold only). MuJoCo's soft friction lets a contact creep under a steady tangential load,
+  which noslip removes when it converges: if the cylinder turned by creep, it keeps its skew
+  here. `noslip_30_closing`, `noslip_100_closing`: the same at 30 and 100 iterations:
+  converged where the two agree.
 - `rigid_jam_deg`: the skew below which two rigid Coulomb contacts would hold the cylinder
   where it is, from the cell's geometry. A flat pad meets a skewed cylinder at its vertical
   edge, half a pad width off the grasp point, and the two pads at opposite edges; the two
@@ -19,19 +21,21 @@ Two checks beside it:
   about the cylinder's radial normal: axial offset <= mu * r, with the offset
   (r + w/2 sin t) tan t + w/2 cos t. Skews below it would stay in the hand; above it the
   cylinder would turn down to it.
-And `camera2_px`: how far the held cylinder's ends move in the SN's input image for the
-measured in-hand yaw (and `camera2_px_rigid` for a yaw equal to the skew, what rigid
-contacts would keep below the jam angle), since camera 2 looks along the closing axis: a yaw
-turns the cylinder toward the camera, not across the image.
+- `camera2`: what camera 2 shows of a skew of 2, 5 and 10 deg, beside what it shows of a
+  0.5 and 1 cm offset along the cylinder (the cue the SN learns), for the cell and the
+  converged noslip, in each `SceneConfig.side_view`: pixels the teaching signal counts as
+  different (300 px) and the mean |difference| at the SN's 32 px input.
 
-    .venv/bin/python benchmarks/bench_skew_hold.py [--scenes 6] [--out ...json]
+    .venv/bin/python benchmarks/bench_skew_hold.py [--scenes 6] [--sight-scenes 3] [--out ...json]
 """
 
 import argparse
+import dataclasses
 import json
 import math
 import os
 from pathlib import Path
+from typing import get_args
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -39,11 +43,15 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np
 from machine import machine_record
 
-from siamgrasp.models.siamese import SiameseConfig
+from siamgrasp.models.siamese import SiameseConfig, to_input
+from siamgrasp.models.teaching import DEFAULT_PIXEL_THRESHOLD, pixel_difference_count
 from siamgrasp.sim import PickingWorld, WorldConfig
+from siamgrasp.sim.config import SideView
 from siamgrasp.sim.objects import KINDS
 
 SKEWS_DEG = (0, 3, 5, 8, 10, 13, 15, 17, 20, 25, 30, 45)
+# noslip iterations for the converged variants: the second checks that the first converged.
+CONVERGED_NOSLIP = (30, 100)
 
 
 def held_by_skew(world: PickingWorld, scenes: int, seed: int) -> dict:
@@ -74,18 +82,16 @@ def held_by_skew(world: PickingWorld, scenes: int, seed: int) -> dict:
     return out
 
 
-def with_noslip_while_closing(world: PickingWorld) -> PickingWorld:
-    """The same cell with noslip on during the closing phase as well (a what-if of the
-    benchmark, not an option of the cell)."""
-    run = world._run
+def noslip_world(world: WorldConfig, iterations: int) -> WorldConfig:
+    """The cell with noslip also while the jaws close, at `iterations`."""
+    physics = dataclasses.replace(
+        world.physics, noslip_iterations=iterations, noslip_while_closing=True
+    )
+    return dataclasses.replace(world, physics=physics)
 
-    def closing_without_creep(steps: int, phase: str) -> None:
-        if phase == "closing":
-            world.model.opt.noslip_iterations = world.config.physics.noslip_iterations
-        run(steps, phase)
 
-    world._run = closing_without_creep
-    return world
+def with_view(world: WorldConfig, view: str) -> WorldConfig:
+    return dataclasses.replace(world, scene=dataclasses.replace(world.scene, side_view=view))
 
 
 def rigid_jam_deg(radius: float, pad_half_width: float, mu: float) -> float:
@@ -114,26 +120,48 @@ def contact_friction(world: PickingWorld) -> float:
     return max(pad, max(ours))
 
 
-def camera2_px(world: WorldConfig, length: float, yaw_deg: float) -> float:
-    """How far (SN input pixels) the farther-moving end of a held cylinder of `length` moves
-    in camera 2 when it is yawed by `yaw_deg`: a pinhole at `side_distance` on the closing
-    axis, `side_fovy_deg` across the image (square). One end comes nearer, the other goes
-    away: both shift the same way, to first order in the yaw (perspective), and both move
-    in by the foreshortening (second order)."""
-    distance = world.scene.side_distance
-    view = 2 * distance * math.tan(math.radians(world.scene.side_fovy_deg) / 2)
-    px_per_m = SiameseConfig().input_size / view  # at the held object's distance
-    yaw, half = math.radians(yaw_deg), length / 2
+def held_image(world: PickingWorld, seed: int, skew_deg: float, offset_cm: float) -> np.ndarray:
+    """Camera 2's image of one cylinder grasped at its design, skewed and moved along it."""
+    world.reset(seed=seed, n_objects=1)
+    optimum = world.optimum_grasps()[0]
+    body = world.model.body(f"obj{world.object_indices_left[0]}").id
+    along = world.data.xmat[body].reshape(3, 3)[:2, 0]  # the object's +x in the table plane
+    x, y = np.array([optimum.x, optimum.y]) + along * offset_cm / 100
+    outcome = world.grasp(float(x), float(y), optimum.theta + math.radians(skew_deg))
+    assert outcome.success, (seed, skew_deg, offset_cm)
+    return outcome.side
 
-    def image_x(end: float) -> float:  # end = +-1; the plane of the object, metres
-        return distance * end * half * math.cos(yaw) / (distance - end * half * math.sin(yaw))
 
-    return px_per_m * max(abs(image_x(end) - end * half) for end in (1.0, -1.0))
+def camera2_sight(world: PickingWorld, scenes: int, seed: int) -> dict:
+    """What camera 2 shows of a skew, beside what it shows of an offset (the cue the SN
+    learns): the pixels Section III-D's teaching signal counts as different (300 px, its
+    default threshold) and the mean |difference| at the SN's input (to_input, [0, 1] x 255),
+    each against the straight grasp at the design in the same scene."""
+    size = SiameseConfig().input_size
+    changes = {f"skew_{k}_deg": (k, 0.0) for k in (2, 5, 10)}
+    changes |= {f"offset_{k}_cm": (0.0, k) for k in (0.5, 1.0)}
+    counts: dict[str, list] = {name: [] for name in changes}
+    for scene in range(scenes):
+        straight = held_image(world, seed + scene, 0.0, 0.0)
+        small = to_input(straight[None], size)
+        for name, (skew, offset) in changes.items():
+            image = held_image(world, seed + scene, skew, offset)
+            count = pixel_difference_count(straight, image, DEFAULT_PIXEL_THRESHOLD)
+            mean = 255 * float((to_input(image[None], size) - small).abs().mean())
+            counts[name].append((count, mean))
+    return {
+        name: {
+            "pixels_300": round(float(np.mean([c for c, _ in rows]))),
+            "mean_abs_sn_input": round(float(np.mean([m for _, m in rows])), 2),
+        }
+        for name, rows in counts.items()
+    }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--scenes", type=int, default=6)
+    parser.add_argument("--sight-scenes", type=int, default=3)
     parser.add_argument("--seed", type=int, default=100)
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_skew_hold.json"))
     args = parser.parse_args()
@@ -145,22 +173,25 @@ def main() -> None:
         "seed": args.seed,
         "skews_deg": SKEWS_DEG,
     }
-    record["as_is"] = held_by_skew(PickingWorld(world), args.scenes, args.seed)
-    noslip = with_noslip_while_closing(PickingWorld(world))
-    record["noslip_closing"] = held_by_skew(noslip, args.scenes, args.seed)
-    parts = KINDS[world.object].parts  # cylinder_x parts: size (radius, x_from, x_to)
-    radius, length = parts[0].size[0], sum(p.size[2] - p.size[1] for p in parts)
+    variants = {
+        "as_is": world,
+        "noslip_closing": noslip_world(world, world.physics.noslip_iterations),
+        **{f"noslip_{n}_closing": noslip_world(world, n) for n in CONVERGED_NOSLIP},
+    }
+    for name, variant in variants.items():
+        record[name] = held_by_skew(PickingWorld(variant), args.scenes, args.seed)
+    record["camera2"] = {
+        f"{name}/{view}": camera2_sight(
+            PickingWorld(with_view(variants[name], view)), args.sight_scenes, args.seed
+        )
+        for name in ("as_is", f"noslip_{CONVERGED_NOSLIP[0]}_closing")
+        for view in get_args(SideView)
+    }
+    radius = KINDS[world.object].parts[0].size[0]  # a cylinder_x part: (radius, x0, x1)
     mu = contact_friction(PickingWorld(world))
     half_width = world.gripper.finger_width / 2
     record["rigid_jam_deg"] = round(rigid_jam_deg(radius, half_width, mu), 2)
     record["rigid_model"] = {"radius_m": radius, "pad_half_width_m": half_width, "mu": mu}
-    record["camera2_px"] = {
-        skew: round(camera2_px(world, length, held["held_yaw_deg_mean"]), 4)
-        for skew, held in record["as_is"].items()
-    }
-    record["camera2_px_rigid"] = {
-        str(skew): round(camera2_px(world, length, skew), 4) for skew in SKEWS_DEG
-    }
     record["machine"]["load_average_at_end"] = os.getloadavg()
     args.out.write_text(json.dumps(record, indent=2) + "\n")
     print(json.dumps(record, indent=2))

@@ -28,6 +28,7 @@ OBJECT_KINDS = get_args(ObjectKind)
 # Every design name of any kind (objects.py says which kind has which); "center" is also
 # accepted for every kind: it names that kind's default design.
 Design = Literal["center", "left", "right", "default"]
+SideView = Literal["closing_axis", "above"]  # SceneConfig.side_view
 DEFAULT_DESIGN = "center"
 KIND_SEPARATOR = ","  # between the kinds of a mixed scene in `WorldConfig.object`
 SIZE_SEPARATOR = ","  # between the scale factors of `WorldConfig.sizes`
@@ -93,8 +94,15 @@ class SceneConfig:
     view_margin: float = 0.01  # objects and finger clearances stay this far inside the view (m)
     spacing: float = 0.012  # minimum gap between objects (and others' finger clearances) (m)
     top_camera_height: float = 1.0  # height of the orthographic top camera (m)
-    side_distance: float = 0.8  # camera 2: distance from the held object along the closing axis
+    side_distance: float = 0.8  # camera 2: distance from the held object (m)
     side_fovy_deg: float = 20.0  # camera 2: vertical field of view (deg)
+    # Where camera 2 looks at the held object from (the paper: "affixed beside the robot", no
+    # direction). "closing_axis": along the pads' closing axis, so a droop turns the object
+    # in the image plane and an in-hand yaw only toward the camera (sub-pixel at the SN's
+    # input); "above": down on the held object from the same distance, so a yaw turns it in
+    # the image plane (the palm hides its middle; the table below shows behind it).
+    # benchmarks/bench_skew_hold.py measures what each shows of a skewed grasp.
+    side_view: SideView = field(default="closing_axis", metadata=OMIT_IF_DEFAULT)
 
     def __post_init__(self) -> None:
         owner = "SceneConfig"
@@ -108,6 +116,7 @@ class SceneConfig:
         ):
             positive(owner, name, getattr(self, name))
         in_range(owner, "side_fovy_deg", self.side_fovy_deg, 5.0, 120.0)
+        one_of(owner, "side_view", self.side_view, get_args(SideView))
         require(
             self.view_extent / 2 <= self.table_half,
             f"{owner}.view_extent must fit on the table, got {self.view_extent!r}",
@@ -124,6 +133,12 @@ class PhysicsConfig:
 
     timestep: float = 0.002  # physics step (s)
     noslip_iterations: int = 3  # during lift and hold: stops a held object creeping (droop)
+    # noslip while the jaws close too. MuJoCo's soft friction lets a squeezed object creep
+    # under a tangential load below mu * N, which Coulomb friction would hold: closing on a
+    # skewed cylinder, that creep turns it into line. Without it (the default) the table-bound
+    # closing runs faster; with it and a noslip that converges (tens of iterations) the pads
+    # keep most of a skew, as two rigid Coulomb contacts would (benchmarks/bench_skew_hold.py).
+    noslip_while_closing: bool = field(default=False, metadata=OMIT_IF_DEFAULT)
     impratio: float = 10.0  # elliptic-cone impedance ratio; stiffens friction on thin objects
     settle_steps: int = 150  # steps for a new scene to come to rest
     settle_speed: float = 0.02  # a scene is settled when no object moves faster (m/s, rad/s)
@@ -158,6 +173,10 @@ class PhysicsConfig:
                 f"{owner}.{name} must be an int >= 0, got {value!r}",
             )
         positive(owner, "impratio", self.impratio)
+        require(
+            isinstance(self.noslip_while_closing, bool),
+            f"{owner}.noslip_while_closing must be a bool, got {self.noslip_while_closing!r}",
+        )
 
 
 @dataclass(frozen=True)

@@ -10,12 +10,16 @@ and `side` (camera 2 rides on the hand, looking along the closing axis at the pa
 is how a fixed camera sees an object the arm always presents in the same pose).
 """
 
-from siamgrasp.sim.config import WorldConfig
+from siamgrasp.sim.config import SceneConfig, WorldConfig
 from siamgrasp.sim.objects import TABLE_RGBA, ObjectKind, Part, slot_objects
 
 # Contact bits: the table and objects collide with everything; the gripper's parts collide
 # with the table and objects but not with each other.
 _SCENE_BITS = 'contype="1" conaffinity="1"'
+# The table's visual group: drawn by default (groups 0-2), left out of camera 2's picture
+# from above (world.py), where its edge would move behind the held object with every grasp's
+# place and yaw on the table, as a plain backdrop under a real presentation pose does not.
+TABLE_GROUP = 2
 # Damping on each object's free joint (N s/m and N m s/rad alike): negligible for linear
 # motion (a 72 g object's time constant is 36 s) but it stops a pushed cylinder rolling in a
 # few centimetres, as a real table's rolling resistance does.
@@ -130,9 +134,18 @@ def _gripper_xml(config: WorldConfig) -> str:
       <geom name="palm" type="box" size="{_fmt(palm_half)}"
             pos="0 0 {g.finger_length + palm_half[2]:.6g}" mass="{g.hand_mass:.6g}"
             rgba="0.25 0.25 0.28 1" {_GRIPPER_BITS}/>
-      <camera name="side" pos="{-s.side_distance:.6g} 0 {cam_z:.6g}" xyaxes="0 -1 0 0 0 1"
-              fovy="{s.side_fovy_deg:.6g}"/>
+      {_side_camera(s, cam_z)}
 {finger("l", -1)}{finger("r", 1)}    </body>"""
+
+
+def _side_camera(s: SceneConfig, held_z: float) -> str:
+    """Camera 2 on the hand, `side_distance` from where the pads hold an object, image right
+    along -y of the hand (the held object's length) in either view (world.py's half turn)."""
+    if s.side_view == "above":  # looking down (-z)
+        pos, axes = f"0 0 {held_z + s.side_distance:.6g}", "0 -1 0 1 0 0"
+    else:  # looking along the closing axis (+x)
+        pos, axes = f"{-s.side_distance:.6g} 0 {held_z:.6g}", "0 -1 0 0 0 1"
+    return f'<camera name="side" pos="{pos}" xyaxes="{axes}" fovy="{s.side_fovy_deg:.6g}"/>'
 
 
 def _actuators_xml(config: WorldConfig) -> str:
@@ -183,7 +196,8 @@ def build_scene_xml(config: WorldConfig) -> str:
     <light name="sun" directional="true" pos="0 0 2" dir="0 0 -1" castshadow="false"
            diffuse="0.4 0.4 0.4" specular="0 0 0"/>
     <geom name="table" type="plane" size="{s.table_half:.6g} {s.table_half:.6g} 0.01"
-          rgba="{_fmt(TABLE_RGBA)}" friction="0.6 0.00001 0.00001" {_SCENE_BITS}/>
+          rgba="{_fmt(TABLE_RGBA)}" friction="0.6 0.00001 0.00001" group="{TABLE_GROUP}"
+          {_SCENE_BITS}/>
     <camera name="top" pos="0 0 {top_z:.6g}" projection="orthographic" fovy="{s.view_extent:.6g}"/>
     {_gripper_xml(config)}
     {objects}

@@ -28,7 +28,7 @@ from siamgrasp.robot.interface import GraspOutcome, GraspPose, Observation
 from siamgrasp.sim.config import WorldConfig, first_slot_of_group, kind_of_slot, size_of_slot
 from siamgrasp.sim.objects import GraspDesign, slot_objects
 from siamgrasp.sim.sampling import Placement, sample_placements
-from siamgrasp.sim.scene_xml import build_scene_xml
+from siamgrasp.sim.scene_xml import TABLE_GROUP, build_scene_xml
 
 _HAND_PARK = (0.6, 0.0, 0.3)  # hand position out of camera 1's view between trials (m)
 _REST_DROP = 0.0005  # objects start this far above the table (m)
@@ -74,6 +74,10 @@ class PickingWorld:
         flags = self._renderer.scene.flags
         flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        self._side_option = None  # camera 2's drawing options: the default's, or from above
+        if config.scene.side_view == "above":  # without the table (scene_xml.TABLE_GROUP)
+            self._side_option = mujoco.MjvOption()
+            self._side_option.geomgroup[TABLE_GROUP] = 0
         self._camera = TopCamera(
             image_size=config.image_size,
             extent=config.scene.view_extent,
@@ -242,9 +246,12 @@ class PickingWorld:
         self._place_hand(float(x), float(y), g.descent_start, theta, g.opening)
         self._ramp_z(g.descent_start, g.approach_height, p.descend_steps, "descent")
         self.data.ctrl[self._act_grip] = 0.0
-        self._run(p.close_steps, "closing")
         # noslip only while something may hang in the pads: it stops slow creep there and
-        # is most of a step's cost, so the table-bound phases run without it.
+        # is most of a step's cost, so the table-bound phases run without it (unless the
+        # config asks for it while closing: PhysicsConfig.noslip_while_closing).
+        if p.noslip_while_closing:
+            self.model.opt.noslip_iterations = p.noslip_iterations
+        self._run(p.close_steps, "closing")
         self.model.opt.noslip_iterations = p.noslip_iterations
         self._ramp_z(g.approach_height, g.lift_height, p.lift_steps, "lift")
         self._run(p.hold_steps, "hold")
@@ -451,7 +458,8 @@ class PickingWorld:
 
     # ----------------------------------------------------------------- rendering
     def _render(self, camera: str) -> np.ndarray:
-        self._renderer.update_scene(self.data, camera=camera)
+        option = self._side_option if camera == "side" else None
+        self._renderer.update_scene(self.data, camera=camera, scene_option=option)
         return self._renderer.render().copy()
 
     def _render_side(self, held: int) -> np.ndarray:

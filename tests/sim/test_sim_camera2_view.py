@@ -10,8 +10,10 @@ import math
 import numpy as np
 import pytest
 
+from siamgrasp.models.teaching import DEFAULT_PIXEL_THRESHOLD, pixel_difference_count
 from siamgrasp.robot.camera import wrap_half_turn
-from siamgrasp.sim import PickingWorld, WorldConfig
+from siamgrasp.sim import PhysicsConfig, PickingWorld, SceneConfig, WorldConfig
+from siamgrasp.sim.objects import TABLE_RGBA
 
 
 def _red_mask(image: np.ndarray) -> np.ndarray:
@@ -38,3 +40,46 @@ def test_marked_end_is_on_the_right_whatever_the_yaw(optimum: str) -> None:
         assert len(columns) > 50, seed
         assert columns.mean() > outcome.side.shape[1] / 2 + 10, (seed, columns.mean())
     assert branches == {True, False}  # both half-turn cases occurred, so the flip was tested
+
+
+def _held_image(world: PickingWorld, skew_deg: float) -> np.ndarray:
+    world.reset(seed=100, n_objects=1)
+    pose = world.optimum_grasps()[0]
+    outcome = world.grasp(pose.x, pose.y, pose.theta + math.radians(skew_deg))
+    assert outcome.success
+    return outcome.side
+
+
+def test_a_skew_kept_in_the_hand_shows_from_above_not_along_the_closing_axis() -> None:
+    """With noslip converged while the jaws close, the pads keep most of a 5 deg skew; seen
+    along the closing axis it changes few pixels, seen from above many (and the table is not
+    in that picture): what bench_skew_hold.py measures, on one scene."""
+    physics = PhysicsConfig(noslip_iterations=30, noslip_while_closing=True)
+    changed = {}
+    for view in ("closing_axis", "above"):
+        world = PickingWorld(WorldConfig(physics=physics, scene=SceneConfig(side_view=view)))
+        straight, skewed = _held_image(world, 0.0), _held_image(world, 5.0)
+        changed[view] = pixel_difference_count(straight, skewed, DEFAULT_PIXEL_THRESHOLD)
+        if view == "above":
+            assert not (_table_mask(straight) | _table_mask(skewed)).any()
+    assert changed["above"] > 10 * max(changed["closing_axis"], 1), changed
+
+
+def _table_mask(image: np.ndarray) -> np.ndarray:
+    table = np.round(255 * np.array(TABLE_RGBA[:3]))
+    return np.abs(image.astype(float) - table).max(axis=-1) < 6
+
+
+def test_noslip_while_closing_keeps_more_of_a_skew() -> None:
+    """MuJoCo's friction creep turns a squeezed, skewed cylinder into line; a converged noslip
+    while closing keeps most of the skew (the cell's default keeps under half)."""
+    held = {}
+    for name, physics in {
+        "cell": PhysicsConfig(),
+        "converged": PhysicsConfig(noslip_iterations=30, noslip_while_closing=True),
+    }.items():
+        world = PickingWorld(WorldConfig(physics=physics))
+        world.reset(seed=100, n_objects=1)
+        pose = world.optimum_grasps()[0]
+        held[name] = world.grasp(pose.x, pose.y, pose.theta + math.radians(5.0))
+    assert held["cell"].held_angle_error_deg < 2.5 < 4.0 < held["converged"].held_angle_error_deg

@@ -43,6 +43,10 @@ def test_other_bad_values_are_rejected() -> None:
         WorldConfig(max_objects=0)
     with pytest.raises(ConfigError, match=r"GripperConfig\.success_width"):
         GripperConfig(opening=0.002)
+    with pytest.raises(ConfigError, match=r"SceneConfig\.side_view"):
+        SceneConfig(side_view="below")
+    with pytest.raises(ConfigError, match=r"PhysicsConfig\.noslip_while_closing"):
+        PhysicsConfig(noslip_while_closing=1)
 
 
 def test_center_names_each_kind_default_design() -> None:
