@@ -60,11 +60,7 @@ def held_by_skew(world: PickingWorld, scenes: int, seed: int) -> dict:
         rows = []
         for scene in range(scenes):
             for sign in (1, -1):
-                world.reset(seed=seed + scene, n_objects=1)
-                optimum = world.optimum_grasps()[0]
-                outcome = world.grasp(
-                    optimum.x, optimum.y, optimum.theta + sign * math.radians(skew)
-                )
+                outcome = grasp_at_design(world, seed + scene, sign * skew, 0.0)
                 rows.append(
                     (outcome.success, outcome.held_angle_error_deg, outcome.held_position_error_cm)
                 )
@@ -120,14 +116,19 @@ def contact_friction(world: PickingWorld) -> float:
     return max(pad, max(ours))
 
 
-def held_image(world: PickingWorld, seed: int, skew_deg: float, offset_cm: float) -> np.ndarray:
-    """Camera 2's image of one cylinder grasped at its design, skewed and moved along it."""
+def grasp_at_design(world: PickingWorld, seed: int, skew_deg: float, offset_cm: float):
+    """One cylinder of scene `seed` grasped at its design, skewed and moved along it."""
     world.reset(seed=seed, n_objects=1)
     optimum = world.optimum_grasps()[0]
     body = world.model.body(f"obj{world.object_indices_left[0]}").id
     along = world.data.xmat[body].reshape(3, 3)[:2, 0]  # the object's +x in the table plane
     x, y = np.array([optimum.x, optimum.y]) + along * offset_cm / 100
-    outcome = world.grasp(float(x), float(y), optimum.theta + math.radians(skew_deg))
+    return world.grasp(float(x), float(y), optimum.theta + math.radians(skew_deg))
+
+
+def held_image(world: PickingWorld, seed: int, skew_deg: float, offset_cm: float) -> np.ndarray:
+    """Camera 2's image of `grasp_at_design`'s held cylinder."""
+    outcome = grasp_at_design(world, seed, skew_deg, offset_cm)
     assert outcome.success, (seed, skew_deg, offset_cm)
     return outcome.side
 

@@ -159,7 +159,6 @@ class EvaluationWorkers:
         self, workers: int, world: WorldConfig, make_robot: RobotFactory = PickingWorld
     ) -> None:
         positive("evaluate", "workers", workers)
-        self.workers = workers
         self._pool = None
         if workers > 1:
             self._pool = ProcessPoolExecutor(

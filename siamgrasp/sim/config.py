@@ -100,7 +100,7 @@ class SceneConfig:
     # direction). "closing_axis": along the pads' closing axis, so a droop turns the object
     # in the image plane and an in-hand yaw only toward the camera (sub-pixel at the SN's
     # input); "above": down on the held object from the same distance, so a yaw turns it in
-    # the image plane (the palm hides its middle; the table below shows behind it).
+    # the image plane (the palm hides its middle; the table is left out of that picture).
     # benchmarks/bench_skew_hold.py measures what each shows of a skewed grasp.
     side_view: SideView = field(default="closing_axis", metadata=OMIT_IF_DEFAULT)
 

@@ -6,8 +6,9 @@ Names used by the world: bodies `obj{i}` (free joints `obj{i}_free`; slot i hold
 `hand_x`, `hand_y`, `hand_z` (fingertip height), `hand_yaw`, finger joints `finger_l` and
 `finger_r` (each the distance of its pad from the hand axis), the tendon `grip` (their sum:
 the pad gap), actuators `act_x`, `act_y`, `act_z`, `act_yaw`, `act_grip`, cameras `top`
-and `side` (camera 2 rides on the hand, looking along the closing axis at the pads, which
-is how a fixed camera sees an object the arm always presents in the same pose).
+and `side` (camera 2 rides on the hand, looking along the closing axis at the pads or down
+on them, `SceneConfig.side_view`, which is how a fixed camera sees an object the arm always
+presents in the same pose).
 """
 
 from siamgrasp.sim.config import SceneConfig, WorldConfig
