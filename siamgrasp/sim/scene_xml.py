@@ -11,7 +11,9 @@ on them, `SceneConfig.side_view`, which is how a fixed camera sees an object the
 presents in the same pose).
 """
 
-from siamgrasp.sim.config import SceneConfig, WorldConfig
+import math
+
+from siamgrasp.sim.config import SIDE_VIEW_ELEVATION_DEG, SceneConfig, WorldConfig
 from siamgrasp.sim.objects import TABLE_RGBA, ObjectKind, Part, slot_objects
 
 # Contact bits: the table and objects collide with everything; the gripper's parts collide
@@ -140,12 +142,15 @@ def _gripper_xml(config: WorldConfig) -> str:
 
 
 def _side_camera(s: SceneConfig, held_z: float) -> str:
-    """Camera 2 on the hand, `side_distance` from where the pads hold an object, image right
-    along -y of the hand (the held object's length) in either view (world.py's half turn)."""
-    if s.side_view == "above":  # looking down (-z)
-        pos, axes = f"0 0 {held_z + s.side_distance:.6g}", "0 -1 0 1 0 0"
-    else:  # looking along the closing axis (+x)
-        pos, axes = f"{-s.side_distance:.6g} 0 {held_z:.6g}", "0 -1 0 0 0 1"
+    """Camera 2 on the hand, `side_distance` from where the pads hold an object, looking at it
+    from behind the closing axis (-x) and down by the view's elevation, image right along -y
+    of the hand (the held object's length) in every view (world.py's half turn)."""
+    e = math.radians(SIDE_VIEW_ELEVATION_DEG[s.side_view])
+    # Rounded so that the exact views (0 and 90 deg) carry no 1e-17 residues of cos and sin.
+    back, up = round(math.cos(e), 12), round(math.sin(e), 12)
+    d = s.side_distance
+    pos = _fmt((0.0 - d * back, 0.0, held_z + d * up))  # 0.0 - : above gives 0, not -0
+    axes = _fmt((0.0, -1.0, 0.0, up, 0.0, back))  # image up: z turned toward +x by e
     return f'<camera name="side" pos="{pos}" xyaxes="{axes}" fovy="{s.side_fovy_deg:.6g}"/>'
 
 

@@ -25,7 +25,13 @@ from siamgrasp.errors import ConfigError, PhysicsFault
 from siamgrasp.robot.camera import TopCamera, wrap_half_turn
 from siamgrasp.robot.conditions import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.robot.interface import GraspOutcome, GraspPose, Observation
-from siamgrasp.sim.config import WorldConfig, first_slot_of_group, kind_of_slot, size_of_slot
+from siamgrasp.sim.config import (
+    SIDE_VIEW_ELEVATION_DEG,
+    WorldConfig,
+    first_slot_of_group,
+    kind_of_slot,
+    size_of_slot,
+)
 from siamgrasp.sim.objects import GraspDesign, slot_objects
 from siamgrasp.sim.sampling import Placement, sample_placements
 from siamgrasp.sim.scene_xml import TABLE_GROUP, build_scene_xml
@@ -74,8 +80,8 @@ class PickingWorld:
         flags = self._renderer.scene.flags
         flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
-        self._side_option = None  # camera 2's drawing options: the default's, or from above
-        if config.scene.side_view == "above":  # without the table (scene_xml.TABLE_GROUP)
+        self._side_option = None  # camera 2's drawing options: the default's, or looking down
+        if SIDE_VIEW_ELEVATION_DEG[config.scene.side_view] > 0:  # without the table (TABLE_GROUP)
             self._side_option = mujoco.MjvOption()
             self._side_option.geomgroup[TABLE_GROUP] = 0
         self._camera = TopCamera(

@@ -6,6 +6,7 @@ cannot tell the cylinder's left design from its right one.
 """
 
 import math
+from typing import get_args
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ import pytest
 from siamgrasp.models.teaching import DEFAULT_PIXEL_THRESHOLD, pixel_difference_count
 from siamgrasp.robot.camera import wrap_half_turn
 from siamgrasp.sim import PhysicsConfig, PickingWorld, SceneConfig, WorldConfig
+from siamgrasp.sim.config import SideView
 from siamgrasp.sim.objects import TABLE_RGBA
 
 
@@ -42,27 +44,37 @@ def test_marked_end_is_on_the_right_whatever_the_yaw(optimum: str) -> None:
     assert branches == {True, False}  # both half-turn cases occurred, so the flip was tested
 
 
-def _held_image(world: PickingWorld, skew_deg: float) -> np.ndarray:
+def _held_image(world: PickingWorld, skew_deg: float, offset_cm: float = 0.0) -> np.ndarray:
+    """Camera 2 of scene 100's cylinder grasped at its design, skewed and moved along it."""
     world.reset(seed=100, n_objects=1)
     pose = world.optimum_grasps()[0]
-    outcome = world.grasp(pose.x, pose.y, pose.theta + math.radians(skew_deg))
+    body = world.model.body(f"obj{world.object_indices_left[0]}").id
+    along = world.data.xmat[body].reshape(3, 3)[:2, 0]  # the cylinder's axis on the table
+    x, y = np.array([pose.x, pose.y]) + along * offset_cm / 100
+    outcome = world.grasp(float(x), float(y), pose.theta + math.radians(skew_deg))
     assert outcome.success
     return outcome.side
 
 
-def test_a_skew_kept_in_the_hand_shows_from_above_not_along_the_closing_axis() -> None:
+def test_a_kept_skew_shows_looking_down_and_the_offset_still_shows_halfway() -> None:
     """With noslip converged while the jaws close, the pads keep most of a 5 deg skew; seen
-    along the closing axis it changes few pixels, seen from above many (and the table is not
-    in that picture): what bench_skew_hold.py measures, on one scene."""
+    along the closing axis it changes few pixels, looking down (oblique, above) many, and
+    the table is not in those pictures; halfway down, a 1 cm offset along the cylinder (the
+    position cue) still changes most of what it does along the closing axis, where from
+    above it does not: what bench_skew_hold.py measures, on one scene."""
     physics = PhysicsConfig(noslip_iterations=30, noslip_while_closing=True)
-    changed = {}
-    for view in ("closing_axis", "above"):
+    skew, offset = {}, {}
+    for view in get_args(SideView):
         world = PickingWorld(WorldConfig(physics=physics, scene=SceneConfig(side_view=view)))
-        straight, skewed = _held_image(world, 0.0), _held_image(world, 5.0)
-        changed[view] = pixel_difference_count(straight, skewed, DEFAULT_PIXEL_THRESHOLD)
-        if view == "above":
-            assert not (_table_mask(straight) | _table_mask(skewed)).any()
-    assert changed["above"] > 10 * max(changed["closing_axis"], 1), changed
+        straight = _held_image(world, 0.0)
+        skewed, moved = _held_image(world, 5.0), _held_image(world, 0.0, 1.0)
+        skew[view] = pixel_difference_count(straight, skewed, DEFAULT_PIXEL_THRESHOLD)
+        offset[view] = pixel_difference_count(straight, moved, DEFAULT_PIXEL_THRESHOLD)
+        if view != "closing_axis":
+            assert not (_table_mask(straight) | _table_mask(skewed)).any(), view
+    for view in ("oblique", "above"):
+        assert skew[view] > 10 * max(skew["closing_axis"], 1), (view, skew)
+    assert offset["oblique"] > 0.75 * offset["closing_axis"] > offset["above"], offset
 
 
 def _table_mask(image: np.ndarray) -> np.ndarray:
