@@ -25,6 +25,12 @@ Checks beside it:
   0.5 and 1 cm offset along the cylinder (the cue the SN learns), for the cell and the
   converged noslip, in each `SceneConfig.side_view`: pixels the teaching signal counts as
   different (300 px) and the mean |difference| at the SN's 32 px input.
+- `end_design`: at the cylinder's left design (5 cm from its middle, where a held cylinder
+  hangs), whether a skew can make an off-design grasp look like the design to camera 2:
+  pixels (300 px) between the straight grasp at the design and grasps 1.5 cm inward and
+  outward along the cylinder, straight and at each skew, per view; where the closest skewed
+  grasp is closer than the straight one, S (which sees only that image) would rank the
+  skewed, off-design grasp above the straight one at the same place.
 
     .venv/bin/python benchmarks/bench_skew_hold.py [--scenes 6] [--sight-scenes 3] [--out ...json]
 """
@@ -159,6 +165,41 @@ def camera2_sight(world: PickingWorld, scenes: int, seed: int) -> dict:
     }
 
 
+END_OFFSETS_CM = {"inward": 1.5, "outward": -1.5}  # along +x: the left design is at -x
+END_SKEWS_DEG = (5, 10, 20)
+
+
+def pixels_from(reference: np.ndarray, world: PickingWorld, seed: int, skew: float, offset: float):
+    """Pixels (300 px) between `reference` and `held_image`'s of the same scene."""
+    image = held_image(world, seed, skew, offset)
+    return pixel_difference_count(reference, image, DEFAULT_PIXEL_THRESHOLD)
+
+
+def end_design_sight(world: PickingWorld, scenes: int, seed: int) -> dict:
+    """`end_design` above, for a world at the left design: per offset, the straight grasp's
+    pixels from the design's straight image, and the fewest any skew (either sign) gives."""
+    out = {}
+    for side, offset in END_OFFSETS_CM.items():
+        straight, best, best_skew = [], [], []
+        for scene in range(seed, seed + scenes):
+            reference = held_image(world, scene, 0.0, 0.0)
+            straight.append(pixels_from(reference, world, scene, 0.0, offset))
+            skewed = {
+                sign * k: pixels_from(reference, world, scene, sign * k, offset)
+                for k in END_SKEWS_DEG
+                for sign in (1, -1)
+            }
+            closest = min(skewed, key=skewed.get)
+            best.append(skewed[closest])
+            best_skew.append(abs(closest))
+        out[side] = {
+            "straight_pixels_300": round(float(np.mean(straight))),
+            "closest_skewed_pixels_300": round(float(np.mean(best))),
+            "closest_skew_deg": float(np.mean(best_skew)),
+        }
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--scenes", type=int, default=6)
@@ -184,6 +225,15 @@ def main() -> None:
     record["camera2"] = {
         f"{name}/{view}": camera2_sight(
             PickingWorld(with_view(variants[name], view)), args.sight_scenes, args.seed
+        )
+        for name in ("as_is", f"noslip_{CONVERGED_NOSLIP[0]}_closing")
+        for view in get_args(SideView)
+    }
+    record["end_design"] = {
+        f"{name}/{view}": end_design_sight(
+            PickingWorld(with_view(dataclasses.replace(variants[name], optimum="left"), view)),
+            args.sight_scenes,
+            args.seed,
         )
         for name in ("as_is", f"noslip_{CONVERGED_NOSLIP[0]}_closing")
         for view in get_args(SideView)
