@@ -13,6 +13,7 @@ import pytest
 
 from siamgrasp.models.teaching import DEFAULT_PIXEL_THRESHOLD, pixel_difference_count
 from siamgrasp.robot.camera import wrap_half_turn
+from siamgrasp.robot.geometry import along_object
 from siamgrasp.sim import PhysicsConfig, PickingWorld, SceneConfig, WorldConfig
 from siamgrasp.sim.config import SideView
 from siamgrasp.sim.objects import TABLE_RGBA
@@ -48,9 +49,7 @@ def _held_image(world: PickingWorld, skew_deg: float, offset_cm: float = 0.0) ->
     """Camera 2 of scene 100's cylinder grasped at its design, skewed and moved along it."""
     world.reset(seed=100, n_objects=1)
     pose = world.optimum_grasps()[0]
-    body = world.model.body(f"obj{world.object_indices_left[0]}").id
-    along = world.data.xmat[body].reshape(3, 3)[:2, 0]  # the cylinder's axis on the table
-    x, y = np.array([pose.x, pose.y]) + along * offset_cm / 100
+    x, y = np.array([pose.x, pose.y]) + along_object(pose.theta) * offset_cm / 100
     outcome = world.grasp(float(x), float(y), pose.theta + math.radians(skew_deg))
     assert outcome.success
     return outcome.side
