@@ -25,9 +25,9 @@ Checks beside it:
   0.5 and 1 cm offset along the cylinder (the cue the SN learns), for the cell and the
   converged noslip, in each `SceneConfig.side_view`: pixels the teaching signal counts as
   different (300 px) and the mean |difference| at the SN's 32 px input.
-- `end_design`: at the cylinder's left design (5 cm from its middle, where a held cylinder
-  hangs), whether a skew can make an off-design grasp look like the design to camera 2:
-  pixels (300 px) between the straight grasp at the design and grasps 1.5 cm inward and
+- `end_design`: at the cylinder's left design (END_DESIGN: 5 cm from its middle, where a
+  held cylinder hangs), whether a skew can make an off-design grasp look like the design to
+  camera 2: pixels (300 px) between the straight grasp at the design and grasps 1.5 cm inward and
   outward along the cylinder, straight and at each skew, per view; where the closest skewed
   grasp is closer than the straight one, S (which sees only that image) would rank the
   skewed, off-design grasp above the straight one at the same place.
@@ -165,7 +165,8 @@ def camera2_sight(world: PickingWorld, scenes: int, seed: int) -> dict:
     }
 
 
-END_OFFSETS_CM = {"inward": 1.5, "outward": -1.5}  # along +x: the left design is at -x
+END_DESIGN = "left"
+END_OFFSET_CM = 1.5  # inward (toward the object's middle) and outward from the design
 END_SKEWS_DEG = (5, 10, 20)
 
 
@@ -176,10 +177,11 @@ def pixels_from(reference: np.ndarray, world: PickingWorld, seed: int, skew: flo
 
 
 def end_design_sight(world: PickingWorld, scenes: int, seed: int) -> dict:
-    """`end_design` above, for a world at the left design: per offset, the straight grasp's
+    """`end_design` above, for a world at END_DESIGN: per offset, the straight grasp's
     pixels from the design's straight image, and the fewest any skew (either sign) gives."""
+    inward = -math.copysign(END_OFFSET_CM, KINDS[world.config.object].design(END_DESIGN).x)
     out = {}
-    for side, offset in END_OFFSETS_CM.items():
+    for side, offset in {"inward": inward, "outward": -inward}.items():
         straight, best, best_skew = [], [], []
         for scene in range(seed, seed + scenes):
             reference = held_image(world, scene, 0.0, 0.0)
@@ -231,7 +233,7 @@ def main() -> None:
     }
     record["end_design"] = {
         f"{name}/{view}": end_design_sight(
-            PickingWorld(with_view(dataclasses.replace(variants[name], optimum="left"), view)),
+            PickingWorld(with_view(dataclasses.replace(variants[name], optimum=END_DESIGN), view)),
             args.sight_scenes,
             args.seed,
         )
