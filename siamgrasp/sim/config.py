@@ -28,11 +28,16 @@ OBJECT_KINDS = get_args(ObjectKind)
 # Every design name of any kind (objects.py says which kind has which); "center" is also
 # accepted for every kind: it names that kind's default design.
 Design = Literal["center", "left", "right", "default"]
-SideView = Literal["closing_axis", "oblique", "above"]  # SceneConfig.side_view
-# How far each view looks down from the pads' closing axis (deg): camera 2 on the arc from
-# the closing axis (a droop turns the object in the image plane) to straight above (a yaw
-# does); halfway, both show.
-SIDE_VIEW_ELEVATION_DEG = {"closing_axis": 0, "oblique": 45, "above": 90}
+SideView = Literal["closing_axis", "oblique", "above", "closing_axis_and_above"]
+# How far each view's cameras look down from the pads' closing axis (deg), top to bottom of
+# camera 2's picture: on the arc from the closing axis (a droop turns the object in the image
+# plane) to straight above (a yaw does); halfway, both show; two cameras, both, apart.
+SIDE_VIEW_ELEVATIONS_DEG = {
+    "closing_axis": (0,),
+    "oblique": (45,),
+    "above": (90,),
+    "closing_axis_and_above": (0, 90),
+}
 DEFAULT_DESIGN = "center"
 KIND_SEPARATOR = ","  # between the kinds of a mixed scene in `WorldConfig.object`
 SIZE_SEPARATOR = ","  # between the scale factors of `WorldConfig.sizes`
@@ -105,8 +110,9 @@ class SceneConfig:
     # in the image plane and an in-hand yaw only toward the camera (sub-pixel at the SN's
     # input); "above": down on the held object from the same distance, so a yaw turns it in
     # the image plane (the palm hides its middle); "oblique": halfway between, looking down
-    # the closing axis by 45 deg, so both turn it. Looking down, the table is left out of
-    # the picture.
+    # the closing axis by 45 deg, so both turn it; "closing_axis_and_above": the middle half
+    # of each of the two, stacked (a second camera, or a mirror, beside the first), so the
+    # droop and the yaw show apart. Looking down, the table is left out of the picture.
     # benchmarks/bench_skew_hold.py measures what each shows of a skewed grasp.
     side_view: SideView = field(default="closing_axis", metadata=OMIT_IF_DEFAULT)
 

@@ -8,12 +8,12 @@ Names used by the world: bodies `obj{i}` (free joints `obj{i}_free`; slot i hold
 the pad gap), actuators `act_x`, `act_y`, `act_z`, `act_yaw`, `act_grip`, cameras `top`
 and `side` (camera 2 rides on the hand, looking along the closing axis at the pads or down
 on them, `SceneConfig.side_view`, which is how a fixed camera sees an object the arm always
-presents in the same pose).
+presents in the same pose; a view of two cameras adds `side1`, `side_camera_names`).
 """
 
 import math
 
-from siamgrasp.sim.config import SIDE_VIEW_ELEVATION_DEG, SceneConfig, WorldConfig
+from siamgrasp.sim.config import SIDE_VIEW_ELEVATIONS_DEG, SceneConfig, WorldConfig
 from siamgrasp.sim.objects import TABLE_RGBA, ObjectKind, Part, slot_objects
 
 # Contact bits: the table and objects collide with everything; the gripper's parts collide
@@ -137,21 +137,35 @@ def _gripper_xml(config: WorldConfig) -> str:
       <geom name="palm" type="box" size="{_fmt(palm_half)}"
             pos="0 0 {g.finger_length + palm_half[2]:.6g}" mass="{g.hand_mass:.6g}"
             rgba="0.25 0.25 0.28 1" {_GRIPPER_BITS}/>
-      {_side_camera(s, cam_z)}
+      {_side_cameras(s, cam_z)}
 {finger("l", -1)}{finger("r", 1)}    </body>"""
 
 
-def _side_camera(s: SceneConfig, held_z: float) -> str:
+def side_camera_names(s: SceneConfig) -> tuple[str, ...]:
+    """Camera 2's cameras, top to bottom of its picture: `side`, then `side1`, ..."""
+    count = len(SIDE_VIEW_ELEVATIONS_DEG[s.side_view])
+    return ("side", *(f"side{k}" for k in range(1, count)))
+
+
+def _side_cameras(s: SceneConfig, held_z: float) -> str:
     """Camera 2 on the hand, `side_distance` from where the pads hold an object, looking at it
-    from behind the closing axis (-x) and down by the view's elevation, image right along -y
-    of the hand (the held object's length) in every view (world.py's half turn)."""
-    e = math.radians(SIDE_VIEW_ELEVATION_DEG[s.side_view])
+    from behind the closing axis (-x) and down by each of the view's elevations, image right
+    along -y of the hand (the held object's length) in every view (world.py's half turn)."""
+    names = side_camera_names(s)
+    return "\n      ".join(
+        _side_camera(name, e, s, held_z)
+        for name, e in zip(names, SIDE_VIEW_ELEVATIONS_DEG[s.side_view], strict=True)
+    )
+
+
+def _side_camera(name: str, elevation_deg: float, s: SceneConfig, held_z: float) -> str:
+    e = math.radians(elevation_deg)
     # Rounded so that the exact views (0 and 90 deg) carry no 1e-17 residues of cos and sin.
     back, up = round(math.cos(e), 12), round(math.sin(e), 12)
     d = s.side_distance
     pos = _fmt((0.0 - d * back, 0.0, held_z + d * up))  # 0.0 - : above gives 0, not -0
     axes = _fmt((0.0, -1.0, 0.0, up, 0.0, back))  # image up: z turned toward +x by e
-    return f'<camera name="side" pos="{pos}" xyaxes="{axes}" fovy="{s.side_fovy_deg:.6g}"/>'
+    return f'<camera name="{name}" pos="{pos}" xyaxes="{axes}" fovy="{s.side_fovy_deg:.6g}"/>'
 
 
 def _actuators_xml(config: WorldConfig) -> str:

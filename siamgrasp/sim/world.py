@@ -18,6 +18,7 @@ measured against its kind's design at that size.
 import dataclasses
 import math
 
+import cv2
 import mujoco
 import numpy as np
 
@@ -26,7 +27,7 @@ from siamgrasp.robot.camera import TopCamera, wrap_half_turn
 from siamgrasp.robot.conditions import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.robot.interface import GraspOutcome, GraspPose, Observation
 from siamgrasp.sim.config import (
-    SIDE_VIEW_ELEVATION_DEG,
+    SIDE_VIEW_ELEVATIONS_DEG,
     WorldConfig,
     first_slot_of_group,
     kind_of_slot,
@@ -34,7 +35,7 @@ from siamgrasp.sim.config import (
 )
 from siamgrasp.sim.objects import GraspDesign, slot_objects
 from siamgrasp.sim.sampling import Placement, sample_placements
-from siamgrasp.sim.scene_xml import TABLE_GROUP, build_scene_xml
+from siamgrasp.sim.scene_xml import TABLE_GROUP, build_scene_xml, side_camera_names
 
 _HAND_PARK = (0.6, 0.0, 0.3)  # hand position out of camera 1's view between trials (m)
 _REST_DROP = 0.0005  # objects start this far above the table (m)
@@ -81,7 +82,8 @@ class PickingWorld:
         flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         self._side_option = None  # camera 2's drawing options: the default's, or looking down
-        if SIDE_VIEW_ELEVATION_DEG[config.scene.side_view] > 0:  # without the table (TABLE_GROUP)
+        self._side_cameras = side_camera_names(config.scene)
+        if max(SIDE_VIEW_ELEVATIONS_DEG[config.scene.side_view]) > 0:  # no table (TABLE_GROUP)
             self._side_option = mujoco.MjvOption()
             self._side_option.geomgroup[TABLE_GROUP] = 0
         self._camera = TopCamera(
@@ -202,7 +204,7 @@ class PickingWorld:
 
     def observe_side(self) -> np.ndarray:
         """Camera 2 now, (H, W, 3) uint8 (grasp() takes it while the object is held)."""
-        return self._render("side")
+        return self._render_side(-1)
 
     def scene_mjcf(self) -> str:
         """This scene as a self-contained MJCF file, for `python -m mujoco.viewer`.
@@ -464,7 +466,7 @@ class PickingWorld:
 
     # ----------------------------------------------------------------- rendering
     def _render(self, camera: str) -> np.ndarray:
-        option = self._side_option if camera == "side" else None
+        option = self._side_option if camera in self._side_cameras else None
         self._renderer.update_scene(self.data, camera=camera, scene_option=option)
         return self._renderer.render().copy()
 
@@ -478,12 +480,28 @@ class PickingWorld:
         lights and a hanging object are symmetric about the pads' mid-plane), so the half
         turn is a horizontal flip. Measured: without it, two grasps at the same point of a
         cylinder differ by up to ~1,000 pixels (the cap swaps ends), and the cylinder's left
-        optimum seen from one side differs from its right optimum seen from the other by
+        optimum seen from one side differs from its right one seen from the other by
         little more: the pixel teaching signal of Section III-D could not tell them apart.
+        A view of several cameras stacks their pictures top to bottom, each squeezed to its
+        share of the rows (pixel averaging), in one picture of the same size: a hanging end
+        reaches the edge of a frame, so none is cropped.
         """
-        image = self._render("side")
+        images = [self._presented(self._render(name), name, held) for name in self._side_cameras]
+        if len(images) == 1:
+            return images[0]
+        rows = [len(b) for b in np.array_split(np.arange(self.config.image_size), len(images))]
+        size = self.config.image_size
+        return np.concatenate(
+            [
+                cv2.resize(image, (size, n), interpolation=cv2.INTER_AREA)
+                for image, n in zip(images, rows, strict=True)
+            ]
+        )
+
+    def _presented(self, image: np.ndarray, camera: str, held: int) -> np.ndarray:
+        """`image` of `camera` half-turned (flipped) so that the held object's +x is right."""
         if held < 0:
             return image
-        image_right = self.data.cam_xmat[self.model.camera("side").id].reshape(3, 3)[:, 0]
+        image_right = self.data.cam_xmat[self.model.camera(camera).id].reshape(3, 3)[:, 0]
         object_x = self.data.xmat[self._obj_body[held]].reshape(3, 3)[:, 0]
         return image if float(image_right @ object_x) >= 0.0 else image[:, ::-1].copy()

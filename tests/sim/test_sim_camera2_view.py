@@ -15,8 +15,10 @@ from siamgrasp.models.teaching import DEFAULT_PIXEL_THRESHOLD, pixel_difference_
 from siamgrasp.robot.camera import wrap_half_turn
 from siamgrasp.robot.geometry import along_object
 from siamgrasp.sim import PhysicsConfig, PickingWorld, SceneConfig, WorldConfig
-from siamgrasp.sim.config import SideView
-from siamgrasp.sim.objects import TABLE_RGBA
+from siamgrasp.sim.config import SIDE_VIEW_ELEVATIONS_DEG, SideView
+from siamgrasp.sim.objects import KINDS, TABLE_RGBA
+
+LOOKING_DOWN = [view for view, down in SIDE_VIEW_ELEVATIONS_DEG.items() if max(down) > 0]
 
 
 def _red_mask(image: np.ndarray) -> np.ndarray:
@@ -71,9 +73,45 @@ def test_a_kept_skew_shows_looking_down_and_the_offset_still_shows_halfway() -> 
         offset[view] = pixel_difference_count(straight, moved, DEFAULT_PIXEL_THRESHOLD)
         if view != "closing_axis":
             assert not (_table_mask(straight) | _table_mask(skewed)).any(), view
-    for view in ("oblique", "above"):
+    for view in LOOKING_DOWN:
         assert skew[view] > 10 * max(skew["closing_axis"], 1), (view, skew)
     assert offset["oblique"] > 0.75 * offset["closing_axis"] > offset["above"], offset
+    assert offset["closing_axis_and_above"] > 2 * offset["above"], offset
+
+
+def _inward_image(world: PickingWorld, skew_deg: float, offset_cm: float) -> np.ndarray:
+    """Camera 2 of scene 100's cylinder grasped `offset_cm` from its design toward its middle
+    (the object's own axis, whatever the grasp's skew), skewed by `skew_deg`."""
+    world.reset(seed=100, n_objects=1)
+    pose = world.optimum_grasps()[0]
+    body = world.model.body(f"obj{world.object_indices_left[0]}").id
+    along = world.data.xmat[body].reshape(3, 3)[:2, 0]  # the object's +x on the table
+    inward = -math.copysign(offset_cm, KINDS["cylinder"].design(world.config.optimum).x)
+    x, y = np.array([pose.x, pose.y]) + along * inward / 100
+    outcome = world.grasp(float(x), float(y), pose.theta + math.radians(skew_deg))
+    assert outcome.success
+    return outcome.side
+
+
+def test_two_cameras_keep_a_skewed_inward_grasp_apart_from_the_design() -> None:
+    """At an end design a skew deepens the droop of a grasp further inward until, obliquely,
+    it looks as much like the design's straight grasp as the design's own 5 deg skew does
+    (bench_skew_hold.py's `end_design`); with the closing axis and from above stacked, the
+    droop and the yaw show apart, and every such grasp stays clearly further off."""
+    physics = PhysicsConfig(noslip_iterations=30, noslip_while_closing=True)
+    ratio = {}
+    for view in ("oblique", "closing_axis_and_above"):
+        scene = SceneConfig(side_view=view)
+        world = PickingWorld(WorldConfig(physics=physics, optimum="left", scene=scene))
+        design = _inward_image(world, 0.0, 0.0)
+        skewed_design = max(_pixels(design, _inward_image(world, k, 0.0)) for k in (-5, 5))
+        inward = min(_pixels(design, _inward_image(world, k, 1.5)) for k in (-20, 0, 20))
+        ratio[view] = inward / skewed_design
+    assert ratio["oblique"] < 1.5 < ratio["closing_axis_and_above"], ratio
+
+
+def _pixels(a: np.ndarray, b: np.ndarray) -> int:
+    return pixel_difference_count(a, b, DEFAULT_PIXEL_THRESHOLD)
 
 
 def _table_mask(image: np.ndarray) -> np.ndarray:
