@@ -30,7 +30,9 @@ Checks beside it:
   camera 2: pixels (300 px) between the straight grasp at the design and grasps 1.5 cm inward and
   outward along the cylinder, straight and at each skew, per view; where the closest skewed
   grasp is closer than the straight one, S (which sees only that image) would rank the
-  skewed, off-design grasp above the straight one at the same place.
+  skewed, off-design grasp above the straight one at the same place. Beside them, the
+  design's own 5 deg skew (the larger of either sign): what an off-design grasp must stay
+  clearly above for S to rank the design first.
 
     .venv/bin/python benchmarks/bench_skew_hold.py [--scenes 6] [--sight-scenes 3] [--out ...json]
 """
@@ -199,6 +201,11 @@ def end_design_sight(world: PickingWorld, scenes: int, seed: int) -> dict:
             "closest_skewed_pixels_300": round(float(np.mean(best))),
             "closest_skew_deg": float(np.mean(best_skew)),
         }
+    design_skew = [
+        max(pixels_from(held_image(world, scene, 0.0, 0.0), world, scene, k, 0.0) for k in (-5, 5))
+        for scene in range(seed, seed + scenes)
+    ]
+    out["design_skew_5_deg_pixels_300"] = round(float(np.mean(design_skew)))
     return out
 
 
