@@ -4,22 +4,29 @@ For the cylinder's centre, left and right designs: pre-samples, then random-poli
 the loop's own angle spread (RandomPolicyConfig's default), then the `score` stage from the
 pre-trained SN at several `SiameseConfig.input_size` values (and training precisions), all on
 the same trials (one content hash per design). Per row: Spearman of S against the position
-error and ROC AUC of "within 1 cm" over the successful trials, the mean S per band of
-position error, and the score stage's wall time. The input size (or the precision) is the one
-setting that changes between rows.
+error and ROC AUC of "within 1 cm" over the successful trials, the same for condition (1)
+(within 1 cm and 5 deg) and Spearman against the angle error, the share of trials the pixel
+teaching signal calls "same" as the optimum (y) inside and outside condition (1), the mean S
+per band of position error, and the score stage's wall time. The input size (or the
+precision) is the one setting that changes between rows; `--side-view` and
+`--converged-noslip` choose the world (camera 2's view, the noslip of
+bench_skew_hold.py's converged variant), recorded in the settings.
 
     .venv/bin/python benchmarks/bench_sn_resolution.py [--sizes 32,64] [--scenes 30]
         [--spread-deg 5 --out benchmarks/results/bench_sn_resolution_spread5.json]
         [--sizes 32 --precisions fp32,bf16 --out benchmarks/results/bench_sn_precision.json]
+        [--sizes 32 --side-view oblique --converged-noslip --out ...json]
 """
 
 import argparse
+import dataclasses
 import itertools
 import json
 import os
 import tempfile
 import time
 from pathlib import Path
+from typing import get_args
 
 import numpy as np
 
@@ -27,17 +34,21 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
+from bench_skew_hold import CONVERGED_NOSLIP
 from machine import machine_record
 
 from siamgrasp.datasets import RunStore, read_trial_table
-from siamgrasp.models.grasp_score import ranking_figures
+from siamgrasp.datasets.features import ANGLE_ERROR, LABEL, POSITION_ERROR, SCORE, STRICT
+from siamgrasp.datasets.records import LABEL_SAME
+from siamgrasp.models.grasp_score import ranking_figures, spearman
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.pipeline.collect import CollectConfig, collect
 from siamgrasp.pipeline.presample import PresampleConfig, presample
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.score import score
 from siamgrasp.pipeline.threads import pin_process_threads
-from siamgrasp.sim import WorldConfig
+from siamgrasp.sim import PhysicsConfig, SceneConfig, WorldConfig
+from siamgrasp.sim.config import SideView
 
 BANDS_CM = ((0.0, 1.0), (1.0, 2.0), (2.0, 4.0), (4.0, 100.0))
 SEEDS = {"presample": 0, "collect": 1, "score": 0}
@@ -50,10 +61,11 @@ def design_figures(
     precisions: list[str],
     scenes: int,
     policy: RandomPolicyConfig,
+    world: WorldConfig,
 ) -> dict:
     store = RunStore(root)
     quiet = lambda _line: None  # noqa: E731
-    world = WorldConfig(optimum=design)
+    world = dataclasses.replace(world, optimum=design)
     presample(store, seed=SEEDS["presample"], config=PresampleConfig(), world=world, log=quiet)
     trials = collect(
         store,
@@ -88,8 +100,10 @@ def design_figures(
 def s_figures(trials: Path) -> dict:
     table = read_trial_table(trials)
     ok = table["grasp.success"].astype(bool)
-    S = table["grasp.score"][ok].astype(np.float64)
-    error = table["sim.position_error_cm"][ok].astype(np.float64)
+    S = table[SCORE][ok].astype(np.float64)
+    error = table[POSITION_ERROR][ok].astype(np.float64)
+    strict = table[STRICT][ok].astype(bool)
+    same = table[LABEL][ok] == LABEL_SAME
     bands = {}
     for low, high in BANDS_CM:
         inside = (error >= low) & (error < high)
@@ -100,6 +114,12 @@ def s_figures(trials: Path) -> dict:
     return {
         "n_successes": int(ok.sum()),
         **ranking_figures(S, error, error < 1.0),
+        "condition1": ranking_figures(S, error, strict),
+        "spearman_angle": spearman(S, table[ANGLE_ERROR][ok].astype(np.float64)),
+        "y_same_share": {
+            "condition1": float(same[strict].mean()) if strict.any() else None,
+            "not_condition1": float(same[~strict].mean()) if (~strict).any() else None,
+        },
         "mean_S_by_position_error": bands,
     }
 
@@ -118,10 +138,18 @@ def main() -> None:
         default=RandomPolicyConfig().angle_spread_deg,
         help="the random policy's angle spread (default: the loop's own)",
     )
+    parser.add_argument("--side-view", default="closing_axis", choices=get_args(SideView))
+    parser.add_argument(
+        "--converged-noslip", action="store_true", help="noslip converged while closing"
+    )
     parser.add_argument(
         "--out", type=Path, default=Path("benchmarks/results/bench_sn_resolution.json")
     )
     args = parser.parse_args()
+    world = WorldConfig(scene=SceneConfig(side_view=args.side_view))
+    if args.converged_noslip:
+        physics = PhysicsConfig(noslip_iterations=CONVERGED_NOSLIP[0], noslip_while_closing=True)
+        world = dataclasses.replace(world, physics=physics)
     pin_process_threads()
     sizes = [int(s) for s in args.sizes.split(",")]
     precisions = args.precisions.split(",")
@@ -132,6 +160,8 @@ def main() -> None:
             "scenes": args.scenes,
             "objects_per_scene": CollectConfig().n_obj,
             "policy_angle_spread_deg": args.spread_deg,
+            "side_view": args.side_view,
+            "converged_noslip": args.converged_noslip,
             "sn": SiameseConfig().to_dict(),  # train_precision: the rows
             "sizes": sizes,
             "precisions": precisions,
@@ -142,7 +172,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench-sn-resolution-") as work:
         for design in args.designs.split(","):
             record["designs"][design] = design_figures(
-                Path(work) / design, design, sizes, precisions, args.scenes, policy
+                Path(work) / design, design, sizes, precisions, args.scenes, policy, world
             )
             print(design, json.dumps(record["designs"][design], indent=1), flush=True)
     record["machine"]["load_average_at_end"] = os.getloadavg()
