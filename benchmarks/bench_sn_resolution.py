@@ -4,10 +4,10 @@ For the cylinder's centre, left and right designs: pre-samples, then random-poli
 the loop's own angle spread (RandomPolicyConfig's default), then the `score` stage from the
 pre-trained SN at several `SiameseConfig.input_size` values (and training precisions), all on
 the same trials (one content hash per design). Per row: Spearman of S against the position
-error and ROC AUC of "within 1 cm" over the successful trials, the same for condition (1)
-(within 1 cm and 5 deg) and Spearman against the angle error, the share of trials the pixel
-teaching signal calls "same" as the optimum (y) inside and outside condition (1), the mean S
-per band of position error, and the score stage's wall time. The input size (or the
+error and ROC AUC of "within 1 cm" over the successful trials, Spearman of S against the
+angle error among those within ANGLE_RANKED_WITHIN_CM, the mean S and the share the pixel
+teaching signal calls "same" as the optimum (y) per band of position error, and the score
+stage's wall time. The input size (or the
 precision) is the one setting that changes between rows; `--side-view` and
 `--converged-noslip` choose the world (camera 2's view, the noslip of
 bench_skew_hold.py's converged variant), recorded in the settings.
@@ -38,7 +38,7 @@ from bench_skew_hold import CONVERGED_NOSLIP
 from machine import machine_record
 
 from siamgrasp.datasets import RunStore, read_trial_table
-from siamgrasp.datasets.features import ANGLE_ERROR, LABEL, POSITION_ERROR, SCORE, STRICT
+from siamgrasp.datasets.features import ANGLE_ERROR, LABEL, POSITION_ERROR, SCORE, SUCCESS
 from siamgrasp.datasets.records import LABEL_SAME
 from siamgrasp.models.grasp_score import ranking_figures, spearman
 from siamgrasp.models.siamese import SiameseConfig
@@ -51,6 +51,8 @@ from siamgrasp.sim import PhysicsConfig, SceneConfig, WorldConfig
 from siamgrasp.sim.config import SideView
 
 BANDS_CM = ((0.0, 1.0), (1.0, 2.0), (2.0, 4.0), (4.0, 100.0))
+# S must rank the angle among grasps near the optimum (far ones it rejects on position).
+ANGLE_RANKED_WITHIN_CM = 2.0
 SEEDS = {"presample": 0, "collect": 1, "score": 0}
 
 
@@ -99,10 +101,10 @@ def design_figures(
 
 def s_figures(trials: Path) -> dict:
     table = read_trial_table(trials)
-    ok = table["grasp.success"].astype(bool)
+    ok = table[SUCCESS].astype(bool)
     S = table[SCORE][ok].astype(np.float64)
     error = table[POSITION_ERROR][ok].astype(np.float64)
-    strict = table[STRICT][ok].astype(bool)
+    angle = table[ANGLE_ERROR][ok].astype(np.float64)
     same = table[LABEL][ok] == LABEL_SAME
     bands = {}
     for low, high in BANDS_CM:
@@ -110,15 +112,16 @@ def s_figures(trials: Path) -> dict:
         bands[f"{low:g}-{high:g} cm"] = {
             "n": int(inside.sum()),
             "mean_S": float(S[inside].mean()) if inside.any() else None,
+            "y_same_share": float(same[inside].mean()) if inside.any() else None,
         }
+    near = error < ANGLE_RANKED_WITHIN_CM
     return {
         "n_successes": int(ok.sum()),
         **ranking_figures(S, error, error < 1.0),
-        "condition1": ranking_figures(S, error, strict),
-        "spearman_angle": spearman(S, table[ANGLE_ERROR][ok].astype(np.float64)),
-        "y_same_share": {
-            "condition1": float(same[strict].mean()) if strict.any() else None,
-            "not_condition1": float(same[~strict].mean()) if (~strict).any() else None,
+        "angle_within_cm": {
+            "cm": ANGLE_RANKED_WITHIN_CM,
+            "n": int(near.sum()),
+            "spearman": spearman(S[near], angle[near]) if near.sum() > 2 else None,
         },
         "mean_S_by_position_error": bands,
     }
