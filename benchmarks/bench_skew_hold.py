@@ -182,11 +182,12 @@ def end_design_sight(world: PickingWorld, scenes: int, seed: int) -> dict:
     """`end_design` above, for a world at END_DESIGN: per offset, the straight grasp's
     pixels from the design's straight image, and the fewest any skew (either sign) gives."""
     inward = -math.copysign(END_OFFSET_CM, KINDS[world.config.object].design(END_DESIGN).x)
+    scene_seeds = range(seed, seed + scenes)
+    references = {scene: held_image(world, scene, 0.0, 0.0) for scene in scene_seeds}
     out = {}
     for side, offset in {"inward": inward, "outward": -inward}.items():
         straight, best, best_skew = [], [], []
-        for scene in range(seed, seed + scenes):
-            reference = held_image(world, scene, 0.0, 0.0)
+        for scene, reference in references.items():
             straight.append(pixels_from(reference, world, scene, 0.0, offset))
             skewed = {
                 sign * k: pixels_from(reference, world, scene, sign * k, offset)
@@ -202,8 +203,8 @@ def end_design_sight(world: PickingWorld, scenes: int, seed: int) -> dict:
             "closest_skew_deg": float(np.mean(best_skew)),
         }
     design_skew = [
-        max(pixels_from(held_image(world, scene, 0.0, 0.0), world, scene, k, 0.0) for k in (-5, 5))
-        for scene in range(seed, seed + scenes)
+        max(pixels_from(reference, world, scene, k, 0.0) for k in (-5, 5))
+        for scene, reference in references.items()
     ]
     out["design_skew_5_deg_pixels_300"] = round(float(np.mean(design_skew)))
     return out

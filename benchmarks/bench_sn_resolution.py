@@ -7,10 +7,9 @@ the same trials (one content hash per design). Per row: Spearman of S against th
 error and ROC AUC of "within 1 cm" over the successful trials, Spearman of S against the
 angle error among those within ANGLE_RANKED_WITHIN_CM, the mean S and the share the pixel
 teaching signal calls "same" as the optimum (y) per band of position error, and the score
-stage's wall time. The input size (or the
-precision) is the one setting that changes between rows; `--side-view` and
-`--converged-noslip` choose the world (camera 2's view, the noslip of
-bench_skew_hold.py's converged variant), recorded in the settings.
+stage's wall time. The input size (or the precision) is the one setting that changes
+between rows; `--side-view` and `--converged-noslip` choose the world (camera 2's view, the
+noslip of bench_skew_hold.py's converged variant), recorded in the settings.
 
     .venv/bin/python benchmarks/bench_sn_resolution.py [--sizes 32,64] [--scenes 30]
         [--spread-deg 5 --out benchmarks/results/bench_sn_resolution_spread5.json]

@@ -110,9 +110,10 @@ class SceneConfig:
     # in the image plane and an in-hand yaw only toward the camera (sub-pixel at the SN's
     # input); "above": down on the held object from the same distance, so a yaw turns it in
     # the image plane (the palm hides its middle); "oblique": halfway between, looking down
-    # the closing axis by 45 deg, so both turn it; "closing_axis_and_above": the middle half
-    # of each of the two, stacked (a second camera, or a mirror, beside the first), so the
-    # droop and the yaw show apart. Looking down, the table is left out of the picture.
+    # the closing axis by 45 deg, so both turn it; "closing_axis_and_above": the first two
+    # pictures stacked, each squeezed to half the rows (a second camera, or a mirror, beside
+    # the first), so the droop and the yaw show apart. Looking down, the table is left out
+    # of the picture.
     # benchmarks/bench_skew_hold.py measures what each shows of a skewed grasp.
     side_view: SideView = field(default="closing_axis", metadata=OMIT_IF_DEFAULT)
 

@@ -489,8 +489,8 @@ class PickingWorld:
         images = [self._presented(self._render(name), name, held) for name in self._side_cameras]
         if len(images) == 1:
             return images[0]
-        rows = [len(b) for b in np.array_split(np.arange(self.config.image_size), len(images))]
-        size = self.config.image_size
+        size, n_cameras = self.config.image_size, len(images)
+        rows = [size // n_cameras + (k < size % n_cameras) for k in range(n_cameras)]
         return np.concatenate(
             [
                 cv2.resize(image, (size, n), interpolation=cv2.INTER_AREA)

@@ -19,6 +19,8 @@ from siamgrasp.sim.config import SIDE_VIEW_ELEVATIONS_DEG, SideView
 from siamgrasp.sim.objects import KINDS, TABLE_RGBA
 
 LOOKING_DOWN = [view for view, down in SIDE_VIEW_ELEVATIONS_DEG.items() if max(down) > 0]
+# Noslip converged while the jaws close: the pads keep most of a skew (last test below).
+CONVERGED = PhysicsConfig(noslip_iterations=30, noslip_while_closing=True)
 
 
 def _red_mask(image: np.ndarray) -> np.ndarray:
@@ -63,10 +65,9 @@ def test_a_kept_skew_shows_looking_down_and_the_offset_still_shows_halfway() -> 
     the table is not in those pictures; halfway down, a 1 cm offset along the cylinder (the
     position cue) still changes most of what it does along the closing axis, where from
     above it does not: what bench_skew_hold.py measures, on one scene."""
-    physics = PhysicsConfig(noslip_iterations=30, noslip_while_closing=True)
     skew, offset = {}, {}
     for view in get_args(SideView):
-        world = PickingWorld(WorldConfig(physics=physics, scene=SceneConfig(side_view=view)))
+        world = PickingWorld(WorldConfig(physics=CONVERGED, scene=SceneConfig(side_view=view)))
         straight = _held_image(world, 0.0)
         skewed, moved = _held_image(world, 5.0), _held_image(world, 0.0, 1.0)
         skew[view] = pixel_difference_count(straight, skewed, DEFAULT_PIXEL_THRESHOLD)
@@ -98,11 +99,10 @@ def test_two_cameras_keep_a_skewed_inward_grasp_apart_from_the_design() -> None:
     it looks as much like the design's straight grasp as the design's own 5 deg skew does
     (bench_skew_hold.py's `end_design`); with the closing axis and from above stacked, the
     droop and the yaw show apart, and every such grasp stays clearly further off."""
-    physics = PhysicsConfig(noslip_iterations=30, noslip_while_closing=True)
     ratio = {}
     for view in ("oblique", "closing_axis_and_above"):
         scene = SceneConfig(side_view=view)
-        world = PickingWorld(WorldConfig(physics=physics, optimum="left", scene=scene))
+        world = PickingWorld(WorldConfig(physics=CONVERGED, optimum="left", scene=scene))
         design = _inward_image(world, 0.0, 0.0)
         skewed_design = max(_pixels(design, _inward_image(world, k, 0.0)) for k in (-5, 5))
         inward = min(_pixels(design, _inward_image(world, k, 1.5)) for k in (-20, 0, 20))
@@ -125,7 +125,7 @@ def test_noslip_while_closing_keeps_more_of_a_skew() -> None:
     held = {}
     for name, physics in {
         "cell": PhysicsConfig(),
-        "converged": PhysicsConfig(noslip_iterations=30, noslip_while_closing=True),
+        "converged": CONVERGED,
     }.items():
         world = PickingWorld(WorldConfig(physics=physics))
         world.reset(seed=100, n_objects=1)
