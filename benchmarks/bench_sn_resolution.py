@@ -15,6 +15,8 @@ noslip of bench_skew_hold.py's converged variant), recorded in the settings.
         [--spread-deg 5 --out benchmarks/results/bench_sn_resolution_spread5.json]
         [--sizes 32 --precisions fp32,bf16 --out benchmarks/results/bench_sn_precision.json]
         [--sizes 32 --side-view oblique --converged-noslip --out ...json]
+        [--suboptimal-min-cm 1.0]  (sub-optimal pre-samples nearer the optimum: the teaching
+        signal's count threshold is the mid-gap between them and the optimum's)
 """
 
 import argparse
@@ -63,11 +65,12 @@ def design_figures(
     scenes: int,
     policy: RandomPolicyConfig,
     world: WorldConfig,
+    presamples: PresampleConfig,
 ) -> dict:
     store = RunStore(root)
     quiet = lambda _line: None  # noqa: E731
     world = dataclasses.replace(world, optimum=design)
-    presample(store, seed=SEEDS["presample"], config=PresampleConfig(), world=world, log=quiet)
+    presample(store, seed=SEEDS["presample"], config=presamples, world=world, log=quiet)
     trials = collect(
         store,
         episodes=scenes,
@@ -145,6 +148,12 @@ def main() -> None:
         "--converged-noslip", action="store_true", help="noslip converged while closing"
     )
     parser.add_argument(
+        "--suboptimal-min-cm",
+        type=float,
+        default=PresampleConfig().suboptimal_min_cm,
+        help="nearest offset of a sub-optimal pre-sample (PresampleConfig's)",
+    )
+    parser.add_argument(
         "--out", type=Path, default=Path("benchmarks/results/bench_sn_resolution.json")
     )
     args = parser.parse_args()
@@ -156,6 +165,7 @@ def main() -> None:
     sizes = [int(s) for s in args.sizes.split(",")]
     precisions = args.precisions.split(",")
     policy = RandomPolicyConfig(angle_spread_deg=args.spread_deg)
+    presamples = PresampleConfig(suboptimal_min_cm=args.suboptimal_min_cm)
     record = {
         "machine": machine_record(),
         "settings": {
@@ -164,6 +174,7 @@ def main() -> None:
             "policy_angle_spread_deg": args.spread_deg,
             "side_view": args.side_view,
             "converged_noslip": args.converged_noslip,
+            "presample": dataclasses.asdict(presamples),
             "sn": SiameseConfig().to_dict(),  # train_precision: the rows
             "sizes": sizes,
             "precisions": precisions,
@@ -174,7 +185,14 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench-sn-resolution-") as work:
         for design in args.designs.split(","):
             record["designs"][design] = design_figures(
-                Path(work) / design, design, sizes, precisions, args.scenes, policy, world
+                Path(work) / design,
+                design,
+                sizes,
+                precisions,
+                args.scenes,
+                policy,
+                world,
+                presamples,
             )
             print(design, json.dumps(record["designs"][design], indent=1), flush=True)
     record["machine"]["load_average_at_end"] = os.getloadavg()
