@@ -66,15 +66,16 @@ def design_figures(
     policy: RandomPolicyConfig,
     world: WorldConfig,
     presamples: PresampleConfig,
+    seeds: dict[str, int],
 ) -> dict:
     store = RunStore(root)
     quiet = lambda _line: None  # noqa: E731
     world = dataclasses.replace(world, optimum=design)
-    presample(store, seed=SEEDS["presample"], config=presamples, world=world, log=quiet)
+    presample(store, seed=seeds["presample"], config=presamples, world=world, log=quiet)
     trials = collect(
         store,
         episodes=scenes,
-        seed=SEEDS["collect"],
+        seed=seeds["collect"],
         config=CollectConfig(),
         world=world,
         policy=policy,
@@ -86,7 +87,7 @@ def design_figures(
         started = time.perf_counter()
         _, scored = score(
             store,
-            seed=SEEDS["score"],
+            seed=seeds["score"],
             config=config,
             trials=trials,
             continue_latest=False,
@@ -154,6 +155,12 @@ def main() -> None:
         help="nearest offset of a sub-optimal pre-sample (PresampleConfig's)",
     )
     parser.add_argument(
+        "--score-seed",
+        type=int,
+        default=SEEDS["score"],
+        help="the score stage's seed (the SN's training draws): its spread on the same trials",
+    )
+    parser.add_argument(
         "--out", type=Path, default=Path("benchmarks/results/bench_sn_resolution.json")
     )
     args = parser.parse_args()
@@ -166,6 +173,7 @@ def main() -> None:
     precisions = args.precisions.split(",")
     policy = RandomPolicyConfig(angle_spread_deg=args.spread_deg)
     presamples = PresampleConfig(suboptimal_min_cm=args.suboptimal_min_cm)
+    seeds = {**SEEDS, "score": args.score_seed}
     record = {
         "machine": machine_record(),
         "settings": {
@@ -178,7 +186,7 @@ def main() -> None:
             "sn": SiameseConfig().to_dict(),  # train_precision: the rows
             "sizes": sizes,
             "precisions": precisions,
-            "seeds": SEEDS,
+            "seeds": seeds,
         },
         "designs": {},
     }
@@ -193,6 +201,7 @@ def main() -> None:
                 policy,
                 world,
                 presamples,
+                seeds,
             )
             print(design, json.dumps(record["designs"][design], indent=1), flush=True)
     record["machine"]["load_average_at_end"] = os.getloadavg()
