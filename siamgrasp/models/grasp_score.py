@@ -25,9 +25,12 @@ class ScoreConfig:
     """How the scoring stages turn SN distances into S. Not part of the SN's design: a
     rescore with another norm reuses the same SN checkpoint."""
 
-    # Eq. 6's norm. "exp": S of one trial does not depend on which other trials are scored
-    # (min-max does), so S is stable across rescoring and a single trial can be scored.
-    norm: Norm = "exp"
+    # Eq. 6's norm. Per image (min-max is not), so S is stable across rescoring and a
+    # single trial can be scored. "clip", not "exp": Eq. 5 leaves every "different" trial
+    # near D^2 = margin, where exp still gives S ~ 1/e, a floor of positive weight in Eq. 1
+    # that held the paper-size loop off the optimum; clip gives those trials S = 0 (README,
+    # "Eq. 6's norm at the paper's size").
+    norm: Norm = "clip"
 
     def __post_init__(self) -> None:
         one_of("ScoreConfig", "norm", self.norm, NORMS)

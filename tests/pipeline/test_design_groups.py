@@ -17,7 +17,7 @@ from siamgrasp.datasets.features import SCORE, SUCCESS, presample_frame, presamp
 from siamgrasp.datasets.presamples import open_presamples
 from siamgrasp.datasets.records import PresampleRecord
 from siamgrasp.errors import ConfigError, DatasetError
-from siamgrasp.models.grasp_score import grasp_scores
+from siamgrasp.models.grasp_score import DEFAULT_SCORING, grasp_scores
 from siamgrasp.models.siamese import SiameseConfig, load_siamese
 from siamgrasp.models.sn_training import embed_images
 from siamgrasp.pipeline.collect import CollectConfig, collect
@@ -133,10 +133,12 @@ def test_the_score_stage_measures_s_against_the_nearest_groups_centre(tmp_path: 
     pre = load_presample_set(store.latest("presamples"))
     optimum = embed_images(net, pre.optimum_images, sn_config)
     points = embed_images(net, read_side_images(scored.version.path, rows), sn_config)
-    nearest, _ = grasp_scores(points, optimum, "exp", sn_config.margin, pre.optimum_groups)
-    one_centre, _ = grasp_scores(points, optimum, "exp", sn_config.margin)
+    norm, margin = DEFAULT_SCORING.norm, sn_config.margin  # the score stage's own
+    nearest, nearest_D = grasp_scores(points, optimum, norm, margin, pre.optimum_groups)
+    _, one_centre_D = grasp_scores(points, optimum, norm, margin)
     assert np.allclose(table[SCORE][rows], nearest, atol=1e-6)
-    assert not np.allclose(nearest, one_centre, atol=1e-3)
+    # the distances, not S: the clip norm can map both to 0
+    assert not np.allclose(nearest_D, one_centre_D, atol=1e-3)
 
 
 def test_a_group_that_is_not_an_index_is_refused() -> None:

@@ -187,9 +187,9 @@ def test_rescore_changes_only_s_and_y(center_run: Path) -> None:
     minmax = read_trial_table(store.latest(TRIALS).path)
     assert store.versions(SN, kind="checkpoint") == sns
     assert minmax["grasp.score"][ok].min() == 0.0 and minmax["grasp.score"][ok].max() == 1.0
-    assert np.array_equal(
-        np.argsort(minmax["grasp.score"][ok]), np.argsort(after["grasp.score"][ok])
-    )
+    # sorted by min-max S, the default norm's S never rises (it may tie: clip's 0)
+    by_minmax = np.argsort(-minmax["grasp.score"][ok], kind="stable")
+    assert (np.diff(after["grasp.score"][ok][by_minmax]) <= 0).all()
     assert np.array_equal(minmax["grasp.label"], after["grasp.label"])
 
 
