@@ -17,6 +17,7 @@ noslip of bench_skew_hold.py's converged variant), recorded in the settings.
         [--sizes 32 --side-view oblique --converged-noslip --out ...json]
         [--suboptimal-min-cm 1.0]  (sub-optimal pre-samples nearer the optimum: the teaching
         signal's count threshold is the mid-gap between them and the optimum's)
+        [--score-seed 1]  (another SN training on the same trials: the spread of S's figures)
 """
 
 import argparse
