@@ -42,7 +42,7 @@ from machine import machine_record
 from siamgrasp.datasets import RunStore, read_trial_table
 from siamgrasp.datasets.features import ANGLE_ERROR, LABEL, POSITION_ERROR, SCORE, SUCCESS
 from siamgrasp.datasets.records import LABEL_SAME
-from siamgrasp.models.grasp_score import ranking_figures, spearman
+from siamgrasp.models.grasp_score import DEFAULT_SCORING, ranking_figures, spearman
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.pipeline.collect import CollectConfig, collect
 from siamgrasp.pipeline.presample import PresampleConfig, presample
@@ -185,6 +185,7 @@ def main() -> None:
             "converged_noslip": args.converged_noslip,
             "presample": dataclasses.asdict(presamples),
             "sn": SiameseConfig().to_dict(),  # train_precision: the rows
+            "score_norm": DEFAULT_SCORING.norm,
             "sizes": sizes,
             "precisions": precisions,
             "seeds": seeds,
