@@ -54,12 +54,12 @@ from machine import machine_record
 from siamgrasp.models.siamese import SiameseConfig, to_input
 from siamgrasp.models.teaching import DEFAULT_PIXEL_THRESHOLD, pixel_difference_count
 from siamgrasp.sim import PickingWorld, WorldConfig
-from siamgrasp.sim.config import SideView
+from siamgrasp.sim.config import CONVERGED_NOSLIP_ITERATIONS, SideView
 from siamgrasp.sim.objects import KINDS
 
 SKEWS_DEG = (0, 3, 5, 8, 10, 13, 15, 17, 20, 25, 30, 45)
 # noslip iterations for the converged variants: the second checks that the first converged.
-CONVERGED_NOSLIP = (30, 100)
+CONVERGED_NOSLIP = (CONVERGED_NOSLIP_ITERATIONS, 100)
 
 
 def held_by_skew(world: PickingWorld, scenes: int, seed: int) -> dict:

@@ -36,7 +36,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
-from bench_skew_hold import CONVERGED_NOSLIP
 from machine import machine_record
 
 from siamgrasp.datasets import RunStore, read_trial_table
@@ -50,7 +49,7 @@ from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.score import score
 from siamgrasp.pipeline.threads import pin_process_threads
 from siamgrasp.sim import PhysicsConfig, SceneConfig, WorldConfig
-from siamgrasp.sim.config import SideView
+from siamgrasp.sim.config import CONVERGED_NOSLIP_ITERATIONS, SideView
 
 BANDS_CM = ((0.0, 1.0), (1.0, 2.0), (2.0, 4.0), (4.0, 100.0))
 # S must rank the angle among grasps near the optimum (far ones it rejects on position).
@@ -167,7 +166,9 @@ def main() -> None:
     args = parser.parse_args()
     world = WorldConfig(scene=SceneConfig(side_view=args.side_view))
     if args.converged_noslip:
-        physics = PhysicsConfig(noslip_iterations=CONVERGED_NOSLIP[0], noslip_while_closing=True)
+        physics = PhysicsConfig(
+            noslip_iterations=CONVERGED_NOSLIP_ITERATIONS, noslip_while_closing=True
+        )
         world = dataclasses.replace(world, physics=physics)
     pin_process_threads()
     sizes = [int(s) for s in args.sizes.split(",")]

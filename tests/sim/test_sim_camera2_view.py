@@ -15,12 +15,12 @@ from siamgrasp.models.teaching import DEFAULT_PIXEL_THRESHOLD, pixel_difference_
 from siamgrasp.robot.camera import wrap_half_turn
 from siamgrasp.robot.geometry import along_object
 from siamgrasp.sim import PhysicsConfig, PickingWorld, SceneConfig, WorldConfig
-from siamgrasp.sim.config import SIDE_VIEW_ELEVATIONS_DEG, SideView
+from siamgrasp.sim.config import CONVERGED_NOSLIP_ITERATIONS, SIDE_VIEW_ELEVATIONS_DEG, SideView
 from siamgrasp.sim.objects import KINDS, TABLE_RGBA
 
 LOOKING_DOWN = [view for view, down in SIDE_VIEW_ELEVATIONS_DEG.items() if max(down) > 0]
 # Noslip converged while the jaws close: the pads keep most of a skew (last test below).
-CONVERGED = PhysicsConfig(noslip_iterations=30, noslip_while_closing=True)
+CONVERGED = PhysicsConfig(noslip_iterations=CONVERGED_NOSLIP_ITERATIONS, noslip_while_closing=True)
 
 
 def _red_mask(image: np.ndarray) -> np.ndarray:
