@@ -416,8 +416,12 @@ class PickingWorld:
         """(cm, deg): object i as the pads hold it, against its designed grasp.
 
         The pads' closing line (through both pad centres) in the object's frame: its point
-        against the designed point in the object's x-y plane, and its direction against the
-        designed closing axis. A droop turns the object about that line, so neither moves.
+        against the designed point in the object's x-y plane, and its direction in that plane
+        against the designed closing axis (the in-hand yaw). A droop turns the object about
+        that line, so neither moves. A turn of the object about its own long axis in the pads
+        (a roll) tilts the line out of that plane: for a round object that is no misalignment
+        at all (a cylinder grasped skewed at an end design hangs turned into line and rolled;
+        tests/sim/test_sim_world.py), so the direction is compared in the plane only.
         """
         left, right = (self.data.geom_xpos[g] for g in self._pad_geoms)
         b = self._obj_body[i]
@@ -427,7 +431,8 @@ class PickingWorld:
         d = self.design_of(i)
         position_cm = 100.0 * math.hypot(mid[0] - d.x, mid[1] - d.y)
         design_axis = np.array([math.cos(d.axis_yaw), math.sin(d.axis_yaw), 0.0])
-        cosine = abs(float(axis @ design_axis)) / max(float(np.linalg.norm(axis)), 1e-12)
+        in_plane = float(np.linalg.norm(axis[:2]))
+        cosine = abs(float(axis @ design_axis)) / max(in_plane, 1e-12)
         return position_cm, math.degrees(math.acos(min(1.0, cosine)))
 
     def _optimum_of(self, i: int) -> GraspPose:

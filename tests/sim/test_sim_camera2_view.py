@@ -132,3 +132,16 @@ def test_noslip_while_closing_keeps_more_of_a_skew() -> None:
         pose = world.optimum_grasps()[0]
         held[name] = world.grasp(pose.x, pose.y, pose.theta + math.radians(5.0))
     assert held["cell"].held_angle_error_deg < 2.5 < 4.0 < held["converged"].held_angle_error_deg
+
+
+def test_an_end_grasp_hangs_turned_into_line() -> None:
+    """At an end design a skewed cylinder hangs turned into line with the jaws, rolled about
+    its own axis; as held it is straight in the object's plane (a round object's roll is no
+    misalignment), so camera 2 cannot show the commanded skew there."""
+    world = PickingWorld(WorldConfig(optimum="right", physics=CONVERGED))
+    world.reset(seed=100, n_objects=1)
+    pose = world.optimum_grasps()[0]
+    skewed = world.grasp(pose.x, pose.y, pose.theta + math.radians(20.0))
+    assert skewed.success and skewed.angle_error_deg == pytest.approx(20.0, abs=1e-6)
+    assert skewed.held_position_error_cm < 1.0
+    assert skewed.held_angle_error_deg < 8.0
