@@ -9,6 +9,10 @@ the offset along the object from the design point, signed + toward the object's 
 the run's last SSD checkpoint on fresh single-object scenes and reports where its first
 candidate lies, the same way. Beside the offset it reports each grasp's skew, the signed
 angle from the design's grasp yaw: whether the loop's angle error is one bias or a spread.
+Last, `sn_by_skew`: the run's last SN on fresh grasps at the design (and 1 cm either side),
+straight and skewed, in the run's own world (its pre-samples' recorded cell): S, how often
+the teaching signal calls the picture "the same" as the optimum, and the in-hand yaw as held;
+whether S can tell the loop a commanded skew at all.
 
     .venv/bin/python benchmarks/bench_end_bias.py \
         --base benchmarks/results/compare_medium/spread10 --designs left,right \
@@ -16,8 +20,10 @@ angle from the design's grasp yaw: whether the loop's angle error is one bias or
 """
 
 import argparse
+import dataclasses
 import itertools
 import json
+import math
 import os
 from pathlib import Path
 
@@ -26,6 +32,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 import numpy as np
+import torch
 from machine import machine_record
 
 from siamgrasp.datasets import RunStore, read_trial_table
@@ -38,8 +45,12 @@ from siamgrasp.datasets.features import (
     SOURCE,
     SUCCESS,
 )
-from siamgrasp.datasets.records import SOURCE_SSD
+from siamgrasp.datasets.records import LABEL_SAME, SOURCE_SSD
+from siamgrasp.models.grasp_score import ScoreConfig
+from siamgrasp.models.siamese import load_siamese
+from siamgrasp.models.sn_training import score_images
 from siamgrasp.pipeline.proposer import ssd_proposer
+from siamgrasp.pipeline.score import load_presample_set
 from siamgrasp.pipeline.seeding import derive_seed
 from siamgrasp.pipeline.threads import pin_process_threads
 from siamgrasp.robot import STRICT_POSITION_CM, wrap_angle
@@ -48,6 +59,9 @@ from siamgrasp.sim import PickingWorld, WorldConfig
 BANDS_CM = (-10.0, -2.0, -1.0, 0.0, 1.0, 2.0, 4.0, 12.0)  # signed offset bands of the S table
 MATCH_CM = 0.5  # a trial's object: the one whose optimum at the scene's reset is this near
 PROBE_SCENES = 40  # fresh single-object scenes the last checkpoint is probed on
+SN_PROBE_SCENES = 4  # fresh single-object scenes the last SN is probed on
+SN_PROBE_SKEWS_DEG = (0, 5, 10, 20, 30, 45)  # each but 0 tried with both signs
+SN_PROBE_OFFSETS_CM = (0.0, 1.0, -1.0)  # along the object, signed + inward
 
 
 def inward(world: PickingWorld, along_cm: float) -> float:
@@ -124,6 +138,58 @@ def probe_checkpoint(world: PickingWorld, root: Path) -> dict:
     }
 
 
+def recorded_world(root: Path) -> WorldConfig:
+    """The cell the run's pre-samples were made in (its provenance), options included."""
+    record = RunStore(root).latest("presamples").config["world"]
+    default = WorldConfig()
+    fields = {}
+    for name, value in record.items():
+        current = getattr(default, name)
+        fields[name] = dataclasses.replace(current, **value) if isinstance(value, dict) else value
+    return WorldConfig(**fields)
+
+
+@torch.no_grad()
+def probe_sn(world: PickingWorld, root: Path, norm: str) -> list[dict]:
+    """`sn_by_skew` above: per skew and offset, S (norm `norm`), the share y calls the same
+    and the as-held yaw, over both signs of the skew and SN_PROBE_SCENES scenes."""
+    store = RunStore(root)
+    net, config, teaching = load_siamese(store.latest("sn", kind="checkpoint").path)
+    pre = load_presample_set(store.latest("presamples"))
+    scoring = ScoreConfig(norm=norm)
+    rows = []
+    for offset, skew in itertools.product(SN_PROBE_OFFSETS_CM, SN_PROBE_SKEWS_DEG):
+        S, same, held, success = [], [], [], []
+        for scene, sign in itertools.product(range(SN_PROBE_SCENES), (1, -1) if skew else (1,)):
+            world.reset(seed=derive_seed(0, "end-bias-sn-probe", scene), n_objects=1)
+            optimum = world.optimum_grasps()[0]
+            body = world.model.body(f"obj{world.object_indices_left[0]}").id
+            object_x = world.data.xmat[body].reshape(3, 3)[:2, 0]  # its +x in the table plane
+            x, y = np.array([optimum.x, optimum.y]) + object_x * inward(world, offset) / 100
+            outcome = world.grasp(float(x), float(y), optimum.theta + math.radians(sign * skew))
+            success.append(outcome.success)
+            if not outcome.success:
+                continue
+            scores, _ = score_images(
+                net, outcome.side[None], pre.optimum_images, config, scoring, pre.optimum_groups
+            )
+            S.append(float(scores[0]))
+            label = teaching.label_against(outcome.side, pre.optimum_images, pre.optimum_groups)
+            same.append(label == LABEL_SAME)
+            held.append(outcome.held_angle_error_deg)
+        rows.append(
+            {
+                "inward_cm": offset,
+                "skew_deg": skew,
+                "success": float(np.mean(success)),
+                "mean_S": round(float(np.mean(S)), 3) if S else None,
+                "share_same": round(float(np.mean(same)), 3) if same else None,
+                "held_yaw_deg_median": round(float(np.median(held)), 2) if held else None,
+            }
+        )
+    return rows
+
+
 def spread(skews: np.ndarray) -> dict:
     """Signed skews' mean (a bias) against their spread (sd, median of the absolute value)."""
     return {
@@ -134,9 +200,9 @@ def spread(skews: np.ndarray) -> dict:
     }
 
 
-def measure(base: Path, design: str, method: str, seed: int) -> dict:
+def measure(base: Path, design: str, method: str, seed: int, norm: str) -> dict:
     root = base / f"cylinder-{design}" / method / f"seed{seed}"
-    world = PickingWorld(WorldConfig(object="cylinder", optimum=design))
+    world = PickingWorld(recorded_world(root))
     rows = loop_offsets(world, root, seed)
     ssd_rows = [r for r in rows if r["ssd"]]
     scenes = sorted({r["scene"] for r in ssd_rows})
@@ -156,6 +222,7 @@ def measure(base: Path, design: str, method: str, seed: int) -> dict:
         ],
         "S_by_band": s_by_band(rows),
         "last_checkpoint": probe_checkpoint(world, root),
+        "sn_by_skew": probe_sn(world, root, norm) if method == "proposed" else None,
     }
 
 
@@ -165,12 +232,13 @@ def main() -> None:
     parser.add_argument("--designs", default="left,right")
     parser.add_argument("--method", default="proposed")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--norm", default=ScoreConfig().norm, help="Eq. 6's norm of the run")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_end_bias.json"))
     args = parser.parse_args()
     pin_process_threads()
     record = {"benchmark": "bench_end_bias", "machine": machine_record()}
     record["runs"] = {
-        d: measure(args.base, d, args.method, args.seed) for d in args.designs.split(",")
+        d: measure(args.base, d, args.method, args.seed, args.norm) for d in args.designs.split(",")
     }
     record["machine"]["load_average_at_end"] = os.getloadavg()
     existing = json.loads(args.out.read_text()) if args.out.exists() else {}
