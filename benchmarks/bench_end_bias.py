@@ -23,7 +23,6 @@ import argparse
 import dataclasses
 import itertools
 import json
-import math
 import os
 from pathlib import Path
 
@@ -33,6 +32,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 import numpy as np
 import torch
+from bench_skew_hold import grasp_at_design
 from machine import machine_record
 
 from siamgrasp.datasets import RunStore, read_trial_table
@@ -161,12 +161,8 @@ def probe_sn(world: PickingWorld, root: Path, norm: str) -> list[dict]:
     for offset, skew in itertools.product(SN_PROBE_OFFSETS_CM, SN_PROBE_SKEWS_DEG):
         S, same, held, success = [], [], [], []
         for scene, sign in itertools.product(range(SN_PROBE_SCENES), (1, -1) if skew else (1,)):
-            world.reset(seed=derive_seed(0, "end-bias-sn-probe", scene), n_objects=1)
-            optimum = world.optimum_grasps()[0]
-            body = world.model.body(f"obj{world.object_indices_left[0]}").id
-            object_x = world.data.xmat[body].reshape(3, 3)[:2, 0]  # its +x in the table plane
-            x, y = np.array([optimum.x, optimum.y]) + object_x * inward(world, offset) / 100
-            outcome = world.grasp(float(x), float(y), optimum.theta + math.radians(sign * skew))
+            scene_seed = derive_seed(0, "end-bias-sn-probe", scene)
+            outcome = grasp_at_design(world, scene_seed, sign * skew, inward(world, offset))
             success.append(outcome.success)
             if not outcome.success:
                 continue

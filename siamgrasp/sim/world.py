@@ -421,7 +421,7 @@ class PickingWorld:
         that line, so neither moves. A turn of the object about its own long axis in the pads
         (a roll) tilts the line out of that plane: for a round object that is no misalignment
         at all (a cylinder grasped skewed at an end design hangs turned into line and rolled;
-        tests/sim/test_sim_world.py), so the direction is compared in the plane only.
+        tests/sim/test_sim_camera2_view.py), so the direction is compared in the plane only.
         """
         left, right = (self.data.geom_xpos[g] for g in self._pad_geoms)
         b = self._obj_body[i]
