@@ -11,7 +11,8 @@ candidate lies, the same way. Beside the offset it reports each grasp's skew, th
 angle from the design's grasp yaw: whether the loop's angle error is one bias or a spread.
 Last, `sn_by_skew`: the run's last SN on fresh grasps at the design (and 1 cm either side),
 straight and skewed, in the run's own world (its pre-samples' recorded cell): S, how often
-the teaching signal calls the picture "the same" as the optimum, and the in-hand yaw as held;
+the teaching signal calls the picture "the same" as the optimum, and the in-hand yaw and the
+place on the object as held (the pads' point against the designed one);
 whether S can tell the loop a commanded skew at all.
 
     .venv/bin/python benchmarks/bench_end_bias.py \
@@ -152,14 +153,14 @@ def recorded_world(root: Path) -> WorldConfig:
 @torch.no_grad()
 def probe_sn(world: PickingWorld, root: Path, norm: str) -> list[dict]:
     """`sn_by_skew` above: per skew and offset, S (norm `norm`), the share y calls the same
-    and the as-held yaw, over both signs of the skew and SN_PROBE_SCENES scenes."""
+    and the as-held yaw and place, over both signs of the skew and SN_PROBE_SCENES scenes."""
     store = RunStore(root)
     net, config, teaching = load_siamese(store.latest("sn", kind="checkpoint").path)
     pre = load_presample_set(store.latest("presamples"))
     scoring = ScoreConfig(norm=norm)
     rows = []
     for offset, skew in itertools.product(SN_PROBE_OFFSETS_CM, SN_PROBE_SKEWS_DEG):
-        S, same, held, success = [], [], [], []
+        S, same, held, held_cm, success = [], [], [], [], []
         for scene, sign in itertools.product(range(SN_PROBE_SCENES), (1, -1) if skew else (1,)):
             scene_seed = derive_seed(0, "end-bias-sn-probe", scene)
             outcome = grasp_at_design(world, scene_seed, sign * skew, inward(world, offset))
@@ -173,6 +174,7 @@ def probe_sn(world: PickingWorld, root: Path, norm: str) -> list[dict]:
             label = teaching.label_against(outcome.side, pre.optimum_images, pre.optimum_groups)
             same.append(label == LABEL_SAME)
             held.append(outcome.held_angle_error_deg)
+            held_cm.append(outcome.held_position_error_cm)
         rows.append(
             {
                 "inward_cm": offset,
@@ -181,6 +183,9 @@ def probe_sn(world: PickingWorld, root: Path, norm: str) -> list[dict]:
                 "mean_S": round(float(np.mean(S)), 3) if S else None,
                 "share_same": round(float(np.mean(same)), 3) if same else None,
                 "held_yaw_deg_median": round(float(np.median(held)), 2) if held else None,
+                "held_position_cm_median": (
+                    round(float(np.median(held_cm)), 2) if held_cm else None
+                ),
             }
         )
     return rows
