@@ -33,12 +33,18 @@ Checks beside it:
   skewed, off-design grasp above the straight one at the same place. Beside them, the
   design's own 5 deg skew (the larger of either sign): what an off-design grasp must stay
   clearly above for S to rank the design first.
+- `phases` (`--phases`, written into the existing record): in which half of a trial a skew
+  is lost, at each cylinder design in the converged world, with the pads' point contacts and
+  with soft-finger ones (`GripperConfig.pad_contact`): the held place (cm from the designed
+  point) and in-hand yaw once the jaws have closed on the table, and after the lift and hold.
 
     .venv/bin/python benchmarks/bench_skew_hold.py [--scenes 6] [--sight-scenes 3] [--out ...json]
+    .venv/bin/python benchmarks/bench_skew_hold.py --phases [--scenes 4]
 """
 
 import argparse
 import dataclasses
+import itertools
 import json
 import math
 import os
@@ -53,6 +59,7 @@ from machine import machine_record
 
 from siamgrasp.models.siamese import SiameseConfig, to_input
 from siamgrasp.models.teaching import DEFAULT_PIXEL_THRESHOLD, pixel_difference_count
+from siamgrasp.robot import wrap_half_turn
 from siamgrasp.sim import PickingWorld, WorldConfig
 from siamgrasp.sim.config import CONVERGED_NOSLIP_ITERATIONS, SideView
 from siamgrasp.sim.objects import KINDS
@@ -60,6 +67,7 @@ from siamgrasp.sim.objects import KINDS
 SKEWS_DEG = (0, 3, 5, 8, 10, 13, 15, 17, 20, 25, 30, 45)
 # noslip iterations for the converged variants: the second checks that the first converged.
 CONVERGED_NOSLIP = (CONVERGED_NOSLIP_ITERATIONS, 100)
+PHASE_SKEWS_DEG = (0, 5, 10, 20, 30, 45)  # each but 0 tried with both signs
 
 
 def held_by_skew(world: PickingWorld, scenes: int, seed: int) -> dict:
@@ -124,14 +132,40 @@ def contact_friction(world: PickingWorld) -> float:
     return max(pad, max(ours))
 
 
-def grasp_at_design(world: PickingWorld, seed: int, skew_deg: float, offset_cm: float):
-    """One cylinder of scene `seed` grasped at its design, skewed and moved along it."""
+def design_pose(world: PickingWorld, seed: int, skew_deg: float, offset_cm: float):
+    """Scene `seed` with one cylinder, and its design's grasp skewed and moved along it."""
     world.reset(seed=seed, n_objects=1)
     optimum = world.optimum_grasps()[0]
     body = world.model.body(f"obj{world.object_indices_left[0]}").id
     along = world.data.xmat[body].reshape(3, 3)[:2, 0]  # the object's +x in the table plane
     x, y = np.array([optimum.x, optimum.y]) + along * offset_cm / 100
-    return world.grasp(float(x), float(y), optimum.theta + math.radians(skew_deg))
+    return float(x), float(y), wrap_half_turn(optimum.theta + math.radians(skew_deg))
+
+
+def grasp_at_design(world: PickingWorld, seed: int, skew_deg: float, offset_cm: float):
+    """One cylinder of scene `seed` grasped at its design, skewed and moved along it."""
+    return world.grasp(*design_pose(world, seed, skew_deg, offset_cm))
+
+
+def held_by_phase(world: PickingWorld, scenes: int, seed: int) -> dict:
+    """`phases` above: per skew, the cylinder's place and in-hand yaw in the pads once the
+    jaws have closed on the table, and again after the lift and hold (medians)."""
+    out = {}
+    for skew in PHASE_SKEWS_DEG:
+        closed, lifted = [], []
+        for scene, sign in itertools.product(range(scenes), (1, -1) if skew else (1,)):
+            x, y, theta = design_pose(world, seed + scene, sign * skew, 0.0)
+            held = world.object_indices_left[0]
+            world._close_at(x, y, theta)  # the trial's own halves, measured between them
+            closed.append(world._held_errors(held))
+            world._lift_and_hold()
+            lifted.append(world._held_errors(held))
+        out[str(skew)] = {
+            f"{phase}_{name}": round(float(np.median([r[k] for r in rows])), 2)
+            for phase, rows in (("closed", closed), ("lifted", lifted))
+            for k, name in enumerate(("position_cm", "yaw_deg"))
+        }
+    return out
 
 
 def held_image(world: PickingWorld, seed: int, skew_deg: float, offset_cm: float) -> np.ndarray:
@@ -210,14 +244,46 @@ def end_design_sight(world: PickingWorld, scenes: int, seed: int) -> dict:
     return out
 
 
+def write_phases(world: WorldConfig, scenes: int, seed: int, out: Path) -> None:
+    """`phases` for each cylinder design in the converged world, into the record at `out`."""
+    converged = noslip_world(world, CONVERGED_NOSLIP[0])
+    soft = dataclasses.replace(converged.gripper, pad_contact="soft_finger")
+    variants = {
+        f"noslip_{CONVERGED_NOSLIP[0]}_closing": converged,
+        f"noslip_{CONVERGED_NOSLIP[0]}_closing_soft_finger": dataclasses.replace(
+            converged, gripper=soft
+        ),
+    }
+    phases = {
+        "machine": machine_record(),
+        "settings": {"scenes": scenes, "seed": seed, "skews_deg": PHASE_SKEWS_DEG},
+    }
+    for name, variant in variants.items():
+        phases[name] = {
+            design: held_by_phase(
+                PickingWorld(dataclasses.replace(variant, optimum=design)), scenes, seed
+            )
+            for design in KINDS[world.object].designs
+        }
+    phases["machine"]["load_average_at_end"] = os.getloadavg()
+    record = json.loads(out.read_text())
+    record["phases"] = phases
+    out.write_text(json.dumps(record, indent=2) + "\n")
+    print(json.dumps(phases, indent=2))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--scenes", type=int, default=6)
     parser.add_argument("--sight-scenes", type=int, default=3)
     parser.add_argument("--seed", type=int, default=100)
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_skew_hold.json"))
+    parser.add_argument("--phases", action="store_true", help="only `phases`, into --out")
     args = parser.parse_args()
     world = WorldConfig()  # the cylinder, centre design
+    if args.phases:
+        write_phases(world, args.scenes, args.seed, args.out)
+        return
     record = {"benchmark": "bench_skew_hold", "machine": machine_record()}
     record["settings"] = {
         "scenes": args.scenes,

@@ -29,6 +29,9 @@ OBJECT_KINDS = get_args(ObjectKind)
 # accepted for every kind: it names that kind's default design.
 Design = Literal["center", "left", "right", "default"]
 SideView = Literal["closing_axis", "oblique", "above", "closing_axis_and_above"]
+# The contact model of the pads (GripperConfig.pad_contact): MuJoCo's condim for them.
+PadContact = Literal["point", "soft_finger"]
+PAD_CONTACT_CONDIM = {"point": 3, "soft_finger": 4}
 # How far each view's cameras look down from the pads' closing axis (deg), top to bottom of
 # camera 2's picture: on the arc from the closing axis (a droop turns the object in the image
 # plane) to straight above (a yaw does); halfway, both show; two cameras, both, apart.
@@ -63,6 +66,13 @@ class GripperConfig:
     # object droops until its weight's torque is balanced, so an off-centre grasp tilts.
     pad_stiffness: float = 0.019
     pad_damping: float = 0.003  # damping of the pad hinge (N m s/rad)
+    # How a pad touches an object. "point" (the cell's own, MuJoCo's condim 3): friction
+    # against sliding only, so an object touching each pad at one point (a skewed cylinder
+    # meets the pads at opposite edges) turns freely about the line through the two points,
+    # and a hanging one swings there. "soft_finger" (condim 4), grasp theory's soft-finger
+    # contact: a deformable pad's contact patch also resists spinning about its normal, up to
+    # the torsional coefficient times the normal force (scene_xml's, MuJoCo's default).
+    pad_contact: PadContact = field(default="point", metadata=OMIT_IF_DEFAULT)
     hand_mass: float = 0.5  # mass of the palm (kg); gravity-compensated like a real arm
 
     def __post_init__(self) -> None:
@@ -83,6 +93,7 @@ class GripperConfig:
         ):
             positive(owner, name, getattr(self, name))
         in_range(owner, "approach_height", self.approach_height, 0.0, 0.05)
+        one_of(owner, "pad_contact", self.pad_contact, get_args(PadContact))
         require(
             self.descent_start > self.approach_height,
             f"{owner}.descent_start must exceed approach_height, got {self.descent_start!r}",

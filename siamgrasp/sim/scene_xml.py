@@ -13,7 +13,12 @@ presents in the same pose; a view of two cameras adds `side1`, `side_camera_name
 
 import math
 
-from siamgrasp.sim.config import SIDE_VIEW_ELEVATIONS_DEG, SceneConfig, WorldConfig
+from siamgrasp.sim.config import (
+    PAD_CONTACT_CONDIM,
+    SIDE_VIEW_ELEVATIONS_DEG,
+    SceneConfig,
+    WorldConfig,
+)
 from siamgrasp.sim.objects import TABLE_RGBA, ObjectKind, Part, slot_objects
 
 # Contact bits: the table and objects collide with everything; the gripper's parts collide
@@ -29,6 +34,11 @@ TABLE_GROUP = 2
 _ROLLING_DAMPING = 0.002
 _GRIPPER_BITS = 'contype="2" conaffinity="1"'
 _OBJECT_FRICTION = "0.8 0.00001 0.00001"
+# The pads' torsional and rolling coefficients (m): MuJoCo's defaults. A contact takes the
+# larger of its two geoms' coefficients, so the pads' set those of a pad contact; the
+# torsional one acts only with the soft-finger contact (GripperConfig.pad_contact), the
+# rolling one only with condim 6, which nothing here uses.
+_PAD_TORSION_AND_ROLLING = "0.005 0.0001"
 
 
 def _fmt(values: tuple[float, ...] | list[float]) -> str:
@@ -95,7 +105,10 @@ def _gripper_xml(config: WorldConfig) -> str:
     t = g.finger_thickness / 2
     w = g.finger_width / 2
     h = g.finger_length / 2
-    pad = f'friction="{g.pad_friction:.6g} 0.005 0.0001" solref="0.004 1"'
+    pad = f'friction="{g.pad_friction:.6g} {_PAD_TORSION_AND_ROLLING}" solref="0.004 1"'
+    condim = PAD_CONTACT_CONDIM[g.pad_contact]
+    if condim != PAD_CONTACT_CONDIM["point"]:  # MuJoCo's default: the cell's XML as ever
+        pad += f' condim="{condim}"'
     # The lower 60 % of each finger is a compliant pad on a hinge about the closing axis:
     # a held object's weight turns it by torque / stiffness, so an off-centre hold droops to
     # a stable, offset-dependent angle (the camera-2 cue) instead of creeping by slippage.

@@ -251,19 +251,8 @@ class PickingWorld:
         p = self.config.physics
         theta = wrap_half_turn(float(theta))
         optima = {i: self._optimum_of(i) for i in self._active}
-        self._place_hand(float(x), float(y), g.descent_start, theta, g.opening)
-        self._ramp_z(g.descent_start, g.approach_height, p.descend_steps, "descent")
-        self.data.ctrl[self._act_grip] = 0.0
-        # noslip only while something may hang in the pads: it stops slow creep there and
-        # is most of a step's cost, so the table-bound phases run without it (unless the
-        # config asks for it while closing: PhysicsConfig.noslip_while_closing).
-        if p.noslip_while_closing:
-            self.model.opt.noslip_iterations = p.noslip_iterations
-        self._run(p.close_steps, "closing")
-        self.model.opt.noslip_iterations = p.noslip_iterations
-        self._ramp_z(g.approach_height, g.lift_height, p.lift_steps, "lift")
-        self._run(p.hold_steps, "hold")
-        self.model.opt.noslip_iterations = 0
+        self._close_at(float(x), float(y), theta)
+        self._lift_and_hold()
         width = float(self.data.qpos[self._hand_q[4]] + self.data.qpos[self._hand_q[5]])
         success = width > g.success_width
         held = [i for i in self._active if self._object_z(i) > _LIFTED_FRACTION * g.lift_height]
@@ -286,6 +275,29 @@ class PickingWorld:
             held_position_error_cm=held_errors[0],
             held_angle_error_deg=held_errors[1],
         )
+
+    def _close_at(self, x: float, y: float, theta: float) -> None:
+        """A trial's table-bound half: descend open at (x, y, theta), close the jaws."""
+        g = self.config.gripper
+        p = self.config.physics
+        self._place_hand(x, y, g.descent_start, theta, g.opening)
+        self._ramp_z(g.descent_start, g.approach_height, p.descend_steps, "descent")
+        self.data.ctrl[self._act_grip] = 0.0
+        # noslip only while something may hang in the pads: it stops slow creep there and
+        # is most of a step's cost, so the table-bound phases run without it (unless the
+        # config asks for it while closing: PhysicsConfig.noslip_while_closing).
+        if p.noslip_while_closing:
+            self.model.opt.noslip_iterations = p.noslip_iterations
+        self._run(p.close_steps, "closing")
+
+    def _lift_and_hold(self) -> None:
+        """A trial's second half: lift the closed jaws and hold them, noslip on."""
+        g = self.config.gripper
+        p = self.config.physics
+        self.model.opt.noslip_iterations = p.noslip_iterations
+        self._ramp_z(g.approach_height, g.lift_height, p.lift_steps, "lift")
+        self._run(p.hold_steps, "hold")
+        self.model.opt.noslip_iterations = 0
 
     # ----------------------------------------------------------------- scene set-up
     def _draw_slots(self, seed: int, n_objects: int) -> list[int]:

@@ -14,8 +14,13 @@ import pytest
 from siamgrasp.models.teaching import DEFAULT_PIXEL_THRESHOLD, pixel_difference_count
 from siamgrasp.robot.camera import wrap_half_turn
 from siamgrasp.robot.geometry import along_object
-from siamgrasp.sim import PhysicsConfig, PickingWorld, SceneConfig, WorldConfig
-from siamgrasp.sim.config import CONVERGED_NOSLIP_ITERATIONS, SIDE_VIEW_ELEVATIONS_DEG, SideView
+from siamgrasp.sim import GripperConfig, PhysicsConfig, PickingWorld, SceneConfig, WorldConfig
+from siamgrasp.sim.config import (
+    CONVERGED_NOSLIP_ITERATIONS,
+    SIDE_VIEW_ELEVATIONS_DEG,
+    PadContact,
+    SideView,
+)
 from siamgrasp.sim.objects import KINDS, TABLE_RGBA
 
 LOOKING_DOWN = [view for view, down in SIDE_VIEW_ELEVATIONS_DEG.items() if max(down) > 0]
@@ -134,14 +139,20 @@ def test_noslip_while_closing_keeps_more_of_a_skew() -> None:
     assert held["cell"].held_angle_error_deg < 2.5 < 4.0 < held["converged"].held_angle_error_deg
 
 
-def test_an_end_grasp_hangs_turned_into_line() -> None:
-    """At an end design a skewed cylinder hangs turned into line with the jaws, rolled about
-    its own axis; as held it is straight in the object's plane (a round object's roll is no
-    misalignment), so camera 2 cannot show the commanded skew there."""
-    world = PickingWorld(WorldConfig(optimum="right", physics=CONVERGED))
-    world.reset(seed=100, n_objects=1)
-    pose = world.optimum_grasps()[0]
-    skewed = world.grasp(pose.x, pose.y, pose.theta + math.radians(20.0))
-    assert skewed.success and skewed.angle_error_deg == pytest.approx(20.0, abs=1e-6)
-    assert skewed.held_position_error_cm < 1.0
-    assert skewed.held_angle_error_deg < 8.0
+def test_an_end_grasp_hangs_turned_into_line_unless_the_pads_resist_spin() -> None:
+    """At an end design a skewed cylinder touches each pad at one point, and with point
+    contacts it swings about the line through them as it hangs: it ends turned into line with
+    the jaws, rolled about its own axis; as held it is straight in the object's plane (a round
+    object's roll is no misalignment), so camera 2 cannot show the commanded skew there.
+    Soft-finger pads resist that spin and keep most of the skew through the lift."""
+    held = {}
+    for contact in get_args(PadContact):
+        gripper = GripperConfig(pad_contact=contact)
+        world = PickingWorld(WorldConfig(optimum="right", physics=CONVERGED, gripper=gripper))
+        world.reset(seed=100, n_objects=1)
+        pose = world.optimum_grasps()[0]
+        held[contact] = world.grasp(pose.x, pose.y, pose.theta + math.radians(20.0))
+    for skewed in held.values():
+        assert skewed.success and skewed.angle_error_deg == pytest.approx(20.0, abs=1e-6)
+        assert skewed.held_position_error_cm < 1.0
+    assert held["point"].held_angle_error_deg < 8.0 < held["soft_finger"].held_angle_error_deg

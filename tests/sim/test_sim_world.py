@@ -7,7 +7,8 @@ import pytest
 
 from siamgrasp.errors import ConfigError, PhysicsFault
 from siamgrasp.robot import GraspingRobot, GraspOutcome
-from siamgrasp.sim import OBJECT_KINDS, PhysicsConfig, PickingWorld, WorldConfig
+from siamgrasp.sim import OBJECT_KINDS, GripperConfig, PhysicsConfig, PickingWorld, WorldConfig
+from siamgrasp.sim.config import PAD_CONTACT_CONDIM
 from siamgrasp.sim.demo import _along_object
 
 N_SCENES = 40
@@ -199,3 +200,15 @@ def test_parked_slots_neither_collide_nor_move(cylinder_world: PickingWorld) -> 
         assert not world.model.geom_contype[world._obj_geoms[i]].any()
     for i in world.object_indices_left:
         assert world.model.geom_contype[world._obj_geoms[i]].all()
+
+
+def test_pad_contacts_are_points_unless_soft_finger() -> None:
+    """The cell's pads are MuJoCo's point contacts (its XML as before the option, so its
+    models and hashes); soft-finger pads add torsional friction (condim 4)."""
+    assert "condim" not in PickingWorld(WorldConfig()).scene_mjcf()
+    for contact, condim in PAD_CONTACT_CONDIM.items():
+        world = PickingWorld(WorldConfig(gripper=GripperConfig(pad_contact=contact)))
+        pads = [world.model.geom(name).condim for name in ("pad_l", "pad_r")]
+        assert [int(c) for c in pads] == [condim, condim]
+    with pytest.raises(ConfigError, match="pad_contact"):
+        GripperConfig(pad_contact="patch")
