@@ -36,7 +36,8 @@ Checks beside it:
 - `phases` (`--phases`, written into the existing record): in which half of a trial a skew
   is lost, at each cylinder design in the converged world, with the pads' point contacts and
   with soft-finger ones (`GripperConfig.pad_contact`): the held place (cm from the designed
-  point) and in-hand yaw once the jaws have closed on the table, and after the lift and hold.
+  point) and in-hand yaw once the jaws have closed on the table, and after the lift and hold,
+  with the held axis's tilt from level.
 
     .venv/bin/python benchmarks/bench_skew_hold.py [--scenes 6] [--sight-scenes 3] [--out ...json]
     .venv/bin/python benchmarks/bench_skew_hold.py --phases [--scenes 4]
@@ -149,10 +150,11 @@ def grasp_at_design(world: PickingWorld, seed: int, skew_deg: float, offset_cm: 
 
 def held_by_phase(world: PickingWorld, scenes: int, seed: int) -> dict:
     """`phases` above: per skew, the cylinder's place and in-hand yaw in the pads once the
-    jaws have closed on the table, and again after the lift and hold (medians)."""
+    jaws have closed on the table, and again after the lift and hold, with how steeply it
+    then hangs (its axis against level; medians)."""
     out = {}
     for skew in PHASE_SKEWS_DEG:
-        closed, lifted = [], []
+        closed, lifted, tilt = [], [], []
         for scene, sign in itertools.product(range(scenes), (1, -1) if skew else (1,)):
             x, y, theta = design_pose(world, seed + scene, sign * skew, 0.0)
             held = world.object_indices_left[0]
@@ -160,11 +162,13 @@ def held_by_phase(world: PickingWorld, scenes: int, seed: int) -> dict:
             closed.append(world._held_errors(held))
             world._lift_and_hold()
             lifted.append(world._held_errors(held))
+            tilt.append(world._tilt_deg(held))
         out[str(skew)] = {
             f"{phase}_{name}": round(float(np.median([r[k] for r in rows])), 2)
             for phase, rows in (("closed", closed), ("lifted", lifted))
             for k, name in enumerate(("position_cm", "yaw_deg"))
         }
+        out[str(skew)]["lifted_tilt_deg"] = round(float(np.median(tilt)), 2)
     return out
 
 
