@@ -208,7 +208,7 @@ def test_pad_contacts_are_points_unless_soft_finger() -> None:
     assert "condim" not in PickingWorld(WorldConfig()).scene_mjcf()
     for contact, condim in PAD_CONTACT_CONDIM.items():
         world = PickingWorld(WorldConfig(gripper=GripperConfig(pad_contact=contact)))
-        pads = [world.model.geom(name).condim for name in ("pad_l", "pad_r")]
-        assert [int(c) for c in pads] == [condim, condim]
+        pads = [int(world.model.geom(name).condim[0]) for name in ("pad_l", "pad_r")]
+        assert pads == [condim, condim]
     with pytest.raises(ConfigError, match="pad_contact"):
         GripperConfig(pad_contact="patch")
