@@ -37,7 +37,8 @@ Checks beside it:
   is lost, at each cylinder design in the converged world, with the pads' point contacts and
   with soft-finger ones (`GripperConfig.pad_contact`): the held place (cm from the designed
   point) and in-hand yaw once the jaws have closed on the table, and after the lift and hold,
-  with the held axis's tilt from level.
+  with the held axis's tilt from level; and `camera2` with soft-finger pads at every design,
+  in each view.
 
     .venv/bin/python benchmarks/bench_skew_hold.py [--scenes 6] [--sight-scenes 3] [--out ...json]
     .venv/bin/python benchmarks/bench_skew_hold.py --phases [--scenes 4]
@@ -69,6 +70,7 @@ SKEWS_DEG = (0, 3, 5, 8, 10, 13, 15, 17, 20, 25, 30, 45)
 # noslip iterations for the converged variants: the second checks that the first converged.
 CONVERGED_NOSLIP = (CONVERGED_NOSLIP_ITERATIONS, 100)
 PHASE_SKEWS_DEG = (0, 5, 10, 20, 30, 45)  # each but 0 tried with both signs
+SIGHT_SCENES = 3  # scenes of `camera2` (main's --sight-scenes default)
 
 
 def held_by_skew(world: PickingWorld, scenes: int, seed: int) -> dict:
@@ -269,6 +271,16 @@ def write_phases(world: WorldConfig, scenes: int, seed: int, out: Path) -> None:
             )
             for design in KINDS[world.object].designs
         }
+    soft_world = variants[f"noslip_{CONVERGED_NOSLIP[0]}_closing_soft_finger"]
+    phases["camera2_soft_finger"] = {
+        f"{design}/{view}": camera2_sight(
+            PickingWorld(with_view(dataclasses.replace(soft_world, optimum=design), view)),
+            SIGHT_SCENES,
+            seed,
+        )
+        for design in KINDS[world.object].designs
+        for view in get_args(SideView)
+    }
     phases["machine"]["load_average_at_end"] = os.getloadavg()
     record = json.loads(out.read_text())
     record["phases"] = phases
@@ -279,7 +291,7 @@ def write_phases(world: WorldConfig, scenes: int, seed: int, out: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--scenes", type=int, default=6)
-    parser.add_argument("--sight-scenes", type=int, default=3)
+    parser.add_argument("--sight-scenes", type=int, default=SIGHT_SCENES)
     parser.add_argument("--seed", type=int, default=100)
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_skew_hold.json"))
     parser.add_argument("--phases", action="store_true", help="only `phases`, into --out")
