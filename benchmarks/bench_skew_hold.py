@@ -253,28 +253,25 @@ def end_design_sight(world: PickingWorld, scenes: int, seed: int) -> dict:
 def write_phases(world: WorldConfig, scenes: int, seed: int, out: Path) -> None:
     """`phases` for each cylinder design in the converged world, into the record at `out`."""
     converged = noslip_world(world, CONVERGED_NOSLIP[0])
-    soft = dataclasses.replace(converged.gripper, pad_contact="soft_finger")
-    variants = {
-        f"noslip_{CONVERGED_NOSLIP[0]}_closing": converged,
-        f"noslip_{CONVERGED_NOSLIP[0]}_closing_soft_finger": dataclasses.replace(
-            converged, gripper=soft
-        ),
-    }
+    soft = dataclasses.replace(
+        converged, gripper=dataclasses.replace(converged.gripper, pad_contact="soft_finger")
+    )
+    name = f"noslip_{CONVERGED_NOSLIP[0]}_closing"
+    variants = {name: converged, f"{name}_soft_finger": soft}
     phases = {
         "machine": machine_record(),
         "settings": {"scenes": scenes, "seed": seed, "skews_deg": PHASE_SKEWS_DEG},
     }
-    for name, variant in variants.items():
-        phases[name] = {
+    for variant_name, variant in variants.items():
+        phases[variant_name] = {
             design: held_by_phase(
                 PickingWorld(dataclasses.replace(variant, optimum=design)), scenes, seed
             )
             for design in KINDS[world.object].designs
         }
-    soft_world = variants[f"noslip_{CONVERGED_NOSLIP[0]}_closing_soft_finger"]
     phases["camera2_soft_finger"] = {
         f"{design}/{view}": camera2_sight(
-            PickingWorld(with_view(dataclasses.replace(soft_world, optimum=design), view)),
+            PickingWorld(with_view(dataclasses.replace(soft, optimum=design), view)),
             SIGHT_SCENES,
             seed,
         )
