@@ -18,6 +18,9 @@ noslip of bench_skew_hold.py's converged variant), recorded in the settings.
         [--suboptimal-min-cm 1.0]  (sub-optimal pre-samples nearer the optimum: the teaching
         signal's count threshold is the mid-gap between them and the optimum's)
         [--score-seed 1]  (another SN training on the same trials: the spread of S's figures)
+        [--suboptimal-skew-share 0.5]  (half the sub-optimal pre-samples turned 10-30 deg at
+        the design instead of moved along the object)
+        [--pad-contact soft_finger]  (the pads' contacts resist spin: GripperConfig's)
 """
 
 import argparse
@@ -48,12 +51,13 @@ from siamgrasp.pipeline.presample import PresampleConfig, presample
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.score import score
 from siamgrasp.pipeline.threads import pin_process_threads
-from siamgrasp.sim import PhysicsConfig, SceneConfig, WorldConfig
-from siamgrasp.sim.config import CONVERGED_NOSLIP_ITERATIONS, SideView
+from siamgrasp.sim import GripperConfig, PhysicsConfig, SceneConfig, WorldConfig
+from siamgrasp.sim.config import CONVERGED_NOSLIP_ITERATIONS, PadContact, SideView
 
 BANDS_CM = ((0.0, 1.0), (1.0, 2.0), (2.0, 4.0), (4.0, 100.0))
 # S must rank the angle among grasps near the optimum (far ones it rejects on position).
 ANGLE_RANKED_WITHIN_CM = 2.0
+ANGLE_BANDS_DEG = ((0.0, 5.0), (5.0, 10.0), (10.0, 20.0), (20.0, 90.0))  # 5: condition (1)'s
 SEEDS = {"presample": 0, "collect": 1, "score": 0}
 
 
@@ -118,6 +122,14 @@ def s_figures(trials: Path) -> dict:
             "y_same_share": float(same[inside].mean()) if inside.any() else None,
         }
     near = error < ANGLE_RANKED_WITHIN_CM
+    by_angle = {}
+    for low, high in ANGLE_BANDS_DEG:
+        inside = near & (angle >= low) & (angle < high)
+        by_angle[f"{low:g}-{high:g} deg"] = {
+            "n": int(inside.sum()),
+            "mean_S": float(S[inside].mean()) if inside.any() else None,
+            "y_same_share": float(same[inside].mean()) if inside.any() else None,
+        }
     return {
         "n_successes": int(ok.sum()),
         **ranking_figures(S, error, error < 1.0),
@@ -125,6 +137,7 @@ def s_figures(trials: Path) -> dict:
             "cm": ANGLE_RANKED_WITHIN_CM,
             "n": int(near.sum()),
             "spearman": spearman(S[near], angle[near]) if near.sum() > 2 else None,
+            "mean_S_by_angle_error": by_angle,
         },
         "mean_S_by_position_error": bands,
     }
@@ -155,6 +168,15 @@ def main() -> None:
         help="nearest offset of a sub-optimal pre-sample (PresampleConfig's)",
     )
     parser.add_argument(
+        "--suboptimal-skew-share",
+        type=float,
+        default=PresampleConfig().suboptimal_skew_share,
+        help="share of the sub-optimal pre-samples turned at the design (PresampleConfig's)",
+    )
+    parser.add_argument(
+        "--pad-contact", default="point", choices=get_args(PadContact), help="GripperConfig's"
+    )
+    parser.add_argument(
         "--score-seed",
         type=int,
         default=SEEDS["score"],
@@ -164,7 +186,10 @@ def main() -> None:
         "--out", type=Path, default=Path("benchmarks/results/bench_sn_resolution.json")
     )
     args = parser.parse_args()
-    world = WorldConfig(scene=SceneConfig(side_view=args.side_view))
+    world = WorldConfig(
+        scene=SceneConfig(side_view=args.side_view),
+        gripper=GripperConfig(pad_contact=args.pad_contact),
+    )
     if args.converged_noslip:
         physics = PhysicsConfig(
             noslip_iterations=CONVERGED_NOSLIP_ITERATIONS, noslip_while_closing=True
@@ -174,7 +199,10 @@ def main() -> None:
     sizes = [int(s) for s in args.sizes.split(",")]
     precisions = args.precisions.split(",")
     policy = RandomPolicyConfig(angle_spread_deg=args.spread_deg)
-    presamples = PresampleConfig(suboptimal_min_cm=args.suboptimal_min_cm)
+    presamples = PresampleConfig(
+        suboptimal_min_cm=args.suboptimal_min_cm,
+        suboptimal_skew_share=args.suboptimal_skew_share,
+    )
     seeds = {**SEEDS, "score": args.score_seed}
     record = {
         "machine": machine_record(),
@@ -184,6 +212,7 @@ def main() -> None:
             "policy_angle_spread_deg": args.spread_deg,
             "side_view": args.side_view,
             "converged_noslip": args.converged_noslip,
+            "pad_contact": args.pad_contact,
             "presample": dataclasses.asdict(presamples),
             "sn": SiameseConfig().to_dict(),  # train_precision: the rows
             "score_norm": DEFAULT_SCORING.norm,

@@ -2,8 +2,9 @@
 
 In the paper a human makes them by hand at the designed optimum and at slightly sub-optimal
 positions. Here scripted grasps stand in for the human: they use the designed optimum (which
-the human knows by design) plus small placement noise, and known offsets along the object for
-the sub-optimal ones. Only their camera-2 images and labels are used downstream.
+the human knows by design) plus small placement noise, and known offsets along the object (or,
+optionally, known turns at the design) for the sub-optimal ones. Only their camera-2 images
+and labels are used downstream.
 """
 
 import math
@@ -15,7 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from siamgrasp.artifacts import PRESAMPLES
-from siamgrasp.config_checks import in_range, non_negative, positive, require
+from siamgrasp.config_checks import OMIT_IF_DEFAULT, in_range, non_negative, positive, require
 from siamgrasp.datasets import RunStore, write_presamples
 from siamgrasp.datasets.records import PresampleRecord
 from siamgrasp.errors import ConfigError, PhysicsFault, SiamgraspError
@@ -39,6 +40,17 @@ class PresampleConfig:
     # cannot fold back toward it inside the [-1, 1]^2 feature box (benchmarks/bench_siamese.py
     # measures both ranges, sim_ranking).
     suboptimal_max_cm: float = 8.0
+    # The share of the sub-optimal pre-samples shown at the designed point but turned about it
+    # (by a skew drawn uniformly between these, deg, either sign) instead of moved along the
+    # object. Condition (1) holds the angle to 5 deg as it holds the place to 1 cm, and the
+    # paper's "slightly sub-optimal grasping position" is the grasp's box, angle included;
+    # with moved ones only, the teaching signal's threshold is set against places 2-8 cm off
+    # and never told that a turned grasp is not the design. 0 keeps every one moved.
+    suboptimal_skew_share: float = field(default=0.0, metadata=OMIT_IF_DEFAULT)
+    # Smallest and largest |skew| of a turned sub-optimal pre-sample (deg): from twice
+    # condition (1)'s 5 deg, so that a turn the condition accepts is never shown as "not this".
+    suboptimal_skew_min_deg: float = field(default=10.0, metadata=OMIT_IF_DEFAULT)
+    suboptimal_skew_max_deg: float = field(default=30.0, metadata=OMIT_IF_DEFAULT)
     # New scenes (and a new offset) tried when a scripted grasp slips or misses: an offset
     # toward the near end of an end design can fall off the object (bounded, deterministic).
     max_retries: int = 20
@@ -55,6 +67,15 @@ class PresampleConfig:
             f"got {self.suboptimal_max_cm} < {self.suboptimal_min_cm}",
         )
         positive("PresampleConfig", "max_retries", self.max_retries)
+        in_range("PresampleConfig", "suboptimal_skew_share", self.suboptimal_skew_share, 0.0, 1.0)
+        in_range(
+            "PresampleConfig", "suboptimal_skew_min_deg", self.suboptimal_skew_min_deg, 0.0, 90.0
+        )
+        require(
+            self.suboptimal_skew_min_deg <= self.suboptimal_skew_max_deg <= 90.0,
+            "PresampleConfig.suboptimal_skew_max_deg must lie between suboptimal_skew_min_deg "
+            f"and 90, got {self.suboptimal_skew_max_deg}",
+        )
 
 
 @dataclass(frozen=True)
@@ -135,10 +156,18 @@ def make_presamples(
     world: PresampleRobot, config: PresampleConfig, seed: int
 ) -> list[PresampleRecord]:
     plan = presample_plan(config, world.n_design_groups)
+    skewed = _skewed_indices(plan, config.suboptimal_skew_share)
     return [
-        _one_presample(world, config, seed, index, optimal, group)
+        _one_presample(world, config, seed, index, optimal, group, index in skewed)
         for index, (optimal, group) in enumerate(plan)
     ]
+
+
+def _skewed_indices(plan: list[tuple[bool, int]], share: float) -> set[int]:
+    """The sub-optimal pre-samples shown turned rather than moved: the first `share` of them
+    (they cycle through the design groups as the plan does)."""
+    suboptimal = [index for index, (optimal, _group) in enumerate(plan) if not optimal]
+    return set(suboptimal[: round(len(suboptimal) * share)])
 
 
 def _one_presample(
@@ -148,15 +177,17 @@ def _one_presample(
     index: int,
     optimal: bool,
     group: int,
+    skewed: bool,
 ) -> PresampleRecord:
     rng = rng_for(seed, "presample", index)
     for retry in range(config.max_retries):
-        offset_cm = _draw_offset_cm(config, optimal, rng)
+        offset_cm = _draw_offset_cm(config, optimal or skewed, rng)  # a turned one: at the design
         # A scene that faults (an object knocked off the table) is one more retry, as a slip.
         try:
             world.reset_group(seed=derive_seed(seed, "presample-scene", index, retry), group=group)
             pose = offset_along_object(world.optimum_grasps()[0], offset_cm)
-            theta = pose.theta + math.radians(rng.normal(0.0, config.angle_jitter_deg))
+            turn_deg = _draw_turn_deg(config, skewed, rng)
+            theta = pose.theta + math.radians(turn_deg)
             outcome = world.grasp(pose.x, pose.y, theta)
         except PhysicsFault:
             continue
@@ -167,6 +198,7 @@ def _one_presample(
                 pose=(pose.x, pose.y, theta),
                 optimal=optimal,
                 offset_cm=offset_cm,
+                extra={"skew_deg": turn_deg} if skewed else {},
                 group=group,
             )
     raise SiamgraspError(
@@ -178,6 +210,14 @@ def _draw_offset_cm(config: PresampleConfig, optimal: bool, rng: np.random.Gener
     if optimal:
         return float(rng.normal(0.0, config.optimal_jitter_cm))
     magnitude = rng.uniform(config.suboptimal_min_cm, config.suboptimal_max_cm)
+    return float(magnitude * rng.choice([-1.0, 1.0]))
+
+
+def _draw_turn_deg(config: PresampleConfig, skewed: bool, rng: np.random.Generator) -> float:
+    """The grasp's turn from the designed angle (deg): placement noise, or a sub-optimal skew."""
+    if not skewed:
+        return float(rng.normal(0.0, config.angle_jitter_deg))
+    magnitude = rng.uniform(config.suboptimal_skew_min_deg, config.suboptimal_skew_max_deg)
     return float(magnitude * rng.choice([-1.0, 1.0]))
 
 
