@@ -59,6 +59,7 @@ BANDS_CM = ((0.0, 1.0), (1.0, 2.0), (2.0, 4.0), (4.0, 100.0))
 ANGLE_RANKED_WITHIN_CM = 2.0
 ANGLE_BANDS_DEG = ((0.0, 5.0), (5.0, 10.0), (10.0, 20.0), (20.0, 90.0))  # 5: condition (1)'s
 SEEDS = {"presample": 0, "collect": 1, "score": 0}
+PRESAMPLES = PresampleConfig()  # the pre-sample defaults the options start from
 
 
 def design_figures(
@@ -174,6 +175,11 @@ def main() -> None:
         help="share of the sub-optimal pre-samples turned at the design (PresampleConfig's)",
     )
     parser.add_argument(
+        "--suboptimal-skew-deg",
+        default=f"{PRESAMPLES.suboptimal_skew_min_deg:g},{PRESAMPLES.suboptimal_skew_max_deg:g}",
+        help="min,max |skew| of a turned sub-optimal pre-sample (PresampleConfig's)",
+    )
+    parser.add_argument(
         "--pad-contact", default="point", choices=get_args(PadContact), help="GripperConfig's"
     )
     parser.add_argument(
@@ -202,6 +208,8 @@ def main() -> None:
     presamples = PresampleConfig(
         suboptimal_min_cm=args.suboptimal_min_cm,
         suboptimal_skew_share=args.suboptimal_skew_share,
+        suboptimal_skew_min_deg=float(args.suboptimal_skew_deg.split(",")[0]),
+        suboptimal_skew_max_deg=float(args.suboptimal_skew_deg.split(",")[1]),
     )
     seeds = {**SEEDS, "score": args.score_seed}
     record = {
