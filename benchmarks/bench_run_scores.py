@@ -1,0 +1,83 @@
+"""The S a finished (or running) loop gave its own successful trials, read from its datasets.
+
+For each run root: the last trials version's S (`grasp.score`, as the run last rescored it) of
+the successes, by where the simulator says they were (within 1 cm by angle band, beyond 1 cm),
+and the sum of S over the successes of the first scenes, the pull the proposed loss had while
+the detector was still far from the design. Reads parquet only: no world, no network.
+
+    .venv/bin/python benchmarks/bench_run_scores.py --label NAME ROOT [ROOT ...]
+
+Merges {label: {root: ...}} into benchmarks/results/bench_run_scores.json.
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+from bench_presample_skew import ANGLE_BANDS_DEG
+from machine import machine_record
+
+from siamgrasp.datasets import RunStore, read_trial_table
+from siamgrasp.datasets.features import ANGLE_ERROR, POSITION_ERROR, SCORE, SUCCESS
+from siamgrasp.robot import STRICT_POSITION_CM
+from siamgrasp.viz.run_data import load_metrics
+
+OUT = Path(__file__).parent / "results" / "bench_run_scores.json"
+EARLY_SCENES = (10, 17, 25)  # 17: where session 18's turned-pre-sample runs were paused
+
+
+def trials_per_scene(root: Path) -> list[int]:
+    return [e["trials"] for e in load_metrics(root) if e["event"] == "collect"]
+
+
+def band_means(score, angle, inside) -> dict:
+    out = {}
+    for low, high in ANGLE_BANDS_DEG:
+        rows = inside & (angle >= low) & (angle < high)
+        out[f"{low:g}-{high:g} deg"] = {
+            "n": int(rows.sum()),
+            "mean_S": round(float(score[rows].mean()), 3) if rows.any() else None,
+        }
+    return out
+
+
+def run_scores(root: Path) -> dict:
+    table = read_trial_table(RunStore(root).versions("trials")[-1].path)
+    success = table[SUCCESS].astype(bool)
+    score, angle, position = table[SCORE], table[ANGLE_ERROR], table[POSITION_ERROR]
+    near = success & (position < STRICT_POSITION_CM)
+    ends = np.cumsum(trials_per_scene(root))
+    early = {}
+    for scenes in EARLY_SCENES:
+        if scenes <= len(ends):
+            first = np.arange(len(score)) < ends[scenes - 1]
+            early[str(scenes)] = {
+                "sum_S_successes": round(float(score[success & first].sum()), 2),
+                "successes": int((success & first).sum()),
+                "straight_within_1cm": int((near & first & (angle < 5.0)).sum()),
+            }
+    return {
+        "scenes": len(ends),
+        "trials": len(score),
+        "successes": int(success.sum()),
+        "within_1cm_S_by_angle": band_means(score, angle, near),
+        "beyond_1cm_mean_S": round(float(score[success & ~near].mean()), 3),
+        "first_scenes": early,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--label", required=True, help="what the runs are (the JSON key)")
+    parser.add_argument("roots", nargs="+", type=Path)
+    args = parser.parse_args()
+    results = json.loads(OUT.read_text()) if OUT.is_file() else {"runs": {}, "machines": []}
+    results["runs"][args.label] = {str(root): run_scores(root) for root in args.roots}
+    results["machines"].append(machine_record())
+    OUT.write_text(json.dumps(results, indent=2) + "\n")
+    print(json.dumps(results["runs"][args.label], indent=1))
+
+
+if __name__ == "__main__":
+    main()
