@@ -84,12 +84,17 @@ def s_of_run_trials(store: RunStore, trials_path: Path) -> dict:
         net, sides, pre.optimum_images, config, ScoreConfig(norm=NORM), pre.optimum_groups
     )
     angle = table[ANGLE_ERROR][near]
+    return band_means(scores, angle, np.ones(len(near), dtype=bool))
+
+
+def band_means(score, angle, inside) -> dict:
+    """Mean S of the rows `inside` by ANGLE_BANDS_DEG band of their angle error."""
     out = {}
     for low, high in ANGLE_BANDS_DEG:
-        inside = (angle >= low) & (angle < high)
+        rows = inside & (angle >= low) & (angle < high)
         out[f"{low:g}-{high:g} deg"] = {
-            "n": int(inside.sum()),
-            "mean_S": round(float(scores[inside].mean()), 3) if inside.any() else None,
+            "n": int(rows.sum()),
+            "mean_S": round(float(score[rows].mean()), 3) if rows.any() else None,
         }
     return out
 

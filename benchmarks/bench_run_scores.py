@@ -15,12 +15,13 @@ import json
 from pathlib import Path
 
 import numpy as np
-from bench_presample_skew import ANGLE_BANDS_DEG
+from bench_presample_skew import band_means
 from machine import machine_record
 
 from siamgrasp.datasets import RunStore, read_trial_table
 from siamgrasp.datasets.features import ANGLE_ERROR, POSITION_ERROR, SCORE, SUCCESS
-from siamgrasp.robot import STRICT_POSITION_CM
+from siamgrasp.datasets.metrics import COLLECT_EVENT
+from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.viz.run_data import load_metrics
 
 OUT = Path(__file__).parent / "results" / "bench_run_scores.json"
@@ -28,18 +29,7 @@ EARLY_SCENES = (10, 17, 25)  # 17: where session 18's turned-pre-sample runs wer
 
 
 def trials_per_scene(root: Path) -> list[int]:
-    return [e["trials"] for e in load_metrics(root) if e["event"] == "collect"]
-
-
-def band_means(score, angle, inside) -> dict:
-    out = {}
-    for low, high in ANGLE_BANDS_DEG:
-        rows = inside & (angle >= low) & (angle < high)
-        out[f"{low:g}-{high:g} deg"] = {
-            "n": int(rows.sum()),
-            "mean_S": round(float(score[rows].mean()), 3) if rows.any() else None,
-        }
-    return out
+    return [e["trials"] for e in load_metrics(root) if e["event"] == COLLECT_EVENT]
 
 
 def run_scores(root: Path) -> dict:
@@ -55,7 +45,7 @@ def run_scores(root: Path) -> dict:
             early[str(scenes)] = {
                 "sum_S_successes": round(float(score[success & first].sum()), 2),
                 "successes": int((success & first).sum()),
-                "straight_within_1cm": int((near & first & (angle < 5.0)).sum()),
+                "straight_within_1cm": int((near & first & (angle < STRICT_ANGLE_DEG)).sum()),
             }
     return {
         "scenes": len(ends),
