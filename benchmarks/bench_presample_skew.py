@@ -87,14 +87,15 @@ def s_of_run_trials(store: RunStore, trials_path: Path) -> dict:
     return band_means(scores, angle, np.ones(len(near), dtype=bool))
 
 
-def band_means(score, angle, inside) -> dict:
-    """Mean S of the rows `inside` by ANGLE_BANDS_DEG band of their angle error."""
+def band_means(score, angle, inside, name: str = "mean_S") -> dict:
+    """Mean `score` (S, or any per-row value: `name` its key) of the rows `inside` by
+    ANGLE_BANDS_DEG band of their angle error."""
     out = {}
     for low, high in ANGLE_BANDS_DEG:
         rows = inside & (angle >= low) & (angle < high)
         out[f"{low:g}-{high:g} deg"] = {
             "n": int(rows.sum()),
-            "mean_S": round(float(score[rows].mean()), 3) if rows.any() else None,
+            name: round(float(score[rows].mean()), 3) if rows.any() else None,
         }
     return out
 

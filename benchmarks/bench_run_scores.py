@@ -2,8 +2,10 @@
 
 For each run root: the last trials version's S (`grasp.score`, as the run last rescored it) of
 the successes, by where the simulator says they were (within 1 cm by angle band, beyond 1 cm),
-and the sum of S over the successes of the first scenes, the pull the proposed loss had while
-the detector was still far from the design. Reads parquet only: no world, no network.
+the share of them the teaching signal's y (`grasp.label`) called "the same" as the optimum
+pre-samples, by the same bands, and the sum of S over the successes of the first scenes, the
+pull the proposed loss had while the detector was still far from the design. Reads parquet
+only: no world, no network.
 
     .venv/bin/python benchmarks/bench_run_scores.py --label NAME ROOT [ROOT ...]
 
@@ -19,8 +21,9 @@ from bench_presample_skew import band_means
 from machine import machine_record
 
 from siamgrasp.datasets import RunStore, read_trial_table
-from siamgrasp.datasets.features import ANGLE_ERROR, POSITION_ERROR, SCORE, SUCCESS
+from siamgrasp.datasets.features import ANGLE_ERROR, LABEL, POSITION_ERROR, SCORE, SUCCESS
 from siamgrasp.datasets.metrics import COLLECT_EVENT
+from siamgrasp.datasets.records import LABEL_SAME
 from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.viz.run_data import load_metrics
 
@@ -37,6 +40,8 @@ def run_scores(root: Path) -> dict:
     success = table[SUCCESS].astype(bool)
     score, angle, position = table[SCORE], table[ANGLE_ERROR], table[POSITION_ERROR]
     near = success & (position < STRICT_POSITION_CM)
+    same = (table[LABEL] == LABEL_SAME).astype(np.float64)
+    one_to_two_cm = success & ~near & (position < 2 * STRICT_POSITION_CM)
     ends = np.cumsum(trials_per_scene(root))
     early = {}
     for scenes in EARLY_SCENES:
@@ -53,6 +58,9 @@ def run_scores(root: Path) -> dict:
         "successes": int(success.sum()),
         "within_1cm_S_by_angle": band_means(score, angle, near),
         "beyond_1cm_mean_S": round(float(score[success & ~near].mean()), 3),
+        # y is what the SN is taught: the share of each band the pixel count calls "the same"
+        "within_1cm_y_same_by_angle": band_means(same, angle, near, "share_y_same"),
+        "1_to_2cm_share_y_same": round(float(same[one_to_two_cm].mean()), 3),
         "first_scenes": early,
     }
 
