@@ -4,8 +4,11 @@ For each run root: the last trials version's S (`grasp.score`, as the run last r
 the successes, by where the simulator says they were (within 1 cm by angle band, beyond 1 cm),
 the share of them the teaching signal's y (`grasp.label`) called "the same" as the optimum
 pre-samples, by the same bands, and the sum of S over the successes of the first scenes, the
-pull the proposed loss had while the detector was still far from the design. Reads parquet
-only: no world, no network.
+pull the proposed loss had while the detector was still far from the design. And what a
+stricter count threshold would make of y on the same successes (the run's own camera-2
+images against its optimum pre-samples, at the calibrated threshold, the largest and the 90th
+percentile optimum-pair count): whether any threshold parts the bands condition (1) cuts.
+Reads the run's datasets only: no world, no network.
 
     .venv/bin/python benchmarks/bench_run_scores.py --label NAME ROOT [ROOT ...]
 
@@ -13,6 +16,7 @@ Merges {label: {root: ...}} into benchmarks/results/bench_run_scores.json.
 """
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 
@@ -20,10 +24,12 @@ import numpy as np
 from bench_presample_skew import band_means
 from machine import machine_record
 
-from siamgrasp.datasets import RunStore, read_trial_table
+from siamgrasp.datasets import RunStore, read_side_images, read_trial_table
 from siamgrasp.datasets.features import ANGLE_ERROR, LABEL, POSITION_ERROR, SCORE, SUCCESS
 from siamgrasp.datasets.metrics import COLLECT_EVENT
 from siamgrasp.datasets.records import LABEL_SAME
+from siamgrasp.models.siamese import load_siamese
+from siamgrasp.pipeline.score import load_presample_set
 from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.viz.run_data import load_metrics
 
@@ -35,8 +41,50 @@ def trials_per_scene(root: Path) -> list[int]:
     return [e["trials"] for e in load_metrics(root) if e["event"] == COLLECT_EVENT]
 
 
+def optimum_pair_counts(teaching, optimum: np.ndarray) -> np.ndarray:
+    """The teaching signal's count for every pair of optimum pre-samples (its "same" pairs)."""
+    pairs = [(i, j) for i in range(len(optimum)) for j in range(i + 1, len(optimum))]
+    return np.array([teaching.count(optimum[i], optimum[j]) for i, j in pairs], np.float64)
+
+
+def y_same_by_threshold(store: RunStore, trials: Path, rows: np.ndarray) -> dict:
+    """Per count threshold, 1.0 where y would call trial `rows` the same as the optimum."""
+    _, _, teaching = load_siamese(store.latest("sn", kind="checkpoint").path)
+    pre = load_presample_set(store.latest("presamples"))
+    same_pairs = optimum_pair_counts(teaching, pre.optimum_images)
+    thresholds = {
+        "calibrated": teaching.count_threshold,
+        "largest optimum pair": float(same_pairs.max()),
+        "90th percentile optimum pair": float(np.percentile(same_pairs, 90)),
+    }
+    sides = read_side_images(trials, rows)
+    out = {}
+    for name, threshold in thresholds.items():
+        signal = dataclasses.replace(teaching, count_threshold=threshold, balanced_accuracy=None)
+        labels = [signal.label_against(i, pre.optimum_images, pre.optimum_groups) for i in sides]
+        out[name] = (round(threshold), np.asarray(labels) == LABEL_SAME)
+    return out
+
+
+def stricter_y(store: RunStore, trials: Path, angle, near, one_to_two_cm) -> dict:
+    """`y_same_by_threshold` on the successes within 2 cm, by band as `run_scores` reports y."""
+    rows = np.flatnonzero(near | one_to_two_cm)
+    out = {}
+    for name, (threshold, same_rows) in y_same_by_threshold(store, trials, rows).items():
+        same = np.zeros(len(angle))
+        same[rows] = same_rows
+        out[name] = {
+            "count_threshold": threshold,
+            "within_1cm_y_same_by_angle": band_means(same, angle, near, "share_y_same"),
+            "1_to_2cm_share_y_same": round(float(same[one_to_two_cm].mean()), 3),
+        }
+    return out
+
+
 def run_scores(root: Path) -> dict:
-    table = read_trial_table(RunStore(root).versions("trials")[-1].path)
+    store = RunStore(root)
+    trials = store.versions("trials")[-1].path
+    table = read_trial_table(trials)
     success = table[SUCCESS].astype(bool)
     score, angle, position = table[SCORE], table[ANGLE_ERROR], table[POSITION_ERROR]
     near = success & (position < STRICT_POSITION_CM)
@@ -61,6 +109,7 @@ def run_scores(root: Path) -> dict:
         # y is what the SN is taught: the share of each band the pixel count calls "the same"
         "within_1cm_y_same_by_angle": band_means(same, angle, near, "share_y_same"),
         "1_to_2cm_share_y_same": round(float(same[one_to_two_cm].mean()), 3),
+        "y_at_stricter_thresholds": stricter_y(store, trials, angle, near, one_to_two_cm),
         "first_scenes": early,
     }
 
