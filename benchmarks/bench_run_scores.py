@@ -29,6 +29,7 @@ from siamgrasp.datasets.features import ANGLE_ERROR, LABEL, POSITION_ERROR, SCOR
 from siamgrasp.datasets.metrics import COLLECT_EVENT
 from siamgrasp.datasets.records import LABEL_SAME
 from siamgrasp.models.siamese import load_siamese
+from siamgrasp.models.teaching import pair_counts_within
 from siamgrasp.pipeline.score import load_presample_set
 from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.viz.run_data import load_metrics
@@ -41,17 +42,11 @@ def trials_per_scene(root: Path) -> list[int]:
     return [e["trials"] for e in load_metrics(root) if e["event"] == COLLECT_EVENT]
 
 
-def optimum_pair_counts(teaching, optimum: np.ndarray) -> np.ndarray:
-    """The teaching signal's count for every pair of optimum pre-samples (its "same" pairs)."""
-    pairs = [(i, j) for i in range(len(optimum)) for j in range(i + 1, len(optimum))]
-    return np.array([teaching.count(optimum[i], optimum[j]) for i, j in pairs], np.float64)
-
-
 def y_same_by_threshold(store: RunStore, trials: Path, rows: np.ndarray) -> dict:
     """Per count threshold, 1.0 where y would call trial `rows` the same as the optimum."""
     _, _, teaching = load_siamese(store.latest("sn", kind="checkpoint").path)
     pre = load_presample_set(store.latest("presamples"))
-    same_pairs = optimum_pair_counts(teaching, pre.optimum_images)
+    same_pairs = pair_counts_within(pre.optimum_images, teaching.pixel_threshold)
     thresholds = {
         "calibrated": teaching.count_threshold,
         "largest optimum pair": float(same_pairs.max()),

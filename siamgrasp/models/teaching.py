@@ -162,7 +162,7 @@ def _pair_counts_by_group(
                 f"calibration needs at least 2 optimum and 1 sub-optimum pre-sample in each "
                 f"design group, got {len(opt)} and {len(sub)} in group {g}"
             )
-        same.append(_pair_counts_within(opt, pixel_threshold))
+        same.append(pair_counts_within(opt, pixel_threshold))
         different.append(_pair_counts_between(opt, sub, pixel_threshold))
     return np.concatenate(same), np.concatenate(different)
 
@@ -182,7 +182,8 @@ def best_count_threshold(same: np.ndarray, different: np.ndarray) -> tuple[float
     return threshold, float(accuracy[chosen])
 
 
-def _pair_counts_within(images: Sequence[np.ndarray], pixel_threshold: int) -> np.ndarray:
+def pair_counts_within(images: Sequence[np.ndarray], pixel_threshold: int) -> np.ndarray:
+    """The difference count of every pair (i < j) of `images`: calibration's "same" pairs."""
     n = len(images)
     counts = [
         pixel_difference_count(images[i], images[j], pixel_threshold)
