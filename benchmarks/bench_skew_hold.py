@@ -39,9 +39,13 @@ Checks beside it:
   point) and in-hand yaw once the jaws have closed on the table, and after the lift and hold,
   with the held axis's tilt from level; and `camera2` with soft-finger pads at every design,
   in each view.
+- `sight_soft_finger` (`--views`, written into the existing record): `camera2` at every
+  design and `end_design` at END_DESIGN in the end designs' runs' world (converged noslip,
+  soft-finger pads), for the views named, measured side by side.
 
     .venv/bin/python benchmarks/bench_skew_hold.py [--scenes 6] [--sight-scenes 3] [--out ...json]
     .venv/bin/python benchmarks/bench_skew_hold.py --phases [--scenes 4]
+    .venv/bin/python benchmarks/bench_skew_hold.py --views VIEW... [--sight-scenes 3]
 """
 
 import argparse
@@ -285,6 +289,42 @@ def write_phases(world: WorldConfig, scenes: int, seed: int, out: Path) -> None:
     print(json.dumps(phases, indent=2))
 
 
+def write_sight(world: WorldConfig, views: list[str], scenes: int, seed: int, out: Path) -> None:
+    """`sight` (`--views`): `camera2` at every cylinder design and `end_design` at
+    END_DESIGN, in the converged world with soft-finger pads (the end designs' runs' world),
+    for `views` only, side by side in one record, into the record at `out`."""
+    soft = noslip_world(world, CONVERGED_NOSLIP[0])
+    soft = dataclasses.replace(
+        soft, gripper=dataclasses.replace(soft.gripper, pad_contact="soft_finger")
+    )
+    sight = {
+        "machine": machine_record(),
+        "settings": {"scenes": scenes, "seed": seed, "views": views, "pad_contact": "soft_finger"},
+        "camera2": {
+            f"{design}/{view}": camera2_sight(
+                PickingWorld(with_view(dataclasses.replace(soft, optimum=design), view)),
+                scenes,
+                seed,
+            )
+            for design in KINDS[world.object].designs
+            for view in views
+        },
+        "end_design": {
+            view: end_design_sight(
+                PickingWorld(with_view(dataclasses.replace(soft, optimum=END_DESIGN), view)),
+                scenes,
+                seed,
+            )
+            for view in views
+        },
+    }
+    sight["machine"]["load_average_at_end"] = os.getloadavg()
+    record = json.loads(out.read_text())
+    record["sight_soft_finger"] = sight
+    out.write_text(json.dumps(record, indent=2) + "\n")
+    print(json.dumps(sight, indent=2))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--scenes", type=int, default=6)
@@ -292,10 +332,16 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=100)
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_skew_hold.json"))
     parser.add_argument("--phases", action="store_true", help="only `phases`, into --out")
+    parser.add_argument(
+        "--views", nargs="+", choices=get_args(SideView), help="only `sight`, into --out"
+    )
     args = parser.parse_args()
     world = WorldConfig()  # the cylinder, centre design
     if args.phases:
         write_phases(world, args.scenes, args.seed, args.out)
+        return
+    if args.views:
+        write_sight(world, args.views, args.sight_scenes, args.seed, args.out)
         return
     record = {"benchmark": "bench_skew_hold", "machine": machine_record()}
     record["settings"] = {

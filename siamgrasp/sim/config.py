@@ -28,7 +28,9 @@ OBJECT_KINDS = get_args(ObjectKind)
 # Every design name of any kind (objects.py says which kind has which); "center" is also
 # accepted for every kind: it names that kind's default design.
 Design = Literal["center", "left", "right", "default"]
-SideView = Literal["closing_axis", "oblique", "above", "closing_axis_and_above"]
+SideView = Literal[
+    "closing_axis", "oblique", "above", "closing_axis_and_above", "oblique_and_above"
+]
 # The contact model of the pads (GripperConfig.pad_contact): MuJoCo's condim for them.
 PadContact = Literal["point", "soft_finger"]
 PAD_CONTACT_CONDIM = {"point": 3, "soft_finger": 4}
@@ -40,6 +42,7 @@ SIDE_VIEW_ELEVATIONS_DEG = {
     "oblique": (45,),
     "above": (90,),
     "closing_axis_and_above": (0, 90),
+    "oblique_and_above": (45, 90),
 }
 DEFAULT_DESIGN = "center"
 KIND_SEPARATOR = ","  # between the kinds of a mixed scene in `WorldConfig.object`
@@ -123,8 +126,9 @@ class SceneConfig:
     # the image plane (the palm hides its middle); "oblique": halfway between, looking down
     # the closing axis by 45 deg, so both turn it; "closing_axis_and_above": the first two
     # pictures stacked, each squeezed to half the rows (a second camera, or a mirror, beside
-    # the first), so the droop and the yaw show apart. Looking down, the table is left out
-    # of the picture.
+    # the first), so the droop and the yaw show apart; "oblique_and_above": the oblique
+    # picture over the one from above, so the yaw shows in both halves. Looking down, the
+    # table is left out of the picture.
     # benchmarks/bench_skew_hold.py measures what each shows of a skewed grasp.
     side_view: SideView = field(default="closing_axis", metadata=OMIT_IF_DEFAULT)
 

@@ -156,3 +156,21 @@ def test_an_end_grasp_hangs_turned_into_line_unless_the_pads_resist_spin() -> No
         assert skewed.success and skewed.angle_error_deg == pytest.approx(20.0, abs=1e-6)
         assert skewed.held_position_error_cm < 1.0
     assert held["point"].held_angle_error_deg < 8.0 < held["soft_finger"].held_angle_error_deg
+
+
+def test_the_oblique_picture_over_above_weighs_a_skew_above_an_offset_at_an_end() -> None:
+    """At the left design with soft-finger pads (the end designs' world), the closing axis over
+    the view from above shows a 5 deg skew about as a 0.5 cm offset inward; the oblique
+    picture over the one from above shows the skew in both halves, clearly the larger
+    (bench_skew_hold.py's `sight_soft_finger`, on one scene)."""
+    ratio = {}
+    gripper = GripperConfig(pad_contact="soft_finger")
+    for view in ("closing_axis_and_above", "oblique_and_above"):
+        scene = SceneConfig(side_view=view)
+        config = WorldConfig(physics=CONVERGED, optimum="left", scene=scene, gripper=gripper)
+        world = PickingWorld(config)
+        design = _inward_image(world, 0.0, 0.0)
+        skewed = min(_pixels(design, _inward_image(world, k, 0.0)) for k in (-5, 5))
+        moved = _pixels(design, _inward_image(world, 0.0, 0.5))
+        ratio[view] = skewed / moved
+    assert ratio["closing_axis_and_above"] < 1.5 < 1.8 < ratio["oblique_and_above"], ratio
