@@ -254,12 +254,24 @@ def end_design_sight(world: PickingWorld, scenes: int, seed: int) -> dict:
     return out
 
 
+def soft_finger_world(converged: WorldConfig) -> WorldConfig:
+    """`converged` with soft-finger pads: the end designs' runs' world."""
+    gripper = dataclasses.replace(converged.gripper, pad_contact="soft_finger")
+    return dataclasses.replace(converged, gripper=gripper)
+
+
+def merge_into_record(out: Path, key: str, part: dict) -> None:
+    """Write `part` as `key` of the existing record at `out`, and print it."""
+    record = json.loads(out.read_text())
+    record[key] = part
+    out.write_text(json.dumps(record, indent=2) + "\n")
+    print(json.dumps(part, indent=2))
+
+
 def write_phases(world: WorldConfig, scenes: int, seed: int, out: Path) -> None:
     """`phases` for each cylinder design in the converged world, into the record at `out`."""
     converged = noslip_world(world, CONVERGED_NOSLIP[0])
-    soft = dataclasses.replace(
-        converged, gripper=dataclasses.replace(converged.gripper, pad_contact="soft_finger")
-    )
+    soft = soft_finger_world(converged)
     name = f"noslip_{CONVERGED_NOSLIP[0]}_closing"
     variants = {name: converged, f"{name}_soft_finger": soft}
     phases = {
@@ -283,20 +295,14 @@ def write_phases(world: WorldConfig, scenes: int, seed: int, out: Path) -> None:
         for view in get_args(SideView)
     }
     phases["machine"]["load_average_at_end"] = os.getloadavg()
-    record = json.loads(out.read_text())
-    record["phases"] = phases
-    out.write_text(json.dumps(record, indent=2) + "\n")
-    print(json.dumps(phases, indent=2))
+    merge_into_record(out, "phases", phases)
 
 
 def write_sight(world: WorldConfig, views: list[str], scenes: int, seed: int, out: Path) -> None:
-    """`sight` (`--views`): `camera2` at every cylinder design and `end_design` at
-    END_DESIGN, in the converged world with soft-finger pads (the end designs' runs' world),
-    for `views` only, side by side in one record, into the record at `out`."""
-    soft = noslip_world(world, CONVERGED_NOSLIP[0])
-    soft = dataclasses.replace(
-        soft, gripper=dataclasses.replace(soft.gripper, pad_contact="soft_finger")
-    )
+    """`sight_soft_finger` (`--views`): `camera2` at every cylinder design and `end_design` at
+    END_DESIGN, in the converged world with soft-finger pads, for `views` only, side by side
+    in one record, into the record at `out`."""
+    soft = soft_finger_world(noslip_world(world, CONVERGED_NOSLIP[0]))
     sight = {
         "machine": machine_record(),
         "settings": {"scenes": scenes, "seed": seed, "views": views, "pad_contact": "soft_finger"},
@@ -319,10 +325,7 @@ def write_sight(world: WorldConfig, views: list[str], scenes: int, seed: int, ou
         },
     }
     sight["machine"]["load_average_at_end"] = os.getloadavg()
-    record = json.loads(out.read_text())
-    record["sight_soft_finger"] = sight
-    out.write_text(json.dumps(record, indent=2) + "\n")
-    print(json.dumps(sight, indent=2))
+    merge_into_record(out, "sight_soft_finger", sight)
 
 
 def main() -> None:
