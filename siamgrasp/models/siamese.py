@@ -32,7 +32,13 @@ from siamgrasp.config_checks import (
 from siamgrasp.errors import ConfigError, DatasetError
 from siamgrasp.models.checkpoint import check_state_dict_shapes, load_checkpoint, save_checkpoint
 from siamgrasp.models.device import PRECISIONS, REFERENCE_PRECISION, Precision, resolve_precision
-from siamgrasp.models.teaching import DEFAULT_PIXEL_THRESHOLD, TeachingSignal
+from siamgrasp.models.teaching import (
+    DEFAULT_PIXEL_THRESHOLD,
+    DEFAULT_TEACHING_RULE,
+    TEACHING_RULES,
+    TeachingRule,
+    TeachingSignal,
+)
 
 # The smallest input whose feature map survives conv-pool-conv-pool with k5, p1.
 MIN_INPUT_SIZE = 16
@@ -69,6 +75,11 @@ class SiameseConfig:
     # the ordering and the separation of condition (1) (bench_siamese.py).
     optimum_anchor_fraction: float = 0.25
     pixel_threshold: int = DEFAULT_PIXEL_THRESHOLD  # Section III-D per-pixel threshold (0-255)
+    # y's test where camera 2 stacks several pictures (models/teaching.py): one count over the
+    # image, as for the paper's one camera, or one per picture. Records before it lack it.
+    teaching_rule: TeachingRule = field(
+        default=DEFAULT_TEACHING_RULE, metadata=omit_if(DEFAULT_TEACHING_RULE)
+    )
     # Augmentation (Section IV-C augments; kept mild, seeded, training only).
     augment: bool = True  # apply the three below to training inputs
     aug_shift_px: int = 2  # random translation, up to this many input pixels each way
@@ -121,6 +132,7 @@ class SiameseConfig:
         in_range(owner, "optimum_anchor_fraction", self.optimum_anchor_fraction, 0.0, 1.0)
         _non_negative_int(owner, "pixel_threshold", self.pixel_threshold)
         in_range(owner, "pixel_threshold", self.pixel_threshold, 0, 254)
+        one_of(owner, "teaching_rule", self.teaching_rule, TEACHING_RULES)
         require(isinstance(self.augment, bool), f"{owner}.augment must be a bool")
         require(isinstance(self.centre_inputs, bool), f"{owner}.centre_inputs must be a bool")
         in_range(owner, "aug_brightness", self.aug_brightness, 0.0, 0.5)

@@ -42,6 +42,7 @@ from siamgrasp.pipeline.presample import PRESAMPLES
 from siamgrasp.pipeline.seeding import derive_seed
 from siamgrasp.pipeline.stage import StageResult, run_stage
 from siamgrasp.pipeline.threads import torch_threads
+from siamgrasp.sim.config import recorded_pictures
 
 # Initialisations pre-training may try before it gives up on keeping the pre-samples apart:
 # the paper trained "on random seeds with five values of initial weighting schemes" (IV-A).
@@ -62,6 +63,7 @@ class PresampleSet:
     images: np.ndarray  # (P, H, W, 3) uint8 camera-2 images
     optimal: np.ndarray  # (P,) bool
     groups: np.ndarray  # (P,) int: the designed optimum each shows (one per kind and size)
+    pictures: int = 1  # camera 2's pictures stacked in each image (the world they were made in)
 
     @property
     def optimum_images(self) -> np.ndarray:
@@ -78,6 +80,7 @@ def load_presample_set(version: VersionInfo) -> PresampleSet:
         images=np.stack([r.image_side for r in records]),
         optimal=np.array([r.optimal for r in records], dtype=bool),
         groups=np.array([r.group for r in records], dtype=np.int64),
+        pictures=recorded_pictures(version.config.get("world", {})),
     )
 
 
@@ -252,11 +255,18 @@ def pretrained_sn(
     (from up to `N_INITS` initialisations); also returns how many it tried."""
     opt, sub = pre.optimal, ~pre.optimal
     teaching = calibrate(
-        pre.images[opt], pre.images[sub], config.pixel_threshold, pre.groups[opt], pre.groups[sub]
+        pre.images[opt],
+        pre.images[sub],
+        config.pixel_threshold,
+        pre.groups[opt],
+        pre.groups[sub],
+        config.teaching_rule,
+        pre.pictures,
     )
+    thresholds = " / ".join(f"{t:.0f}" for t in teaching.thresholds)
     log(
-        f"score: teaching signal count threshold {teaching.count_threshold:.0f} px "
-        f"(balanced accuracy {teaching.balanced_accuracy:.2f} on the pre-samples)"
+        f"score: teaching signal count threshold {thresholds} px ({teaching.rule}; "
+        f"balanced accuracy {teaching.balanced_accuracy:.2f} on the pre-samples)"
     )
     # The first initialisation's seed is the one before the guard: the same SN where it holds.
     inits = [derive_seed(seed, "sn-init", *([k] if k else [])) for k in range(N_INITS)]

@@ -4,7 +4,7 @@ the shared grasp geometry and condition (1)'s tolerances. Importing it loads nei
 nor torch; `siamgrasp.sim` implements it, and a real arm implements the same protocol.
 """
 
-from siamgrasp.robot.camera import TopCamera
+from siamgrasp.robot.camera import TopCamera, picture_rows
 from siamgrasp.robot.conditions import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.robot.geometry import along_object, box_corners, wrap_angle, wrap_half_turn
 from siamgrasp.robot.interface import (
@@ -28,6 +28,7 @@ __all__ = [
     "TopCamera",
     "along_object",
     "box_corners",
+    "picture_rows",
     "wrap_angle",
     "wrap_half_turn",
 ]

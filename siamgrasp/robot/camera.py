@@ -7,6 +7,9 @@ Pixel convention (OpenCV's): integer (u, v) is the centre of column u, row v; th
 spans [-0.5, W - 0.5] x [-0.5, H - 0.5]. Angles: table theta is counter-clockwise from +x
 (seen from above); image theta is measured from +u toward +v (OpenCV's rotated-rectangle
 sense), so theta_img = -theta. Grasps are symmetric modulo pi, so both wrap to [-pi/2, pi/2).
+
+Camera 2 may be several cameras: their pictures are stacked top to bottom in one square image,
+`picture_rows` rows each, which is how the teaching signal finds each picture again.
 """
 
 from dataclasses import dataclass
@@ -14,6 +17,12 @@ from dataclasses import dataclass
 from siamgrasp.config_checks import positive, require
 from siamgrasp.robot.geometry import wrap_half_turn
 from siamgrasp.robot.interface import GraspPose
+
+
+def picture_rows(size: int, pictures: int) -> list[int]:
+    """Rows of each of `pictures` pictures stacked top to bottom in a `size`-row image: equal
+    shares, the first ones a row taller where `size` does not divide."""
+    return [size // pictures + (k < size % pictures) for k in range(pictures)]
 
 
 @dataclass(frozen=True)

@@ -44,9 +44,16 @@ SIDE_VIEW_ELEVATIONS_DEG = {
     "closing_axis_and_above": (0, 90),
     "oblique_and_above": (45, 90),
 }
+DEFAULT_SIDE_VIEW: SideView = "closing_axis"
 DEFAULT_DESIGN = "center"
 KIND_SEPARATOR = ","  # between the kinds of a mixed scene in `WorldConfig.object`
 SIZE_SEPARATOR = ","  # between the scale factors of `WorldConfig.sizes`
+
+
+def recorded_pictures(world: dict) -> int:
+    """How many pictures camera 2's image stacks, in a world as a stage's record holds it
+    (`config_dict`, which leaves a default side view out)."""
+    return len(SIDE_VIEW_ELEVATIONS_DEG[world.get("scene", {}).get("side_view", DEFAULT_SIDE_VIEW)])
 
 
 @dataclass(frozen=True)
@@ -130,7 +137,7 @@ class SceneConfig:
     # picture over the one from above, so the yaw shows in both halves. Looking down, the
     # table is left out of the picture.
     # benchmarks/bench_skew_hold.py measures what each shows of a skewed grasp.
-    side_view: SideView = field(default="closing_axis", metadata=OMIT_IF_DEFAULT)
+    side_view: SideView = field(default=DEFAULT_SIDE_VIEW, metadata=OMIT_IF_DEFAULT)
 
     def __post_init__(self) -> None:
         owner = "SceneConfig"

@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 
 from siamgrasp.errors import ConfigError, PhysicsFault
-from siamgrasp.robot.camera import TopCamera, wrap_half_turn
+from siamgrasp.robot.camera import TopCamera, picture_rows, wrap_half_turn
 from siamgrasp.robot.conditions import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.robot.interface import GraspOutcome, GraspPose, Observation
 from siamgrasp.sim.config import (
@@ -506,11 +506,10 @@ class PickingWorld:
         images = [self._presented(self._render(name), name, held) for name in self._side_cameras]
         if len(images) == 1:
             return images[0]
-        size, n_cameras = self.config.image_size, len(images)
-        rows = [size // n_cameras + (k < size % n_cameras) for k in range(n_cameras)]
+        rows = picture_rows(self.config.image_size, len(images))
         return np.concatenate(
             [
-                cv2.resize(image, (size, n), interpolation=cv2.INTER_AREA)
+                cv2.resize(image, (self.config.image_size, n), interpolation=cv2.INTER_AREA)
                 for image, n in zip(images, rows, strict=True)
             ]
         )

@@ -9,8 +9,10 @@ from siamgrasp.models.teaching import (
     TeachingSignal,
     best_count_threshold,
     calibrate,
+    picture_difference_counts,
     pixel_difference_count,
 )
+from siamgrasp.robot import picture_rows
 
 
 def test_count_uses_max_over_channels_and_a_strict_threshold() -> None:
@@ -118,3 +120,45 @@ def test_design_groups_calibrate_and_label_within_their_own_group() -> None:
         calibrate(opt, sub, 30, opt_g, np.array([0, 0, 0, 0]))
     with pytest.raises(DatasetError, match="or neither"):
         calibrate(opt, sub, 30, opt_g, None)
+
+
+def _two_pictures(top_lit: int, bottom_lit: int) -> np.ndarray:
+    """A 10 x 10 image of two stacked 5-row pictures, `top_lit` pixels lit in the top one's
+    first row(s) and `bottom_lit` in the bottom one's (row-major from its first row)."""
+    image = np.zeros((10, 10, 3), dtype=np.uint8)
+    image[:5].reshape(50, 3)[:top_lit] = 200
+    image[5:].reshape(50, 3)[:bottom_lit] = 200
+    return image
+
+
+def test_picture_counts_split_the_stacked_rows_and_sum_to_the_one_count() -> None:
+    a, b = _two_pictures(0, 0), _two_pictures(7, 3)
+    assert picture_difference_counts(a, b, 30, 2).tolist() == [7, 3]
+    assert picture_difference_counts(a, b, 30, 1).tolist() == [10]
+    assert pixel_difference_count(a, b, 30) == 10
+    assert picture_rows(10, 3) == [4, 3, 3]  # the first pictures a row taller
+
+
+def test_per_picture_calls_a_change_different_that_one_count_calls_the_same() -> None:
+    """Optimum images differ a little in both pictures; sub-optimum ones a lot in the top
+    picture only (like the place in the closing-axis picture). A trial changed only in the
+    bottom picture (like a skew seen from above), by more than any optimum pair there but by
+    fewer pixels than the one count's threshold, is "the same" to one count and "different"
+    per picture."""
+    optimal = [_two_pictures(k, k % 2) for k in range(4)]  # pair counts <= 3 top, <= 1 bottom
+    suboptimal = [_two_pictures(40, 1), _two_pictures(45, 0)]
+    one = calibrate(optimal, suboptimal, 30)
+    per = calibrate(optimal, suboptimal, 30, rule="per_picture", pictures=2)
+    assert one.rule == "one_count" and per.rule == "per_picture"
+    assert len(per.thresholds) == 2 and per.thresholds[1] < one.count_threshold
+    skewed = _two_pictures(1, 12)  # 12 changed pixels below: far beyond an optimum pair's 1
+    assert one.label_against(skewed, optimal) == LABEL_SAME
+    assert per.label_against(skewed, optimal) == LABEL_DIFFERENT
+    assert per.label_against(optimal[1], optimal) == LABEL_SAME
+    assert per.label_against(suboptimal[0], optimal) == LABEL_DIFFERENT
+    assert per.is_different(optimal[0], skewed) and not one.is_different(optimal[0], skewed)
+    assert TeachingSignal.from_dict(per.to_dict()) == per  # the tuple survives JSON's list
+    with pytest.raises(ConfigError, match="teaching rule"):
+        calibrate(optimal, suboptimal, 30, rule="bogus")
+    with pytest.raises(ConfigError, match="count_threshold"):
+        TeachingSignal(30, (10.0, -1.0))

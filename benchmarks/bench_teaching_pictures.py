@@ -1,0 +1,154 @@
+"""Where the teaching signal y calls a grasp "the same" as the optimum, by place and angle:
+one count over camera 2's whole image (Section III-D as written) against one count per
+camera picture, each with its own calibrated threshold ("different" when any picture is).
+
+y is one count of changed pixels, so with two pictures stacked in camera 2's image the
+picture that changes most for a cue sets y: at an end design the closing-axis picture's
+place cue outweighs the above picture's angle cue. Each camera's pair compared on its own
+(the paper's test applied per camera) keeps each cue at its own scale. This measures both
+rules on the same images, in the end designs' runs' world (converged noslip, soft-finger
+pads) unless told otherwise: the pre-samples of the presample stage (made in memory, its
+default config), each rule calibrated on them as the score stage calibrates, then fresh
+grasps at the design, moved along the cylinder and turned, each labelled against the
+optimum pre-samples as `TeachingSignal.label_against` labels a trial. Reported per
+(|offset| band, |skew| band): the share called "the same", and the balanced accuracy of
+"the same" against condition (1) (within 1 cm and 5 deg).
+
+    .venv/bin/python benchmarks/bench_teaching_pictures.py [--designs left,right,center]
+        [--side-view closing_axis_and_above] [--scenes 3] [--out ...json]
+"""
+
+import argparse
+import dataclasses
+import itertools
+import json
+import os
+from pathlib import Path
+from typing import get_args
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np
+from bench_skew_hold import grasp_at_design, noslip_world, soft_finger_world, with_view
+from machine import machine_record
+
+from siamgrasp.models.teaching import TEACHING_RULES, calibrate
+from siamgrasp.pipeline.presample import PresampleConfig, make_presamples
+from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
+from siamgrasp.sim import PickingWorld, WorldConfig
+from siamgrasp.sim.config import CONVERGED_NOSLIP_ITERATIONS, SIDE_VIEW_ELEVATIONS_DEG, SideView
+
+OFFSETS_CM = (0.0, 0.5, -0.5, 1.0, -1.0, 1.5, -1.5, 2.0, -2.0)  # along the cylinder
+SKEWS_DEG = (0, 3, -3, 5, -5, 8, -8, 10, -10, 15, -15, 20, -20)
+OFFSET_BANDS_CM = (0.0, 0.75, 1.25, 2.5)  # |offset| bands: 0-0.5, 1, 1.5-2 cm
+SKEW_BANDS_DEG = (0.0, 4.0, 9.0, 12.0, 25.0)  # |skew| bands: 0-3, 5-8, 10, 15-20 deg
+
+
+def probe(world: PickingWorld, scenes: int, seed: int) -> list[dict]:
+    """Every (offset, skew) grasp at the design of `scenes` fresh scenes that held."""
+    rows = []
+    for scene, offset, skew in itertools.product(range(scenes), OFFSETS_CM, SKEWS_DEG):
+        outcome = grasp_at_design(world, seed + scene, skew, offset)
+        if outcome.success and outcome.side is not None:
+            rows.append({"offset_cm": offset, "skew_deg": skew, "image": outcome.side})
+    return rows
+
+
+def band(value: float, edges: tuple[float, ...]) -> int:
+    return int(np.searchsorted(edges, abs(value), side="right")) - 1
+
+
+def shares(rows: list[dict], same: np.ndarray) -> dict:
+    """Share called "the same" per (|offset| band, |skew| band), with n."""
+    out = {}
+    for i, j in itertools.product(range(len(OFFSET_BANDS_CM) - 1), range(len(SKEW_BANDS_DEG) - 1)):
+        picked = [
+            k
+            for k, r in enumerate(rows)
+            if band(r["offset_cm"], OFFSET_BANDS_CM) == i
+            and band(r["skew_deg"], SKEW_BANDS_DEG) == j
+        ]
+        key = (
+            f"{OFFSET_BANDS_CM[i]}-{OFFSET_BANDS_CM[i + 1]}cm/"
+            f"{SKEW_BANDS_DEG[j]}-{SKEW_BANDS_DEG[j + 1]}deg"
+        )
+        out[key] = {"same": round(float(same[picked].mean()), 3), "n": len(picked)}
+    return out
+
+
+def against_condition1(rows: list[dict], same: np.ndarray) -> dict:
+    """How well "the same" agrees with condition (1): each side's hit rate, and their mean."""
+    ok = np.array(
+        [
+            abs(r["offset_cm"]) <= STRICT_POSITION_CM and abs(r["skew_deg"]) <= STRICT_ANGLE_DEG
+            for r in rows
+        ]
+    )
+    inside, outside = float(same[ok].mean()), float(1.0 - same[~ok].mean())
+    return {
+        "same_within": round(inside, 3),
+        "different_beyond": round(outside, 3),
+        "balanced_accuracy": round(0.5 * (inside + outside), 3),
+        "n_within": int(ok.sum()),
+        "n_beyond": int((~ok).sum()),
+    }
+
+
+def measure(world_config: WorldConfig, scenes: int, seed: int) -> dict:
+    world = PickingWorld(world_config)
+    pre = make_presamples(world, PresampleConfig(), seed)
+    optimal = [p.image_side for p in pre if p.optimal]
+    suboptimal = [p.image_side for p in pre if not p.optimal]
+    rows = probe(world, scenes, seed + 1000)
+    pictures = len(SIDE_VIEW_ELEVATIONS_DEG[world_config.scene.side_view])
+    out = {}
+    for rule in TEACHING_RULES:
+        teaching = calibrate(optimal, suboptimal, rule=rule, pictures=pictures)
+        same = np.array([teaching.label_against(r["image"], optimal) == 0 for r in rows])
+        out[rule] = {
+            "teaching": teaching.to_dict(),
+            "against_condition1": against_condition1(rows, same),
+            "same_by_band": shares(rows, same),
+        }
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--designs", default="left,right,center")
+    parser.add_argument("--side-view", default="closing_axis_and_above", choices=get_args(SideView))
+    parser.add_argument("--pad-contact", default="soft_finger", choices=("point", "soft_finger"))
+    parser.add_argument("--scenes", type=int, default=3)
+    parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument(
+        "--out", type=Path, default=Path("benchmarks/results/bench_teaching_pictures.json")
+    )
+    args = parser.parse_args()
+    world = with_view(noslip_world(WorldConfig(), CONVERGED_NOSLIP_ITERATIONS), args.side_view)
+    if args.pad_contact == "soft_finger":
+        world = soft_finger_world(world)
+    record = {
+        "machine": machine_record(),
+        "settings": {
+            "side_view": args.side_view,
+            "pad_contact": args.pad_contact,
+            "noslip": f"{CONVERGED_NOSLIP_ITERATIONS} iterations, also while closing",
+            "scenes": args.scenes,
+            "seed": args.seed,
+            "offsets_cm": OFFSETS_CM,
+            "skews_deg": SKEWS_DEG,
+            "presamples": dataclasses.asdict(PresampleConfig()),
+        },
+        "designs": {
+            design: measure(dataclasses.replace(world, optimum=design), args.scenes, args.seed)
+            for design in args.designs.split(",")
+        },
+    }
+    record["machine"]["load_average_at_end"] = os.getloadavg()
+    args.out.write_text(json.dumps(record, indent=2) + "\n")
+    print(json.dumps(record["designs"], indent=2))
+
+
+if __name__ == "__main__":
+    main()
