@@ -28,6 +28,10 @@ _SCENE_BITS = 'contype="1" conaffinity="1"'
 # from above (world.py), where its edge would move behind the held object with every grasp's
 # place and yaw on the table, as a plain backdrop under a real presentation pose does not.
 TABLE_GROUP = 2
+# A visual group MuJoCo leaves undrawn by default (groups 3-5): invisible parts, and in camera
+# 2's picture from above every object but the held one (world.py), for the same reason as the
+# table: the objects lying on it would move behind the held object with every scene.
+HIDDEN_GROUP = 3
 # Damping on each object's free joint (N s/m and N m s/rad alike): negligible for linear
 # motion (a 72 g object's time constant is 36 s) but it stops a pushed cylinder rolling in a
 # few centimetres, as a real table's rolling resistance does.
@@ -68,7 +72,7 @@ def _meshes_xml(kind: ObjectKind, prefix: str) -> str:
 
 
 def _part_xml(part: Part, index: int, prefix: str) -> str:
-    rgba = f'rgba="{_fmt(part.rgba)}"' if part.visible else 'rgba="0 0 0 0" group="3"'
+    rgba = f'rgba="{_fmt(part.rgba)}"' if part.visible else f'rgba="0 0 0 0" group="{HIDDEN_GROUP}"'
     if part.collides:
         physics = f'density="{part.density:.6g}" friction="{_OBJECT_FRICTION}" {_SCENE_BITS}'
     else:

@@ -15,8 +15,10 @@ further blocks of slots, one per kind and size: each object draws its size too, 
 measured against its kind's design at that size.
 """
 
+import contextlib
 import dataclasses
 import math
+from collections.abc import Iterator
 
 import cv2
 import mujoco
@@ -35,7 +37,12 @@ from siamgrasp.sim.config import (
 )
 from siamgrasp.sim.objects import GraspDesign, slot_objects
 from siamgrasp.sim.sampling import Placement, sample_placements
-from siamgrasp.sim.scene_xml import TABLE_GROUP, build_scene_xml, side_camera_names
+from siamgrasp.sim.scene_xml import (
+    HIDDEN_GROUP,
+    TABLE_GROUP,
+    build_scene_xml,
+    side_camera_names,
+)
 
 _HAND_PARK = (0.6, 0.0, 0.3)  # hand position out of camera 1's view between trials (m)
 _REST_DROP = 0.0005  # objects start this far above the table (m)
@@ -503,7 +510,10 @@ class PickingWorld:
         share of the rows (pixel averaging), in one picture of the same size: a hanging end
         reaches the edge of a frame, so none is cropped.
         """
-        images = [self._presented(self._render(name), name, held) for name in self._side_cameras]
+        with self._only_held_object_drawn(held):
+            images = [
+                self._presented(self._render(name), name, held) for name in self._side_cameras
+            ]
         if len(images) == 1:
             return images[0]
         rows = picture_rows(self.config.image_size, len(images))
@@ -513,6 +523,25 @@ class PickingWorld:
                 for image, n in zip(images, rows, strict=True)
             ]
         )
+
+    @contextlib.contextmanager
+    def _only_held_object_drawn(self, held: int) -> Iterator[None]:
+        """Looking down (no table in camera 2's picture, TABLE_GROUP), every other object slot
+        is left undrawn as well while the block runs: the objects lying on the table would be
+        behind the held one, in another place in every scene, where a plain backdrop under a
+        real presentation pose shows nothing. Before, the same grasp in a 5-object scene
+        changed thousands of the picture's pixels against the same grasp alone
+        (bench_teaching_pictures.py `clutter`). The groups are visual only: no physics."""
+        if self._side_option is None:
+            yield
+            return
+        others = [g for k, geoms in enumerate(self._obj_geoms) if k != held for g in geoms]
+        groups = self.model.geom_group[others].copy()
+        self.model.geom_group[others] = HIDDEN_GROUP
+        try:
+            yield
+        finally:
+            self.model.geom_group[others] = groups
 
     def _presented(self, image: np.ndarray, camera: str, held: int) -> np.ndarray:
         """`image` of `camera` half-turned (flipped) so that the held object's +x is right."""
