@@ -14,11 +14,19 @@ optimum pre-samples as `TeachingSignal.label_against` labels a trial. Reported p
 (|offset| band, |skew| band): the share called "the same", and the balanced accuracy of
 "the same" against condition (1) (within 1 cm and 5 deg).
 
+`clutter` (`--clutter`, merged into the record): the loop's trials are in scenes of 5
+objects, the pre-samples of one. Camera 2 looking down used to draw the objects lying on the
+table below the held one; this grasps each design straight and turned in 5-object scenes and
+labels them by both rules, with the other objects drawn (the world before; the same world
+with `PickingWorld._only_held_object_drawn` turned off here) and left out (the world now), and
+records the per-picture counts of the same grasp alone against among 4 more objects.
+
     .venv/bin/python benchmarks/bench_teaching_pictures.py [--designs left,right,center]
-        [--side-view closing_axis_and_above] [--scenes 3] [--out ...json]
+        [--side-view closing_axis_and_above] [--scenes 3] [--out ...json] [--clutter]
 """
 
 import argparse
+import contextlib
 import dataclasses
 import itertools
 import json
@@ -33,7 +41,12 @@ import numpy as np
 from bench_skew_hold import grasp_at_design, noslip_world, soft_finger_world, with_view
 from machine import machine_record
 
-from siamgrasp.models.teaching import TEACHING_RULES, calibrate
+from siamgrasp.models.teaching import (
+    DEFAULT_PIXEL_THRESHOLD,
+    TEACHING_RULES,
+    calibrate,
+    picture_difference_counts,
+)
 from siamgrasp.pipeline.presample import PresampleConfig, make_presamples
 from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.sim import PickingWorld, WorldConfig
@@ -43,6 +56,8 @@ OFFSETS_CM = (0.0, 0.5, -0.5, 1.0, -1.0, 1.5, -1.5, 2.0, -2.0)  # along the cyli
 SKEWS_DEG = (0, 3, -3, 5, -5, 8, -8, 10, -10, 15, -15, 20, -20)
 OFFSET_BANDS_CM = (0.0, 0.75, 1.25, 2.5)  # |offset| bands: 0-0.5, 1, 1.5-2 cm
 SKEW_BANDS_DEG = (0.0, 4.0, 9.0, 12.0, 25.0)  # |skew| bands: 0-3, 5-8, 10, 15-20 deg
+CLUTTER_OBJECTS = 5  # the loop's scenes (CollectConfig's n_obj)
+CLUTTER_SKEWS_DEG = (0, 5, -5, 10, -10)
 
 
 def probe(world: PickingWorld, scenes: int, seed: int) -> list[dict]:
@@ -114,6 +129,55 @@ def measure(world_config: WorldConfig, scenes: int, seed: int) -> dict:
     return out
 
 
+def clutter_scene(world: PickingWorld, scene: int, skew_deg: float, n_objects: int):
+    """The first object of a fresh scene of `n_objects` grasped at its design, turned."""
+    world.reset(seed=scene, n_objects=n_objects)
+    pose = world.optimum_grasps()[0]
+    return world.grasp(pose.x, pose.y, pose.theta + np.radians(skew_deg))
+
+
+def clutter_labels(world: PickingWorld, pre: list, pictures: int, scenes: range) -> dict:
+    """Share of straight / turned grasps at the design in 5-object scenes each rule calls
+    "the same", and the counts of the straight grasp alone against in the clutter."""
+    optimal = [p.image_side for p in pre if p.optimal]
+    suboptimal = [p.image_side for p in pre if not p.optimal]
+    rules = {r: calibrate(optimal, suboptimal, rule=r, pictures=pictures) for r in TEACHING_RULES}
+    same = {r: {abs(k): [] for k in CLUTTER_SKEWS_DEG} for r in rules}
+    alone_vs_clutter = []
+    for scene, skew in itertools.product(scenes, CLUTTER_SKEWS_DEG):
+        outcome = clutter_scene(world, scene, skew, CLUTTER_OBJECTS)
+        if not outcome.success:
+            continue
+        for rule, teaching in rules.items():
+            same[rule][abs(skew)].append(teaching.label_against(outcome.side, optimal) == 0)
+        if skew == 0:
+            alone = clutter_scene(world, scene, 0.0, 1).side
+            counts = picture_difference_counts(
+                alone, outcome.side, DEFAULT_PIXEL_THRESHOLD, pictures
+            )
+            alone_vs_clutter.append(counts.tolist())
+    return {
+        "same_by_skew_deg": {
+            rule: {str(k): round(float(np.mean(v)), 3) for k, v in by_skew.items()}
+            for rule, by_skew in same.items()
+        },
+        "n_by_skew_deg": {str(k): len(v) for k, v in same[TEACHING_RULES[0]].items()},
+        "alone_vs_clutter_counts_per_picture": alone_vs_clutter,
+    }
+
+
+def clutter(world_config: WorldConfig, scenes: int, seed: int) -> dict:
+    """`clutter` above for one design: the other objects drawn (before) and not (now)."""
+    world = PickingWorld(world_config)
+    pictures = len(SIDE_VIEW_ELEVATIONS_DEG[world_config.scene.side_view])
+    pre = make_presamples(world, PresampleConfig(), seed)  # single objects: no clutter
+    span = range(seed + 2000, seed + 2000 + scenes)
+    out = {"objects_left_out": clutter_labels(world, pre, pictures, span)}
+    world._only_held_object_drawn = lambda held: contextlib.nullcontext()  # the world before
+    out["objects_drawn"] = clutter_labels(world, pre, pictures, span)
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--designs", default="left,right,center")
@@ -124,10 +188,30 @@ def main() -> None:
     parser.add_argument(
         "--out", type=Path, default=Path("benchmarks/results/bench_teaching_pictures.json")
     )
+    parser.add_argument("--clutter", action="store_true", help="only `clutter`, into --out")
     args = parser.parse_args()
     world = with_view(noslip_world(WorldConfig(), CONVERGED_NOSLIP_ITERATIONS), args.side_view)
     if args.pad_contact == "soft_finger":
         world = soft_finger_world(world)
+    designs = args.designs.split(",")
+    if args.clutter:
+        record = json.loads(args.out.read_text())
+        record["clutter"] = {
+            "machine": machine_record(),
+            "settings": {
+                "scenes": args.scenes,
+                "objects": CLUTTER_OBJECTS,
+                "skews_deg": CLUTTER_SKEWS_DEG,
+            },
+            "designs": {
+                d: clutter(dataclasses.replace(world, optimum=d), args.scenes, args.seed)
+                for d in designs
+            },
+        }
+        record["clutter"]["machine"]["load_average_at_end"] = os.getloadavg()
+        args.out.write_text(json.dumps(record, indent=2) + "\n")
+        print(json.dumps(record["clutter"]["designs"], indent=2))
+        return
     record = {
         "machine": machine_record(),
         "settings": {
@@ -142,7 +226,7 @@ def main() -> None:
         },
         "designs": {
             design: measure(dataclasses.replace(world, optimum=design), args.scenes, args.seed)
-            for design in args.designs.split(",")
+            for design in designs
         },
     }
     record["machine"]["load_average_at_end"] = os.getloadavg()

@@ -11,7 +11,11 @@ from typing import get_args
 import numpy as np
 import pytest
 
-from siamgrasp.models.teaching import DEFAULT_PIXEL_THRESHOLD, pixel_difference_count
+from siamgrasp.models.teaching import (
+    DEFAULT_PIXEL_THRESHOLD,
+    picture_difference_counts,
+    pixel_difference_count,
+)
 from siamgrasp.robot.camera import wrap_half_turn
 from siamgrasp.robot.geometry import along_object
 from siamgrasp.sim import GripperConfig, PhysicsConfig, PickingWorld, SceneConfig, WorldConfig
@@ -174,3 +178,24 @@ def test_the_oblique_picture_over_above_weighs_a_skew_above_an_offset_at_an_end(
         moved = _pixels(design, _inward_image(world, 0.0, 0.5))
         ratio[view] = skewed / moved
     assert ratio["closing_axis_and_above"] < 1.5 < 1.8 < ratio["oblique_and_above"], ratio
+
+
+@pytest.mark.parametrize("view", ["oblique_and_above", "closing_axis_and_above"])
+def test_looking_down_the_held_object_is_drawn_alone(view: SideView) -> None:
+    """The same grasp alone and among 4 more cylinders: camera 2 looking down shows the
+    table's clutter below the held object unless only the held object is drawn (thousands of
+    pixels in the picture from above before); and the objects are drawn again after it."""
+    world = PickingWorld(WorldConfig(physics=CONVERGED, scene=SceneConfig(side_view=view)))
+    pictures = len(SIDE_VIEW_ELEVATIONS_DEG[view])
+    groups = world.model.geom_group.copy()
+    for scene in (301, 303):
+        images = []
+        for n_objects in (1, 5):
+            world.reset(seed=scene, n_objects=n_objects)
+            pose = world.optimum_grasps()[0]
+            outcome = world.grasp(pose.x, pose.y, pose.theta)
+            assert outcome.success
+            images.append(outcome.side)
+        counts = picture_difference_counts(*images, DEFAULT_PIXEL_THRESHOLD, pictures)
+        assert counts.max() <= 20, (scene, counts)
+    assert np.array_equal(world.model.geom_group, groups)  # camera 1 still draws them all
