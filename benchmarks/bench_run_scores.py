@@ -46,6 +46,8 @@ def y_same_by_threshold(store: RunStore, trials: Path, rows: np.ndarray) -> dict
     """Per count threshold, 1.0 where y would call trial `rows` the same as the optimum."""
     _, _, teaching = load_siamese(store.latest("sn", kind="checkpoint").path)
     pre = load_presample_set(store.latest("presamples"))
+    if teaching.rule != "one_count":  # the stricter thresholds below are one count's
+        return {}
     same_pairs = pair_counts_within(pre.optimum_images, teaching.pixel_threshold)
     thresholds = {
         "calibrated": teaching.count_threshold,
