@@ -50,7 +50,7 @@ from siamgrasp.models.teaching import (
 from siamgrasp.pipeline.presample import PresampleConfig, make_presamples
 from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.sim import PickingWorld, WorldConfig
-from siamgrasp.sim.config import CONVERGED_NOSLIP_ITERATIONS, SIDE_VIEW_ELEVATIONS_DEG, SideView
+from siamgrasp.sim.config import CONVERGED_NOSLIP_ITERATIONS, SideView, side_view_pictures
 
 OFFSETS_CM = (0.0, 0.5, -0.5, 1.0, -1.0, 1.5, -1.5, 2.0, -2.0)  # along the cylinder
 SKEWS_DEG = (0, 3, -3, 5, -5, 8, -8, 10, -10, 15, -15, 20, -20)
@@ -110,16 +110,23 @@ def against_condition1(rows: list[dict], same: np.ndarray) -> dict:
     }
 
 
-def measure(world_config: WorldConfig, scenes: int, seed: int) -> dict:
-    world = PickingWorld(world_config)
+def calibrated_rules(world: PickingWorld, seed: int) -> tuple[list, dict]:
+    """The presample stage's pre-samples (made in memory, one object each) and each rule's
+    signal calibrated on them as the score stage calibrates: (optimum images, {rule: signal})."""
     pre = make_presamples(world, PresampleConfig(), seed)
     optimal = [p.image_side for p in pre if p.optimal]
     suboptimal = [p.image_side for p in pre if not p.optimal]
+    pictures = side_view_pictures(world.config.scene.side_view)
+    rules = {r: calibrate(optimal, suboptimal, rule=r, pictures=pictures) for r in TEACHING_RULES}
+    return optimal, rules
+
+
+def measure(world_config: WorldConfig, scenes: int, seed: int) -> dict:
+    world = PickingWorld(world_config)
+    optimal, rules = calibrated_rules(world, seed)
     rows = probe(world, scenes, seed + 1000)
-    pictures = len(SIDE_VIEW_ELEVATIONS_DEG[world_config.scene.side_view])
     out = {}
-    for rule in TEACHING_RULES:
-        teaching = calibrate(optimal, suboptimal, rule=rule, pictures=pictures)
+    for rule, teaching in rules.items():
         same = np.array([teaching.label_against(r["image"], optimal) == 0 for r in rows])
         out[rule] = {
             "teaching": teaching.to_dict(),
@@ -136,12 +143,10 @@ def clutter_scene(world: PickingWorld, scene: int, skew_deg: float, n_objects: i
     return world.grasp(pose.x, pose.y, pose.theta + np.radians(skew_deg))
 
 
-def clutter_labels(world: PickingWorld, pre: list, pictures: int, scenes: range) -> dict:
+def clutter_labels(world: PickingWorld, optimal: list, rules: dict, scenes: range) -> dict:
     """Share of straight / turned grasps at the design in 5-object scenes each rule calls
     "the same", and the counts of the straight grasp alone against in the clutter."""
-    optimal = [p.image_side for p in pre if p.optimal]
-    suboptimal = [p.image_side for p in pre if not p.optimal]
-    rules = {r: calibrate(optimal, suboptimal, rule=r, pictures=pictures) for r in TEACHING_RULES}
+    pictures = side_view_pictures(world.config.scene.side_view)
     same = {r: {abs(k): [] for k in CLUTTER_SKEWS_DEG} for r in rules}
     alone_vs_clutter = []
     for scene, skew in itertools.product(scenes, CLUTTER_SKEWS_DEG):
@@ -169,12 +174,11 @@ def clutter_labels(world: PickingWorld, pre: list, pictures: int, scenes: range)
 def clutter(world_config: WorldConfig, scenes: int, seed: int) -> dict:
     """`clutter` above for one design: the other objects drawn (before) and not (now)."""
     world = PickingWorld(world_config)
-    pictures = len(SIDE_VIEW_ELEVATIONS_DEG[world_config.scene.side_view])
-    pre = make_presamples(world, PresampleConfig(), seed)  # single objects: no clutter
+    optimal, rules = calibrated_rules(world, seed)  # single objects: no clutter
     span = range(seed + 2000, seed + 2000 + scenes)
-    out = {"objects_left_out": clutter_labels(world, pre, pictures, span)}
+    out = {"objects_left_out": clutter_labels(world, optimal, rules, span)}
     world._only_held_object_drawn = lambda held: contextlib.nullcontext()  # the world before
-    out["objects_drawn"] = clutter_labels(world, pre, pictures, span)
+    out["objects_drawn"] = clutter_labels(world, optimal, rules, span)
     return out
 
 

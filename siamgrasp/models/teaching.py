@@ -82,8 +82,6 @@ class TeachingSignal:
             f"{owner}.pixel_threshold must be an int, got {self.pixel_threshold!r}",
         )
         in_range(owner, "pixel_threshold", self.pixel_threshold, 0, 254)
-        if isinstance(self.count_threshold, list):  # read back from JSON
-            object.__setattr__(self, "count_threshold", tuple(self.count_threshold))
         if isinstance(self.count_threshold, tuple):
             require(len(self.count_threshold) >= 1, f"{owner}.count_threshold: an empty tuple")
         for threshold in self.thresholds:
@@ -98,12 +96,8 @@ class TeachingSignal:
         return t if isinstance(t, tuple) else (t,)
 
     @property
-    def rule(self) -> str:
+    def rule(self) -> TeachingRule:
         return "per_picture" if isinstance(self.count_threshold, tuple) else "one_count"
-
-    def count(self, a: np.ndarray, b: np.ndarray) -> int:
-        """`pixel_difference_count` of the pair at this signal's pixel threshold."""
-        return pixel_difference_count(a, b, self.pixel_threshold)
 
     def counts(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """The pair's count per picture this signal compares, (len(thresholds),)."""
@@ -139,10 +133,7 @@ class TeachingSignal:
         return LABEL_SAME if same else LABEL_DIFFERENT
 
     def to_dict(self) -> dict[str, Any]:
-        data = asdict(self)
-        if isinstance(self.count_threshold, tuple):
-            data["count_threshold"] = list(self.count_threshold)
-        return data
+        return asdict(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "TeachingSignal":
@@ -151,6 +142,8 @@ class TeachingSignal:
             raise ConfigError(f"TeachingSignal must be a JSON object, got {type(data).__name__}")
         unknown = sorted(set(data) - {"pixel_threshold", "count_threshold", "balanced_accuracy"})
         require(not unknown, f"TeachingSignal has unknown fields {unknown}")
+        if isinstance(data.get("count_threshold"), list):  # JSON's array: per picture
+            data = {**data, "count_threshold": tuple(data["count_threshold"])}
         try:
             return cls(**data)
         except TypeError as exc:

@@ -50,10 +50,15 @@ KIND_SEPARATOR = ","  # between the kinds of a mixed scene in `WorldConfig.objec
 SIZE_SEPARATOR = ","  # between the scale factors of `WorldConfig.sizes`
 
 
+def side_view_pictures(view: str) -> int:
+    """How many pictures (cameras) camera 2's image stacks in side view `view`."""
+    return len(SIDE_VIEW_ELEVATIONS_DEG[view])
+
+
 def recorded_pictures(world: dict) -> int:
-    """How many pictures camera 2's image stacks, in a world as a stage's record holds it
-    (`config_dict`, which leaves a default side view out)."""
-    return len(SIDE_VIEW_ELEVATIONS_DEG[world.get("scene", {}).get("side_view", DEFAULT_SIDE_VIEW)])
+    """`side_view_pictures` of a world as a stage's record holds it (`config_dict`, which
+    leaves a default side view out)."""
+    return side_view_pictures(world.get("scene", {}).get("side_view", DEFAULT_SIDE_VIEW))
 
 
 @dataclass(frozen=True)

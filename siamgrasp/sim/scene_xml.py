@@ -18,6 +18,7 @@ from siamgrasp.sim.config import (
     SIDE_VIEW_ELEVATIONS_DEG,
     SceneConfig,
     WorldConfig,
+    side_view_pictures,
 )
 from siamgrasp.sim.objects import TABLE_RGBA, ObjectKind, Part, slot_objects
 
@@ -160,7 +161,7 @@ def _gripper_xml(config: WorldConfig) -> str:
 
 def side_camera_names(s: SceneConfig) -> tuple[str, ...]:
     """Camera 2's cameras, top to bottom of its picture: `side`, then `side1`, ..."""
-    count = len(SIDE_VIEW_ELEVATIONS_DEG[s.side_view])
+    count = side_view_pictures(s.side_view)
     return ("side", *(f"side{k}" for k in range(1, count)))
 
 

@@ -24,6 +24,7 @@ from siamgrasp.sim.config import (
     SIDE_VIEW_ELEVATIONS_DEG,
     PadContact,
     SideView,
+    side_view_pictures,
 )
 from siamgrasp.sim.objects import KINDS, TABLE_RGBA
 
@@ -186,7 +187,7 @@ def test_looking_down_the_held_object_is_drawn_alone(view: SideView) -> None:
     table's clutter below the held object unless only the held object is drawn (thousands of
     pixels in the picture from above before); and the objects are drawn again after it."""
     world = PickingWorld(WorldConfig(physics=CONVERGED, scene=SceneConfig(side_view=view)))
-    pictures = len(SIDE_VIEW_ELEVATIONS_DEG[view])
+    pictures = side_view_pictures(view)
     groups = world.model.geom_group.copy()
     for scene in (301, 303):
         images = []
