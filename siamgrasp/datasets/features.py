@@ -50,6 +50,7 @@ HELD_ANGLE_ERROR = "sim.held_angle_error_deg"
 
 _IMAGE_NAMES = ["height", "width", "channel"]
 _POSE_NAMES = ("x", "y", "theta")
+_BOX_NAMES = ("cx", "cy", "w", "h", "theta")  # pixels, rad (image)
 
 
 def _image(shape: tuple[int, int, int]) -> dict[str, Any]:
@@ -80,7 +81,7 @@ class Column:
 # The trial schema, declared once: the features, frames, rows and rounding below derive from
 # it (image1 / image2 are the two image features; `sim.known` says whether `sim` exists).
 TRIAL_COLUMNS = (
-    Column(BOX, "float32", "box", ("cx", "cy", "w", "h", "theta")),  # pixels, rad
+    Column(BOX, "float32", "box", _BOX_NAMES),
     Column(POSE, "float32", "pose", _POSE_NAMES),  # table frame, metres and radians
     Column(SUCCESS, "bool", "success"),
     Column(WIDTH, "float32", "width"),  # finger opening after the lift (m)
@@ -116,10 +117,14 @@ def trial_features(image_shape: tuple[int, int, int] = DEFAULT_IMAGE_SHAPE) -> d
 TRIAL_FEATURES = trial_features
 
 
-def presample_features(image_shape: tuple[int, int, int] = DEFAULT_IMAGE_SHAPE) -> dict[str, dict]:
-    """The LeRobot `features` dict of a pre-samples dataset."""
+def presample_features(
+    image_shape: tuple[int, int, int] = DEFAULT_IMAGE_SHAPE, with_image1: bool = False
+) -> dict[str, dict]:
+    """The LeRobot `features` dict of a pre-samples dataset; `with_image1` adds camera 1's
+    image and the grasp box (a pre-sample recorded for D1). Without them the columns and
+    content hashes are those of every pre-samples dataset made before they existed."""
     check_image_shape(image_shape)
-    return {
+    features = {
         SIDE: _image(image_shape),
         "grasp.pose": _value("float32", _POSE_NAMES),
         "presample.index": _value("int64"),
@@ -127,6 +132,9 @@ def presample_features(image_shape: tuple[int, int, int] = DEFAULT_IMAGE_SHAPE) 
         "presample.offset_cm": _value("float32"),
         "presample.extra": _value("string"),  # PresampleRecord.extra as JSON (sorted keys)
     }
+    if with_image1:
+        features |= {TOP: _image(image_shape), BOX: _value("float32", _BOX_NAMES)}
+    return features
 
 
 def check_image_shape(image_shape: tuple[int, ...]) -> None:
@@ -221,7 +229,7 @@ def presample_frame(record: PresampleRecord) -> dict[str, Any]:
         )
     if record.group != 0:
         extra[PRESAMPLE_GROUP_KEY] = float(record.group)
-    return {
+    frame = {
         SIDE: np.ascontiguousarray(record.image_side),
         "grasp.pose": np.asarray(record.pose, dtype=np.float32),
         "presample.index": _i64(record.index),
@@ -229,9 +237,15 @@ def presample_frame(record: PresampleRecord) -> dict[str, Any]:
         "presample.offset_cm": _f32(record.offset_cm),
         "presample.extra": json.dumps(extra, sort_keys=True),
     }
+    if record.image_top is not None:
+        frame[TOP] = np.ascontiguousarray(record.image_top)
+        frame[BOX] = np.asarray(record.box, dtype=np.float32)
+    return frame
 
 
-def presample_from_row(table: dict[str, np.ndarray], i: int, side: np.ndarray) -> PresampleRecord:
+def presample_from_row(
+    table: dict[str, np.ndarray], i: int, side: np.ndarray, top: np.ndarray | None = None
+) -> PresampleRecord:
     extra = {k: float(v) for k, v in json.loads(str(table["presample.extra"][i])).items()}
     group = extra.pop(PRESAMPLE_GROUP_KEY, 0.0)
     if not (group.is_integer() and group >= 0):
@@ -244,6 +258,8 @@ def presample_from_row(table: dict[str, np.ndarray], i: int, side: np.ndarray) -
         offset_cm=float(table["presample.offset_cm"][i]),
         extra=extra,
         group=int(group),
+        image_top=top,
+        box=_floats(table[BOX][i]) if top is not None else None,
     )
 
 

@@ -9,6 +9,7 @@ from siamgrasp.datasets import lerobot_writer
 from siamgrasp.datasets.features import (
     DEFAULT_IMAGE_SHAPE,
     SIDE,
+    TOP,
     presample_features,
     presample_frame,
     presample_from_row,
@@ -32,27 +33,36 @@ def write_presamples(
     out_dir = Path(out_dir)
     if not records:
         raise DatasetError(f"no pre-samples to write to {out_dir}")
+    with_image1 = records[0].image_top is not None
     for record in records:
-        image = np.asarray(record.image_side)
-        if image.dtype != np.uint8 or image.shape != tuple(image_shape):
+        if (record.image_top is not None) != with_image1 or (record.box is None) == with_image1:
             raise DatasetError(
-                f"pre-sample {record.index}: image_side {image.dtype} image of shape "
-                f"{image.shape}, expected uint8 of shape {tuple(image_shape)} ({out_dir})"
+                f"pre-sample {record.index}: image1 and box must be recorded for every "
+                f"pre-sample or for none ({out_dir})"
             )
+        images = [("image_side", record.image_side)]
+        images += [("image_top", record.image_top)] if with_image1 else []
+        for name, image in images:
+            image = np.asarray(image)
+            if image.dtype != np.uint8 or image.shape != tuple(image_shape):
+                raise DatasetError(
+                    f"pre-sample {record.index}: {name} {image.dtype} image of shape "
+                    f"{image.shape}, expected uint8 of shape {tuple(image_shape)} ({out_dir})"
+                )
     frames = [presample_frame(record) for record in records]
-    lerobot_writer.write_episodes(
-        out_dir, presample_features(image_shape), [frames], task=task, repo_id=repo_id
-    )
+    features = presample_features(image_shape, with_image1)
+    lerobot_writer.write_episodes(out_dir, features, [frames], task=task, repo_id=repo_id)
 
 
 def open_presamples(path: Path, image_shape: tuple[int, int, int] | None = None) -> DatasetView:
     path = Path(path)
+    features = load_info(path)["features"]
     if image_shape is None:
-        feature = load_info(path)["features"].get(SIDE)
+        feature = features.get(SIDE)
         if feature is None or feature.get("dtype") != "image":
             raise DatasetError(f"features do not match a pre-samples dataset (no {SIDE}) in {path}")
         image_shape = tuple(feature["shape"])
-    return open_dataset(path, presample_features(image_shape))
+    return open_dataset(path, presample_features(image_shape, TOP in features))
 
 
 def read_presamples(
@@ -60,7 +70,11 @@ def read_presamples(
 ) -> list[PresampleRecord]:
     """All pre-samples, in frame order (validated like trials)."""
     view = open_presamples(path, image_shape)
-    keys = [k for k in presample_features(view.image_shape(SIDE)) if k != SIDE]
+    with_image1 = TOP in view.features
+    keys = [
+        k for k in presample_features(view.image_shape(SIDE), with_image1) if k not in (SIDE, TOP)
+    ]
     table = view.read_columns(keys)
     sides = view.read_images(SIDE)
-    return [presample_from_row(table, i, sides[i]) for i in range(view.num_frames)]
+    tops = view.read_images(TOP) if with_image1 else [None] * view.num_frames
+    return [presample_from_row(table, i, sides[i], tops[i]) for i in range(view.num_frames)]

@@ -73,3 +73,7 @@ class PresampleRecord:
     # Which designed optimum it shows (the cell's design group: one per kind and size, see
     # `sim.config.group_of_slot`); a person knows which object they hold. 0 in a one-group cell.
     group: int = 0
+    # Camera 1 before the grasp and the grasp's box in it (as a trial's image1 and box), for
+    # Algorithm 1's line 1, which adds d' to D1, the SSD's dataset; None when not recorded.
+    image_top: np.ndarray | None = None
+    box: tuple[float, float, float, float, float] | None = None

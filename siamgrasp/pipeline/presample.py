@@ -51,6 +51,10 @@ class PresampleConfig:
     # condition (1)'s 5 deg, so that a turn the condition accepts is never shown as "not this".
     suboptimal_skew_min_deg: float = field(default=10.0, metadata=OMIT_IF_DEFAULT)
     suboptimal_skew_max_deg: float = field(default=30.0, metadata=OMIT_IF_DEFAULT)
+    # Also record camera 1's image before each grasp and the grasp's box in it, so that the
+    # pre-samples can join D1, the SSD's dataset (Algorithm 1, line 1; `train_ssd.with_presamples`,
+    # which sets this in a run). Off: the pre-samples hold camera 2's images only, as before.
+    record_image1: bool = field(default=False, metadata=OMIT_IF_DEFAULT)
     # New scenes (and a new offset) tried when a scripted grasp slips or misses: an offset
     # toward the near end of an end design can fall off the object (bounded, deterministic).
     max_retries: int = 20
@@ -184,22 +188,28 @@ def _one_presample(
         offset_cm = _draw_offset_cm(config, optimal or skewed, rng)  # a turned one: at the design
         # A scene that faults (an object knocked off the table) is one more retry, as a slip.
         try:
-            world.reset_group(seed=derive_seed(seed, "presample-scene", index, retry), group=group)
+            scene_seed = derive_seed(seed, "presample-scene", index, retry)
+            top = world.reset_group(seed=scene_seed, group=group).top
             pose = offset_along_object(world.optimum_grasps()[0], offset_cm)
             turn_deg = _draw_turn_deg(config, skewed, rng)
-            theta = pose.theta + math.radians(turn_deg)
-            outcome = world.grasp(pose.x, pose.y, theta)
+            pose = GraspPose(pose.x, pose.y, pose.theta + math.radians(turn_deg))
+            outcome = world.grasp(pose.x, pose.y, pose.theta)
         except PhysicsFault:
             continue
         if outcome.success and outcome.side is not None:
+            image1 = {}
+            if config.record_image1:
+                box = tuple(float(v) for v in world.camera.grasp_box(pose))
+                image1 = {"image_top": top, "box": box}
             return PresampleRecord(
                 index=index,
                 image_side=outcome.side,
-                pose=(pose.x, pose.y, theta),
+                pose=(pose.x, pose.y, pose.theta),
                 optimal=optimal,
                 offset_cm=offset_cm,
                 extra={"skew_deg": turn_deg} if skewed else {},
                 group=group,
+                **image1,
             )
     raise SiamgraspError(
         f"pre-sample {index}: {config.max_retries} scripted grasps all slipped or faulted"

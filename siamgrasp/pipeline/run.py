@@ -36,12 +36,12 @@ from siamgrasp.models.device import resolve_device
 from siamgrasp.pipeline.collect import collect, scene_summary
 from siamgrasp.pipeline.evaluate import EvaluationWorkers, eval_event, evaluate
 from siamgrasp.pipeline.oracle_score import oracle_score
-from siamgrasp.pipeline.presample import presample
+from siamgrasp.pipeline.presample import PresampleConfig, presample
 from siamgrasp.pipeline.run_config import RunConfig
 from siamgrasp.pipeline.score import train_sn, update_refused, write_scores
 from siamgrasp.pipeline.stage import StageResult
 from siamgrasp.pipeline.threads import pin_process_threads
-from siamgrasp.pipeline.train_ssd import train_ssd
+from siamgrasp.pipeline.train_ssd import train_ssd, uses_presamples
 
 
 @dataclass
@@ -83,7 +83,7 @@ def run(
             store,
             seed=seed,
             log=log,
-            config=config.presample,
+            config=presample_config(config),
             world=config.world,
         ).version
     )
@@ -111,6 +111,13 @@ def run(
     scenes.close()  # the metrics of the last checkpoint are written
     log(f"run: {config.n_env} scenes done; final SSD {state.checkpoints[-1].ref}")
     return state
+
+
+def presample_config(config: RunConfig) -> PresampleConfig:
+    """The pre-samples record camera 1 too when D1 is to hold them (Algorithm 1, line 1)."""
+    if not uses_presamples(config.train_ssd, config.method):
+        return config.presample
+    return dataclasses.replace(config.presample, record_image1=True)
 
 
 def detector_of_run(config: RunConfig):
@@ -203,7 +210,7 @@ def _collect_scene(
 def _ssd_job(store: RunStore, config: RunConfig, state: RunState, seed: int) -> "_SSDJob":
     """C[m] = train-ssd(C[m-1], the trials so far): runnable here or in the trainer process."""
     previous = state.checkpoints[-1] if state.checkpoints else None
-    return _SSDJob(store.root, config, state.trials, previous, seed)
+    return _SSDJob(store.root, config, state.trials, previous, state.presamples, seed)
 
 
 @dataclass(frozen=True)
@@ -212,6 +219,7 @@ class _SSDJob:
     config: RunConfig
     trials: VersionInfo
     previous: VersionInfo | None
+    presamples: VersionInfo  # D1's pre-samples when the config asks (train_ssd.uses_presamples)
     seed: int
 
     def __call__(self) -> StageResult:
@@ -224,6 +232,7 @@ class _SSDJob:
             ssd=self.config.ssd,
             trials=self.trials,
             previous=self.previous,
+            presamples=self.presamples,
             device=self.config.device,
             log=print,
         )

@@ -13,9 +13,15 @@ from typing import Literal, get_args
 
 import numpy as np
 
-from siamgrasp.artifacts import SSD
-from siamgrasp.config_checks import one_of, positive, require
-from siamgrasp.datasets import RunStore, VersionInfo, read_top_images, read_trial_table
+from siamgrasp.artifacts import PRESAMPLES, SSD
+from siamgrasp.config_checks import OMIT_IF_DEFAULT, one_of, positive, require
+from siamgrasp.datasets import (
+    RunStore,
+    VersionInfo,
+    read_presamples,
+    read_top_images,
+    read_trial_table,
+)
 from siamgrasp.datasets.features import BOX, LABEL, N_OBJECTS, SCORE, SUCCESS
 from siamgrasp.datasets.records import LABEL_UNSCORED
 from siamgrasp.errors import DatasetError
@@ -42,6 +48,11 @@ class TrainSSDConfig:
     # CPU threads torch uses while training: float sums (hence the weights' bytes) are
     # reproducible only for a fixed count, so it is part of the provenance.
     torch_threads: int = 1
+    # Algorithm 1, line 1: "add d' to D1", the pre-samples join the SSD's training set (their
+    # camera-1 image and box), S = 1 for one at the optimum and 0 for a sub-optimal one, the
+    # labels the person who made them gave. The proposed method only: the baseline has no
+    # pre-samples (Section V-A). Off: D1 is the trials alone, as in every run before.
+    with_presamples: bool = field(default=False, metadata=OMIT_IF_DEFAULT)
 
     def __post_init__(self) -> None:
         positive("TrainSSDConfig", "iterations", self.iterations)
@@ -101,6 +112,27 @@ def training_samples(trials: VersionInfo, baseline: bool) -> list[GraspSample]:
     ]
 
 
+def presample_samples(presamples: VersionInfo) -> list[GraspSample]:
+    """The pre-samples as SSD samples (Algorithm 1, line 1): S = 1 at the optimum, 0 for a
+    sub-optimal one; K = 1, the one object a person showed each on."""
+    records = read_presamples(presamples.path)
+    if records[0].image_top is None:
+        raise DatasetError(
+            f"{presamples.ref} holds no camera-1 images (made without presample.record_image1); "
+            "make the pre-samples again with it to train the SSD on them"
+        )
+    return [
+        GraspSample(r.image_top, np.asarray(r.box, dtype=np.float32), float(r.optimal), 1)
+        for r in records
+    ]
+
+
+def uses_presamples(config: TrainSSDConfig, method: Method) -> bool:
+    """Whether D1 holds the pre-samples: asked for, and the proposed method (the baseline has
+    none)."""
+    return config.with_presamples and method == "proposed"
+
+
 def train_ssd(
     store: RunStore,
     *,
@@ -110,6 +142,7 @@ def train_ssd(
     ssd: SSDConfig,
     trials: VersionInfo | None = None,
     previous: VersionInfo | None = None,
+    presamples: VersionInfo | None = None,
     redo: bool = False,
     device: str = "cpu",
     log: Callable[[str], None] = print,
@@ -118,7 +151,8 @@ def train_ssd(
 
     `method` decides Eq. 1-2's feedback on the detector `ssd` (detector_config).
     `previous` continues that checkpoint's weights and Adam state (same architecture; the
-    paper never re-initialises), and its `iterations_total` accumulates. Raises DatasetError
+    paper never re-initialises), and its `iterations_total` accumulates. `presamples`
+    (default: the latest) join the samples when `uses_presamples`. Raises DatasetError
     (no usable trials, unscored trials in proposed mode, another architecture) or
     TrainingDiverged (a non-finite loss); either way no version is published.
     """
@@ -127,11 +161,17 @@ def train_ssd(
     # other weights on another machine.
     ssd = ssd.replace(train_precision=resolve_precision(ssd.train.train_precision, device))
     trials = trials or require_latest(store, TRIALS, "collect")
-    inputs = [v for v in (trials, previous) if v is not None]
+    if uses_presamples(config, method):
+        presamples = presamples or require_latest(store, PRESAMPLES, "presample")
+    else:
+        presamples = None
+    inputs = [v for v in (trials, previous, presamples) if v is not None]
     cfg = detector_config(ssd, method)
 
     def build(out_dir: Path) -> None:
         samples = training_samples(trials, baseline=method == "baseline")
+        shown = presample_samples(presamples) if presamples is not None else []
+        samples += shown
         with torch_threads(config.torch_threads):
             model, done = _starting_model(previous, cfg, seed, device)
             state = load_optimizer_state(previous.path) if previous is not None else None
@@ -141,8 +181,9 @@ def train_ssd(
             history = trainer.train(samples, config.iterations)
         total = done + config.iterations
         log(
-            f"train-ssd: {config.iterations} iterations on {len(samples)} trials "
-            f"(total {total}), last loss {history[-1]['loss']:.4f}"
+            f"train-ssd: {config.iterations} iterations on {len(samples) - len(shown)} trials"
+            f"{f' and {len(shown)} pre-samples' if shown else ''} (total {total}), "
+            f"last loss {history[-1]['loss']:.4f}"
         )
         save_ssd(
             out_dir,

@@ -10,15 +10,21 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from rrd_reading import entity_rows
 
 from siamgrasp.cli import main
-from siamgrasp.datasets import RunStore
-from siamgrasp.pipeline.run import detector_of_run
+from siamgrasp.datasets import RunStore, read_presamples
+from siamgrasp.datasets.features import BOX, TOP
+from siamgrasp.datasets.layout import load_info
+from siamgrasp.pipeline.run import detector_of_run, presample_config
 from siamgrasp.pipeline.run_config import preset
 from siamgrasp.pipeline.stage import config_dict
-from siamgrasp.sim import WorldConfig
+from siamgrasp.pipeline.train_ssd import TrainSSDConfig, uses_presamples
+from siamgrasp.robot import GraspPose
+from siamgrasp.sim import PickingWorld, WorldConfig
 
 RUN = ["run", "--preset", "tiny", "--seed", "5"]
 
@@ -143,3 +149,54 @@ def test_a_cosine_run_decays_to_zero_at_its_last_iteration() -> None:
     fixed = preset("tiny", ssd=config.ssd.replace(lr_horizon=5))
     assert detector_of_run(fixed).train.lr_horizon == 5  # a horizon given is kept
     assert detector_of_run(preset("tiny")) == preset("tiny").ssd  # constant: untouched
+
+
+def test_presamples_join_d1_when_asked(finished: Path, tmp_path: Path, capsys) -> None:
+    """Algorithm 1, line 1 (`--train_ssd.with_presamples true`): the pre-samples also hold
+    camera 1's image and box, LeRobot opens them, camera 2's pictures (the SN's inputs) are
+    those of the plain run, and every SSD checkpoint trained on them too."""
+    capsys.readouterr()
+    assert main([*RUN, "--root", str(tmp_path), "--train_ssd.with_presamples", "true"]) == 0
+    assert "and 6 pre-samples" in capsys.readouterr().err
+    store, plain = RunStore(tmp_path), RunStore(finished)
+    version = store.latest("presamples")
+    dataset = LeRobotDataset("siamgrasp/presamples", root=version.path)
+    assert {TOP, BOX} <= set(dataset.features) and dataset.num_frames == 6
+    assert version.config["record_image1"] is True
+    shown, before = read_presamples(version.path), read_presamples(plain.latest("presamples").path)
+    assert [r.pose for r in shown] == [r.pose for r in before]
+    assert all(
+        np.array_equal(a.image_side, b.image_side) for a, b in zip(shown, before, strict=True)
+    )
+    assert (
+        before[0].image_top is None
+        and TOP not in load_info(plain.latest("presamples").path)["features"]
+    )
+    world = PickingWorld(WorldConfig())
+    for record in shown:
+        assert record.image_top.shape == record.image_side.shape and record.image_top.any()
+        assert record.box == pytest.approx(
+            world.camera.grasp_box(GraspPose(*record.pose)), abs=1e-3
+        )
+    for checkpoint in store.versions("ssd", kind="checkpoint"):
+        assert {
+            "name": "presamples",
+            "version": version.version,
+            "content_hash": version.content_hash,
+        } in checkpoint.inputs
+    assert final_hashes(tmp_path)["ssd"] != final_hashes(finished)["ssd"]
+
+
+def test_the_baseline_never_trains_on_presamples() -> None:
+    config = preset("tiny", method="baseline", train_ssd=TrainSSDConfig(with_presamples=True))
+    assert not uses_presamples(config.train_ssd, config.method)
+    assert presample_config(config) == config.presample  # nor records camera 1 for them
+
+
+def test_presamples_without_image1_are_a_one_line_error(finished: Path, capsys) -> None:
+    before = [v.ref for v in RunStore(finished).versions()]
+    args = ["train-ssd", "--root", str(finished), "--iterations", "1", "--with_presamples", "true"]
+    assert main(args) == 2
+    error = capsys.readouterr().err.strip()
+    assert "no camera-1 images" in error and "\n" not in error
+    assert [v.ref for v in RunStore(finished).versions()] == before
