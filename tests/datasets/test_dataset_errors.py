@@ -1,5 +1,6 @@
 """Bad input: each is a one-line DatasetError naming the file, and no version changes."""
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -19,9 +20,10 @@ from siamgrasp.datasets import (
     read_trial_table,
     read_trials,
     with_scores,
+    write_presamples,
     write_trials,
 )
-from siamgrasp.datasets.records import TrialRecord
+from siamgrasp.datasets.records import PresampleRecord, TrialRecord
 from siamgrasp.errors import DatasetError
 
 SHAPE = (40, 56, 3)
@@ -199,3 +201,19 @@ def test_rescoring_with_the_wrong_number_of_scores(published) -> None:
     version = store.latest("trials")
     with pytest.raises(DatasetError, match="need 5 scores"):
         with_scores(version.path, version.path.parent / "x", np.zeros(4), np.zeros(4))
+
+
+def test_presamples_record_image1_for_all_or_none(tmp_path: Path) -> None:
+    """D1's pre-samples (Algorithm 1, line 1) need camera 1 on every one; a mix is refused."""
+    image = np.zeros(SHAPE, dtype=np.uint8)
+    plain = PresampleRecord(0, image, (0.0, 0.0, 0.0), True, 0.0)
+    shown = dataclasses.replace(plain, index=1, image_top=image, box=(1.0, 2.0, 3.0, 4.0, 0.0))
+    out = tmp_path / "presamples"
+    message = fails_naming(out, write_presamples, out, [plain, shown], image_shape=SHAPE, task=TASK)
+    assert "image1 and box" in message
+    assert not out.exists() or not any(out.iterdir())
+    write_presamples(
+        out, [shown, dataclasses.replace(shown, index=2)], image_shape=SHAPE, task=TASK
+    )
+    back = read_presamples(out)
+    assert [r.box for r in back] == [shown.box] * 2 and back[0].image_top.shape == SHAPE
