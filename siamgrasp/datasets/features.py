@@ -14,6 +14,7 @@ Dtype mapping (all checked to load through LeRobot 0.6.1):
 """
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -141,6 +142,19 @@ def check_image_shape(image_shape: tuple[int, ...]) -> None:
     shape = tuple(image_shape)
     if len(shape) != 3 or shape[2] != 3 or min(shape) <= 0:
         raise DatasetError(f"image shape must be (H, W, 3) with H, W > 0, got {shape}")
+
+
+def check_record_images(
+    record: object, names: Sequence[str], image_shape: tuple[int, ...], where: str
+) -> None:
+    """Each image attribute `names` of a record to be written is uint8 of `image_shape`."""
+    for name in names:
+        image = np.asarray(getattr(record, name))
+        if image.dtype != np.uint8 or image.shape != tuple(image_shape):
+            raise DatasetError(
+                f"{name} {image.dtype} image of shape {image.shape}, "
+                f"expected uint8 of shape {tuple(image_shape)} for {where}"
+            )
 
 
 def image_keys(features: dict[str, dict]) -> list[str]:

@@ -3,13 +3,12 @@
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-
 from siamgrasp.datasets import lerobot_writer
 from siamgrasp.datasets.features import (
     DEFAULT_IMAGE_SHAPE,
     SIDE,
     TOP,
+    check_record_images,
     presample_features,
     presample_frame,
     presample_from_row,
@@ -34,21 +33,14 @@ def write_presamples(
     if not records:
         raise DatasetError(f"no pre-samples to write to {out_dir}")
     with_image1 = records[0].image_top is not None
+    names = ("image_side", "image_top") if with_image1 else ("image_side",)
     for record in records:
-        if (record.image_top is not None) != with_image1 or (record.box is None) == with_image1:
+        if {record.image_top is not None, record.box is not None} != {with_image1}:
             raise DatasetError(
                 f"pre-sample {record.index}: image1 and box must be recorded for every "
                 f"pre-sample or for none ({out_dir})"
             )
-        images = [("image_side", record.image_side)]
-        images += [("image_top", record.image_top)] if with_image1 else []
-        for name, image in images:
-            image = np.asarray(image)
-            if image.dtype != np.uint8 or image.shape != tuple(image_shape):
-                raise DatasetError(
-                    f"pre-sample {record.index}: {name} {image.dtype} image of shape "
-                    f"{image.shape}, expected uint8 of shape {tuple(image_shape)} ({out_dir})"
-                )
+        check_record_images(record, names, image_shape, f"pre-sample {record.index} ({out_dir})")
     frames = [presample_frame(record) for record in records]
     features = presample_features(image_shape, with_image1)
     lerobot_writer.write_episodes(out_dir, features, [frames], task=task, repo_id=repo_id)

@@ -19,6 +19,7 @@ from siamgrasp.datasets.features import (
     SCORE,
     SIDE,
     TOP,
+    check_record_images,
     trial_features,
     trial_frame,
     trial_from_row,
@@ -46,13 +47,7 @@ def open_trials(path: Path, image_shape: tuple[int, int, int] | None = None) -> 
 
 def _check_trial(record: TrialRecord, image_shape: tuple[int, ...], out_dir: Path) -> None:
     where = f"trial {record.scene_index}/{record.trial_index} (writing {out_dir})"
-    for name in ("image_top", "image_side"):
-        image = np.asarray(getattr(record, name))
-        if image.dtype != np.uint8 or image.shape != tuple(image_shape):
-            raise DatasetError(
-                f"{name} {image.dtype} image of shape {image.shape}, "
-                f"expected uint8 of shape {tuple(image_shape)} for {where}"
-            )
+    check_record_images(record, ("image_top", "image_side"), image_shape, where)
     if len(record.box) != 5 or len(record.pose) != 3:
         raise DatasetError(f"box needs 5 values and pose 3 for {where}")
     if record.label not in (LABEL_UNSCORED, LABEL_SAME, LABEL_DIFFERENT):

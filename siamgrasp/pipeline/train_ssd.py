@@ -161,10 +161,11 @@ def train_ssd(
     # other weights on another machine.
     ssd = ssd.replace(train_precision=resolve_precision(ssd.train.train_precision, device))
     trials = trials or require_latest(store, TRIALS, "collect")
-    if uses_presamples(config, method):
-        presamples = presamples or require_latest(store, PRESAMPLES, "presample")
-    else:
-        presamples = None
+    presamples = (
+        (presamples or require_latest(store, PRESAMPLES, "presample"))
+        if uses_presamples(config, method)
+        else None
+    )
     inputs = [v for v in (trials, previous, presamples) if v is not None]
     cfg = detector_config(ssd, method)
 
