@@ -147,7 +147,8 @@ def train_ssd(
     device: str = "cpu",
     log: Callable[[str], None] = print,
 ) -> StageResult:
-    """Train on `trials` (default: the latest trials version) and publish an `ssd` checkpoint.
+    """Train on `trials` (default: the latest trials version; none yet is allowed when the
+    pre-samples are in D1) and publish an `ssd` checkpoint.
 
     `method` decides Eq. 1-2's feedback on the detector `ssd` (detector_config).
     `previous` continues that checkpoint's weights and Adam state (same architecture; the
@@ -160,19 +161,28 @@ def train_ssd(
     # The precision this device trains in, in the key and the checkpoint: "auto" would name
     # other weights on another machine.
     ssd = ssd.replace(train_precision=resolve_precision(ssd.train.train_precision, device))
-    trials = trials or require_latest(store, TRIALS, "collect")
     presamples = (
         (presamples or require_latest(store, PRESAMPLES, "presample"))
         if uses_presamples(config, method)
         else None
     )
+    # Algorithm 1's D1 begins as d': with the pre-samples in it, a root without trials yet
+    # trains on them alone.
+    if trials is None:
+        trials = (
+            store.latest(TRIALS)
+            if presamples is not None
+            else require_latest(store, TRIALS, "collect")
+        )
     inputs = [v for v in (trials, previous, presamples) if v is not None]
     cfg = detector_config(ssd, method)
 
     def build(out_dir: Path) -> None:
-        samples = training_samples(trials, baseline=method == "baseline")
+        tried = (
+            training_samples(trials, baseline=method == "baseline") if trials is not None else []
+        )
         shown = presample_samples(presamples) if presamples is not None else []
-        samples += shown
+        samples = tried + shown
         with torch_threads(config.torch_threads):
             model, done = _starting_model(previous, cfg, seed, device)
             state = load_optimizer_state(previous.path) if previous is not None else None
@@ -182,7 +192,7 @@ def train_ssd(
             history = trainer.train(samples, config.iterations)
         total = done + config.iterations
         log(
-            f"train-ssd: {config.iterations} iterations on {len(samples) - len(shown)} trials"
+            f"train-ssd: {config.iterations} iterations on {len(tried)} trials"
             f"{f' and {len(shown)} pre-samples' if shown else ''} (total {total}), "
             f"last loss {history[-1]['loss']:.4f}"
         )

@@ -187,6 +187,22 @@ def test_presamples_join_d1_when_asked(finished: Path, tmp_path: Path, capsys) -
     assert final_hashes(tmp_path)["ssd"] != final_hashes(finished)["ssd"]
 
 
+def test_presamples_alone_are_d1_before_any_trial(tmp_path: Path, capsys) -> None:
+    """Algorithm 1's D1 begins as d': on a root with pre-samples and no trials, train-ssd with
+    the pre-samples in D1 trains on them alone; without them it still asks for trials."""
+    root = ["--root", str(tmp_path)]
+    made = ["presample", *root, "--n_presamples", "6", "--record_image1", "true"]
+    assert main(made) == 0
+    train = ["train-ssd", *root, "--iterations", "1", "--ssd.train.batch_size", "4"]
+    capsys.readouterr()
+    assert main(train) == 2
+    assert "run `siamgrasp collect` first" in capsys.readouterr().err
+    assert main([*train, "--with_presamples", "true"]) == 0
+    assert "on 0 trials and 6 pre-samples" in capsys.readouterr().err
+    (checkpoint,) = RunStore(tmp_path).versions("ssd", kind="checkpoint")
+    assert [i["name"] for i in checkpoint.inputs] == ["presamples"]
+
+
 def test_the_baseline_never_trains_on_presamples() -> None:
     config = preset("tiny", method="baseline", train_ssd=TrainSSDConfig(with_presamples=True))
     assert not uses_presamples(config.train_ssd, config.method)
