@@ -21,12 +21,18 @@ random-policy trial set (the same `collect` stage in every rung's root: the same
   what Algorithm 1 reaches when S is perfect, angle included.
 - R8: the same with the true position error alone (`teacher="oracle-position"`): the best a
   camera 2 blind to the grasp's skew could teach.
+- R9-R11, Algorithm 1's line 1 (the pre-samples d' in D1, `--train_ssd.with_presamples`):
+  R9 the pre-samples alone (no trial: what the person's 30 grasps teach the detector by
+  themselves), R10 R2 with them, R11 R4 with them. R9 against R10 and R11 is the share of the
+  pre-samples in the method's figure, and what the trials and their S add to it.
 
-Every rung orders the candidates by p(grasp) (SSDConfig's default). `--online-root` puts the
-R4 / R5 runs where `siamgrasp compare --preset medium` keeps its seed runs
+Every rung orders the candidates by p(grasp) (SSDConfig's default). `--world.<field>` and
+`--sn.<field>` options set the cell and the SNs of every rung (as `siamgrasp run` does).
+`--online-root` puts the R4 / R5 runs where `siamgrasp compare --preset medium` keeps its seed runs
 (<root>/cylinder-<optimum>/<method>/seed<k>), so a later compare reuses them.
 
     .venv/bin/python benchmarks/bench_ladder.py [--scenes 50] [--iterations 2000] [--workers 2]
+        [--rungs R9,R10,R11] [--world.gripper.pad_contact soft_finger ...]
 """
 
 import argparse
@@ -47,6 +53,7 @@ import torch
 from supervised_check import SupervisedCheckConfig, collect_oracle_trials
 
 from siamgrasp import __version__
+from siamgrasp.cli_config import parse_config
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table
 from siamgrasp.datasets.lock import writer_lock
 from siamgrasp.models.device import PRECISIONS
@@ -57,7 +64,7 @@ from siamgrasp.pipeline.collect import CollectConfig, collect
 from siamgrasp.pipeline.compare import FIGURES
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
 from siamgrasp.pipeline.oracle_score import oracle_score
-from siamgrasp.pipeline.presample import presample
+from siamgrasp.pipeline.presample import PresampleConfig, presample
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.run import run
 from siamgrasp.pipeline.run_config import MEDIUM, PAPER, RunConfig
@@ -67,7 +74,7 @@ from siamgrasp.sim import WorldConfig
 from siamgrasp.statistics import wilson_interval
 
 # R6 needs --from-run, so it runs only when asked for by name.
-RUNGS = ("R0", "R1", "R2", "R3", "R4", "R5", "R7", "R8")
+RUNGS = ("R0", "R1", "R2", "R3", "R4", "R5", "R7", "R8", "R9", "R10", "R11")
 RUNG_NAMES = {
     "R0": "oracle grasps, S = 1",
     "R1": "random trials, true S (Eq. 6 norm of the true error)",
@@ -78,7 +85,12 @@ RUNG_NAMES = {
     "R6": "the online loop's trials and S, trained offline",
     "R7": "online loop, proposed, true S (the oracle teacher)",
     "R8": "online loop, proposed, true S of the position alone",
+    "R9": "the pre-samples alone in D1 (no trial)",
+    "R10": "random trials, S from the SNs (offline), pre-samples in D1",
+    "R11": "online loop, proposed, pre-samples in D1",
 }
+# The rungs whose D1 holds the pre-samples (Algorithm 1, line 1).
+D1_RUNGS = ("R9", "R10", "R11")
 
 
 ONLINE_RUNGS = {
@@ -86,6 +98,7 @@ ONLINE_RUNGS = {
     "R5": ("baseline", "sn"),
     "R7": ("proposed", "oracle"),
     "R8": ("proposed", "oracle-position"),
+    "R11": ("proposed", "sn"),
 }
 
 
@@ -100,6 +113,7 @@ class LadderSettings:
     seed: int = 0
     world: WorldConfig = dataclasses.field(default_factory=WorldConfig)
     ssd: SSDConfig = PAPER.ssd  # the detector of every rung (`--precision` sets its training's)
+    presample: PresampleConfig = PAPER.presample  # d' of the rungs that make pre-samples
     from_run: str = ""  # R6: the online run whose latest trial set it trains on
 
 
@@ -145,36 +159,57 @@ def run_rung(rung: str, root: Path, s: LadderSettings, online_root: Path | None 
 
 def _offline(rung: str, store: RunStore, s: LadderSettings) -> tuple[VersionInfo, dict]:
     baseline = rung == "R3"
-    if rung == "R0":
-        oracle = SupervisedCheckConfig(train_scenes=s.scenes, n_obj=s.n_obj, world=s.world)
-        trials = collect_oracle_trials(store, seed=s.seed, config=oracle, log=_quiet).version
-    elif rung == "R6":
-        trials = online_trials(s)
-    else:
-        trials = collect_random_trials(store, s)
-    extra: dict = {"trial_set": _describe(trials)}
+    with_d1 = rung in D1_RUNGS
+    extra: dict = {}
+    trials = _offline_trials(rung, store, s)
+    if trials is not None:
+        extra["trial_set"] = _describe(trials)
     if rung == "R1":
         trials = oracle_score(store, trials=trials, margin=PAPER.sn.margin, log=_quiet).version
-    elif rung == "R2":
-        trials = _sn_scores(store, trials, s)
+    elif rung in ("R2", "R10"):
+        trials = _sn_scores(store, trials, s, with_d1)
         extra["sn_ranking"] = _ranking(trials)
-    config = TrainSSDConfig(iterations=s.iterations)
+    presamples = _presamples(store, s, with_d1) if with_d1 else None
+    config = TrainSSDConfig(iterations=s.iterations, with_presamples=with_d1)
     detector = {"method": "baseline" if baseline else "proposed", "ssd": s.ssd}
-    ssd = train_ssd(store, seed=s.seed, config=config, **detector, trials=trials, log=_quiet)
+    ssd = train_ssd(
+        store,
+        seed=s.seed,
+        config=config,
+        **detector,
+        trials=trials,
+        presamples=presamples,
+        log=_quiet,
+    )
     return ssd.version, extra
 
 
-def _sn_scores(store: RunStore, trials: VersionInfo, s: LadderSettings) -> VersionInfo:
-    """R2: pre-samples, the SN pre-trained and trained on the whole set, S and y of every trial.
+def _offline_trials(rung: str, store: RunStore, s: LadderSettings) -> VersionInfo | None:
+    """The trial set an offline rung trains on (R9 has none: the pre-samples alone)."""
+    if rung == "R0":
+        oracle = SupervisedCheckConfig(train_scenes=s.scenes, n_obj=s.n_obj, world=s.world)
+        return collect_oracle_trials(store, seed=s.seed, config=oracle, log=_quiet).version
+    if rung == "R6":
+        return online_trials(s)
+    if rung == "R9":
+        return None
+    return collect_random_trials(store, s)
+
+
+def _presamples(store: RunStore, s: LadderSettings, with_image1: bool) -> VersionInfo:
+    """d': camera 2's pictures for the SNs, and camera 1's with their boxes for D1."""
+    config = dataclasses.replace(s.presample, record_image1=with_image1)
+    return presample(store, seed=s.seed, config=config, world=s.world, log=_quiet).version
+
+
+def _sn_scores(
+    store: RunStore, trials: VersionInfo, s: LadderSettings, with_image1: bool
+) -> VersionInfo:
+    """R2, R10: pre-samples, the SN pre-trained and trained on the whole set, S and y of every
+    trial.
 
     One SN update of train_steps x scenes steps: the online loop's number of steps."""
-    pre = presample(
-        store,
-        seed=s.seed,
-        config=PAPER.presample,
-        world=s.world,
-        log=_quiet,
-    ).version
+    pre = _presamples(store, s, with_image1)
     sn_cfg = dataclasses.replace(s.sn, train_steps=s.sn.train_steps * s.scenes)
     _, scored = score(
         store,
@@ -198,7 +233,10 @@ def online_config(rung: str, s: LadderSettings) -> RunConfig:
         teacher=teacher,
         n_env=s.online_scenes,
         collect=dataclasses.replace(MEDIUM.collect, n_obj=s.n_obj),
-        train_ssd=TrainSSDConfig(iterations=max(1, s.iterations // s.online_scenes)),
+        train_ssd=TrainSSDConfig(
+            iterations=max(1, s.iterations // s.online_scenes), with_presamples=rung in D1_RUNGS
+        ),
+        presample=s.presample,
         evaluate=EvaluateConfig(trials_per_setup=s.eval_trials_per_setup),
         schedule="sequential",
         world=s.world,
@@ -212,6 +250,8 @@ def _online_path(rung: str, root: Path, s: LadderSettings, online_root: Path | N
         return root
     config = online_config(rung, s)
     method = config.method if config.teacher == "sn" else f"{config.method}-{config.teacher}"
+    if config.train_ssd.with_presamples:
+        method += "-d1"
     return online_root / f"{s.world.object}-{s.world.optimum}" / method / f"seed{s.seed}"
 
 
@@ -315,6 +355,20 @@ def _percent(value: float | None) -> str:
     return "n/a" if value is None else f"{100 * value:.0f}%"
 
 
+def section_options(args: list[str], sections: tuple[str, ...]) -> dict[str, list[str]]:
+    """`--<section>.<field> value` options grouped by section, the prefix dropped (as the
+    config's own parser names them); anything else under the key ""."""
+    grouped: dict[str, list[str]] = {name: [] for name in (*sections, "")}
+    current = ""
+    for arg in args:
+        if arg.startswith("--"):
+            head = arg[2:].split(".", 1)
+            current = head[0] if len(head) == 2 and head[0] in sections else ""
+            arg = f"--{head[1]}" if current else arg
+        grouped[current].append(arg)
+    return grouped
+
+
 def _quiet(_line: str) -> None:
     pass
 
@@ -333,12 +387,16 @@ def main() -> None:
     parser.add_argument("--precision", choices=PRECISIONS, default=PAPER.ssd.train.train_precision)
     parser.add_argument("--lr-schedule", choices=LR_SCHEDULES, default=PAPER.ssd.train.lr_schedule)
     parser.add_argument("--from-run", default="", help="R6: an online run's root")
-    args = parser.parse_args()
+    args, rest = parser.parse_known_args()
+    sections = section_options(rest, ("world", "sn"))
+    if sections.get(""):
+        parser.error(f"unrecognized arguments: {' '.join(sections[''])}")
     settings = LadderSettings(
         scenes=args.scenes,
         iterations=args.iterations,
         seed=args.seed,
-        world=WorldConfig(optimum=args.optimum),
+        world=parse_config(WorldConfig, sections["world"], base=WorldConfig(optimum=args.optimum)),
+        sn=parse_config(SiameseConfig, sections["sn"], base=LadderSettings.sn),
         ssd=PAPER.ssd.replace(train_precision=args.precision, lr_schedule=args.lr_schedule),
         from_run=args.from_run,
     )

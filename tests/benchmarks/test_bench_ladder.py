@@ -7,7 +7,9 @@ import json
 import sys
 from pathlib import Path
 
+from siamgrasp.datasets import RunStore
 from siamgrasp.models.siamese import SiameseConfig
+from siamgrasp.pipeline.presample import PresampleConfig
 
 LADDER_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_ladder.py"
 
@@ -36,6 +38,7 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
         iterations=4,
         eval_trials_per_setup=1,
         sn=SiameseConfig(pretrain_steps=3, train_steps=2, batch_pairs=8),
+        presample=PresampleConfig(n_presamples=6),
     )
     online = tmp_path / "compare"
     record = bench.ladder(tmp_path / "runs", settings, workers=1, online_root=online)
@@ -48,8 +51,16 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
         low, high = rung["cond1_wilson95"]
         assert 0.0 <= low <= rung["cond1"] <= high <= 1.0
     # R1-R3 train on the same random trial set (one content hash), R0 on oracle grasps.
-    shared = {rungs[r]["trial_set"]["content_hash"] for r in ("R1", "R2", "R3")}
+    shared = {rungs[r]["trial_set"]["content_hash"] for r in ("R1", "R2", "R3", "R10")}
     assert len(shared) == 1
+    # R9's D1 is the pre-samples alone; R10 and R11 add them to R2's and R4's.
+    assert "trial_set" not in rungs["R9"]
+    (alone,) = RunStore(tmp_path / "runs" / "R9").versions("ssd", kind="checkpoint")
+    assert [i["name"] for i in alone.inputs] == ["presamples"]
+    d1_run = RunStore(online / "cylinder-center" / "proposed-d1" / "seed0")
+    assert all(
+        "presamples" in {i["name"] for i in c.inputs} for c in d1_run.versions("ssd", "checkpoint")
+    )
     assert rungs["R0"]["trial_set"]["content_hash"] not in shared
     assert -1.0 <= rungs["R2"]["sn_ranking"]["spearman_S_position_error"] <= 1.0
     assert len(rungs["R4"]["ssd_share_per_scene"]) == 2
@@ -70,3 +81,15 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
     assert sorted(groups) == sorted(f"{r} center" for r in bench.RUNGS)
     assert groups["R7 center"]["cond1"]["mean"] == rungs["R7"]["cond1"]
     assert groups["R7 center"]["runs"][0]["seed"] == 0
+
+
+def test_ladder_options_set_the_cell_and_the_sns_of_every_rung() -> None:
+    grouped = _ladder_module().section_options(
+        ["--world.optimum", "left", "--sn.teaching_rule", "per_picture", "--bad", "1"],
+        ("world", "sn"),
+    )
+    assert grouped == {
+        "world": ["--optimum", "left"],
+        "sn": ["--teaching_rule", "per_picture"],
+        "": ["--bad", "1"],
+    }
