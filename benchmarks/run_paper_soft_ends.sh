@@ -2,7 +2,8 @@
 # One paper-size run in compare_paper/ends_soft_finger/'s world (two cameras, converged noslip,
 # soft-finger pads), the layout gather_compare.py reads:
 #   bash benchmarks/run_paper_soft_ends.sh ROOT <left|right> <proposed|baseline> SEED [extra options]
-# e.g. extra: --presample.suboptimal_skew_share 0.25 (compare_paper/ends_soft_finger_skew025/).
+# e.g. extra: --presample.suboptimal_skew_share 0.25 (compare_paper/ends_soft_finger_skew025/);
+# --train_ssd.with_presamples false for the runs made before session 24 (D1 without d').
 # A run stopped part-way goes on from its last finished scene when started again on its root.
 set -euo pipefail
 root=$1 design=$2 method=$3 seed=$4

@@ -113,7 +113,8 @@ def run_supervised_check(
     seconds["collect"] = time.perf_counter() - start
 
     start = time.perf_counter()
-    train_config = TrainSSDConfig(iterations=config.iterations)
+    # The detector alone on oracle grasps: no pre-samples in D1.
+    train_config = TrainSSDConfig(iterations=config.iterations, with_presamples=False)
     detector = {"method": config.method, "ssd": config.ssd}
     ssd = train_ssd(store, seed=seed, config=train_config, **detector, trials=trials, log=log)
     ssd = ssd.version

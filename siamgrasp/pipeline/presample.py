@@ -16,7 +16,14 @@ from typing import Protocol
 import numpy as np
 
 from siamgrasp.artifacts import PRESAMPLES
-from siamgrasp.config_checks import OMIT_IF_DEFAULT, in_range, non_negative, positive, require
+from siamgrasp.config_checks import (
+    OMIT_IF_DEFAULT,
+    in_range,
+    non_negative,
+    omit_if,
+    positive,
+    require,
+)
 from siamgrasp.datasets import RunStore, write_presamples
 from siamgrasp.datasets.records import PresampleRecord
 from siamgrasp.errors import ConfigError, PhysicsFault, SiamgraspError
@@ -52,9 +59,10 @@ class PresampleConfig:
     suboptimal_skew_min_deg: float = field(default=10.0, metadata=OMIT_IF_DEFAULT)
     suboptimal_skew_max_deg: float = field(default=30.0, metadata=OMIT_IF_DEFAULT)
     # Also record camera 1's image before each grasp and the grasp's box in it, so that the
-    # pre-samples can join D1, the SSD's dataset (Algorithm 1, line 1; `train_ssd.with_presamples`,
-    # which sets this in a run). Off: the pre-samples hold camera 2's images only, as before.
-    record_image1: bool = field(default=False, metadata=OMIT_IF_DEFAULT)
+    # pre-samples can join D1, the SSD's dataset (Algorithm 1, line 1; a run sets this to
+    # `uses_presamples`). Off: camera 2's images only, as every run before session 24; records
+    # without the field mean off.
+    record_image1: bool = field(default=True, metadata=omit_if(False))
     # New scenes (and a new offset) tried when a scripted grasp slips or misses: an offset
     # toward the near end of an end design can fall off the object (bounded, deterministic).
     max_retries: int = 20

@@ -114,10 +114,10 @@ def run(
 
 
 def presample_config(config: RunConfig) -> PresampleConfig:
-    """The pre-samples record camera 1 too when D1 is to hold them (Algorithm 1, line 1)."""
-    if not uses_presamples(config.train_ssd, config.method):
-        return config.presample
-    return dataclasses.replace(config.presample, record_image1=True)
+    """The pre-samples record camera 1 exactly when D1 is to hold them (Algorithm 1, line 1):
+    the baseline's and the runs without them keep their earlier pre-samples (and keys)."""
+    used = uses_presamples(config.train_ssd, config.method)
+    return dataclasses.replace(config.presample, record_image1=used)
 
 
 def detector_of_run(config: RunConfig):

@@ -14,7 +14,7 @@ from typing import Literal, get_args
 import numpy as np
 
 from siamgrasp.artifacts import PRESAMPLES, SSD
-from siamgrasp.config_checks import OMIT_IF_DEFAULT, one_of, positive, require
+from siamgrasp.config_checks import omit_if, one_of, positive, require
 from siamgrasp.datasets import (
     RunStore,
     VersionInfo,
@@ -51,8 +51,9 @@ class TrainSSDConfig:
     # Algorithm 1, line 1: "add d' to D1", the pre-samples join the SSD's training set (their
     # camera-1 image and box), S = 1 for one at the optimum and 0 for a sub-optimal one, the
     # labels the person who made them gave. The proposed method only: the baseline has no
-    # pre-samples (Section V-A). Off: D1 is the trials alone, as in every run before.
-    with_presamples: bool = field(default=False, metadata=OMIT_IF_DEFAULT)
+    # pre-samples (Section V-A). Off (every run before session 24): D1 is the trials alone;
+    # records without the field mean off.
+    with_presamples: bool = field(default=True, metadata=omit_if(False))
 
     def __post_init__(self) -> None:
         positive("TrainSSDConfig", "iterations", self.iterations)
@@ -118,7 +119,7 @@ def presample_samples(presamples: VersionInfo) -> list[GraspSample]:
     records = read_presamples(presamples.path)
     if records[0].image_top is None:
         raise DatasetError(
-            f"{presamples.ref} holds no camera-1 images (made without presample.record_image1); "
+            f"{presamples.ref} holds no camera-1 images (made with presample.record_image1 off); "
             "make the pre-samples again with it to train the SSD on them"
         )
     return [
@@ -128,8 +129,8 @@ def presample_samples(presamples: VersionInfo) -> list[GraspSample]:
 
 
 def uses_presamples(config: TrainSSDConfig, method: Method) -> bool:
-    """Whether D1 holds the pre-samples: asked for, and the proposed method (the baseline has
-    none)."""
+    """Whether D1 holds the pre-samples: the proposed method, unless switched off (the
+    baseline has none)."""
     return config.with_presamples and method == "proposed"
 
 

@@ -56,7 +56,8 @@ def test_run_chains_versions_by_provenance(finished: Path) -> None:
         assert any(i["name"] == "trials" and i["version"] == older.version for i in newer.inputs)
     ssd = store.versions("ssd", kind="checkpoint")
     assert len(ssd) == 3  # C[0..N-1], one per scene
-    assert ssd[1].inputs[-1]["name"] == "ssd"  # each continues the previous checkpoint
+    # Each continues the previous checkpoint; D1 holds the pre-samples (Algorithm 1, line 1).
+    assert [i["name"] for i in ssd[1].inputs] == ["trials", "ssd", "presamples"]
     assert (ssd[-1].path / "weights.safetensors").is_file()
     assert store.latest("sn", kind="checkpoint") is not None
 
@@ -117,15 +118,16 @@ def test_bad_preset_is_a_one_line_error(tmp_path: Path, capsys) -> None:
 def test_stage_provenance_keeps_the_layout_of_runs_made_before(finished: Path) -> None:
     """Each stage config holds only its own settings and is handed the shared parts; the
     provenance each stage records is the layout older run roots hold (same keys, so a run
-    made before nesting the configs resumes by its provenance keys)."""
+    made before nesting the configs resumes by its provenance keys), plus the one key each
+    of the pre-samples in D1 adds (a run without them records neither: test_presamples_join_d1)."""
     store = RunStore(finished)
     layouts = {
         ("presamples", "dataset"): {
             "n_presamples", "optimal_fraction", "optimal_jitter_cm", "angle_jitter_deg",
-            "suboptimal_min_cm", "suboptimal_max_cm", "max_retries", "world",
+            "suboptimal_min_cm", "suboptimal_max_cm", "max_retries", "world", "record_image1",
         },
         ("trials", "dataset"): {"episodes", "n_obj", "n_trial", "max_attempts", "world", "policy"},
-        ("ssd", "checkpoint"): {"iterations", "torch_threads", "method", "ssd"},
+        ("ssd", "checkpoint"): {"iterations", "torch_threads", "method", "ssd", "with_presamples"},
         ("eval", "dataset"): {"trials_per_setup", "max_objects", "world", "policy"},
     }  # fmt: skip
     for (name, kind), keys in layouts.items():
@@ -151,14 +153,14 @@ def test_a_cosine_run_decays_to_zero_at_its_last_iteration() -> None:
     assert detector_of_run(preset("tiny")) == preset("tiny").ssd  # constant: untouched
 
 
-def test_presamples_join_d1_when_asked(finished: Path, tmp_path: Path, capsys) -> None:
-    """Algorithm 1, line 1 (`--train_ssd.with_presamples true`): the pre-samples also hold
-    camera 1's image and box, LeRobot opens them, camera 2's pictures (the SN's inputs) are
-    those of the plain run, and every SSD checkpoint trained on them too."""
+def test_presamples_join_d1(finished: Path, tmp_path: Path, capsys) -> None:
+    """Algorithm 1, line 1: the pre-samples also hold camera 1's image and box, LeRobot opens
+    them, every SSD checkpoint trained on them too, and camera 2's pictures (the SN's inputs)
+    are those of a run without them (`--train_ssd.with_presamples false`, every run before)."""
     capsys.readouterr()
-    assert main([*RUN, "--root", str(tmp_path), "--train_ssd.with_presamples", "true"]) == 0
-    assert "and 6 pre-samples" in capsys.readouterr().err
-    store, plain = RunStore(tmp_path), RunStore(finished)
+    assert main([*RUN, "--root", str(tmp_path), "--train_ssd.with_presamples", "false"]) == 0
+    assert "pre-samples (total" not in capsys.readouterr().err
+    store, plain = RunStore(finished), RunStore(tmp_path)
     version = store.latest("presamples")
     dataset = LeRobotDataset("siamgrasp/presamples", root=version.path)
     assert {TOP, BOX} <= set(dataset.features) and dataset.num_frames == 6
@@ -184,6 +186,12 @@ def test_presamples_join_d1_when_asked(finished: Path, tmp_path: Path, capsys) -
             "version": version.version,
             "content_hash": version.content_hash,
         } in checkpoint.inputs
+    assert not any(
+        "presamples" in {i["name"] for i in c.inputs} for c in plain.versions("ssd", "checkpoint")
+    )
+    # Without them the keys are those of every run made before (the fields left out).
+    assert "record_image1" not in plain.latest("presamples").config
+    assert "with_presamples" not in plain.latest("ssd", "checkpoint").config
     assert final_hashes(tmp_path)["ssd"] != final_hashes(finished)["ssd"]
 
 
@@ -191,13 +199,12 @@ def test_presamples_alone_are_d1_before_any_trial(tmp_path: Path, capsys) -> Non
     """Algorithm 1's D1 begins as d': on a root with pre-samples and no trials, train-ssd with
     the pre-samples in D1 trains on them alone; without them it still asks for trials."""
     root = ["--root", str(tmp_path)]
-    made = ["presample", *root, "--n_presamples", "6", "--record_image1", "true"]
-    assert main(made) == 0
+    assert main(["presample", *root, "--n_presamples", "6"]) == 0
     train = ["train-ssd", *root, "--iterations", "1", "--ssd.train.batch_size", "4"]
     capsys.readouterr()
-    assert main(train) == 2
+    assert main([*train, "--with_presamples", "false"]) == 2
     assert "run `siamgrasp collect` first" in capsys.readouterr().err
-    assert main([*train, "--with_presamples", "true"]) == 0
+    assert main(train) == 0
     assert "on 0 trials and 6 pre-samples" in capsys.readouterr().err
     (checkpoint,) = RunStore(tmp_path).versions("ssd", kind="checkpoint")
     assert [i["name"] for i in checkpoint.inputs] == ["presamples"]
@@ -206,13 +213,15 @@ def test_presamples_alone_are_d1_before_any_trial(tmp_path: Path, capsys) -> Non
 def test_the_baseline_never_trains_on_presamples() -> None:
     config = preset("tiny", method="baseline", train_ssd=TrainSSDConfig(with_presamples=True))
     assert not uses_presamples(config.train_ssd, config.method)
-    assert presample_config(config) == config.presample  # nor records camera 1 for them
+    assert not presample_config(config).record_image1  # nor records camera 1 for them
 
 
-def test_presamples_without_image1_are_a_one_line_error(finished: Path, capsys) -> None:
-    before = [v.ref for v in RunStore(finished).versions()]
-    args = ["train-ssd", "--root", str(finished), "--iterations", "1", "--with_presamples", "true"]
-    assert main(args) == 2
+def test_presamples_without_image1_are_a_one_line_error(tmp_path: Path, capsys) -> None:
+    root = ["--root", str(tmp_path)]
+    assert main(["presample", *root, "--n_presamples", "6", "--record_image1", "false"]) == 0
+    before = [v.ref for v in RunStore(tmp_path).versions()]
+    capsys.readouterr()
+    assert main(["train-ssd", *root, "--iterations", "1"]) == 2
     error = capsys.readouterr().err.strip()
     assert "no camera-1 images" in error and "\n" not in error
-    assert [v.ref for v in RunStore(finished).versions()] == before
+    assert [v.ref for v in RunStore(tmp_path).versions()] == before

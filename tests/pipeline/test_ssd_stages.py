@@ -107,9 +107,13 @@ def test_continue_from_accumulates_iterations(trained: Path, tmp_path: Path) -> 
 
 def test_proposed_mode_refuses_unscored_trials(trained: Path, capsys) -> None:
     before = version_refs(trained)
-    assert cli("train-ssd", "--iterations", "3", "--root", trained, "--seed", "5") == 2
+    proposed = ["train-ssd", "--iterations", "3", "--root", trained, "--seed", "5"]
+    assert cli(*proposed, "--with_presamples", "false") == 2
     error = one_line_error(capsys)
     assert "unscored" in error and "trials@v1" in error and "score" in error
+    # With the pre-samples in D1 (the default) it asks for them first.
+    assert cli(*proposed) == 2
+    assert "run `siamgrasp presample` first" in one_line_error(capsys)
     assert version_refs(trained) == before
 
 
