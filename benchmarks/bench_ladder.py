@@ -56,6 +56,7 @@ from siamgrasp import __version__
 from siamgrasp.cli_config import parse_config
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table
 from siamgrasp.datasets.lock import writer_lock
+from siamgrasp.errors import ConfigError
 from siamgrasp.models.device import PRECISIONS
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.models.ssd import SSDConfig
@@ -169,7 +170,7 @@ def _offline(rung: str, store: RunStore, s: LadderSettings) -> tuple[VersionInfo
     elif rung in ("R2", "R10"):
         trials = _sn_scores(store, trials, s, with_d1)
         extra["sn_ranking"] = _ranking(trials)
-    presamples = _presamples(store, s, with_d1) if with_d1 else None
+    presamples = _presamples(store, s, with_image1=True) if with_d1 else None
     config = TrainSSDConfig(iterations=s.iterations, with_presamples=with_d1)
     detector = {"method": "baseline" if baseline else "proposed", "ssd": s.ssd}
     ssd = train_ssd(
@@ -355,18 +356,18 @@ def _percent(value: float | None) -> str:
     return "n/a" if value is None else f"{100 * value:.0f}%"
 
 
-def section_options(args: list[str], sections: tuple[str, ...]) -> dict[str, list[str]]:
-    """`--<section>.<field> value` options grouped by section, the prefix dropped (as the
-    config's own parser names them); anything else under the key ""."""
-    grouped: dict[str, list[str]] = {name: [] for name in (*sections, "")}
-    current = ""
-    for arg in args:
-        if arg.startswith("--"):
-            head = arg[2:].split(".", 1)
-            current = head[0] if len(head) == 2 and head[0] in sections else ""
-            arg = f"--{head[1]}" if current else arg
-        grouped[current].append(arg)
-    return grouped
+@dataclasses.dataclass(frozen=True)
+class LadderCell:
+    """What the `--world.<field>` / `--sn.<field>` options set for every rung."""
+
+    world: WorldConfig = dataclasses.field(default_factory=WorldConfig)
+    sn: SiameseConfig = LadderSettings.sn
+
+
+def cell_options(args: list[str], optimum: str) -> LadderCell:
+    """The cell and SNs `args` describe (the project's own option parser: ConfigError on an
+    unknown option or a bad value)."""
+    return parse_config(LadderCell, args, base=LadderCell(world=WorldConfig(optimum=optimum)))
 
 
 def _quiet(_line: str) -> None:
@@ -388,15 +389,16 @@ def main() -> None:
     parser.add_argument("--lr-schedule", choices=LR_SCHEDULES, default=PAPER.ssd.train.lr_schedule)
     parser.add_argument("--from-run", default="", help="R6: an online run's root")
     args, rest = parser.parse_known_args()
-    sections = section_options(rest, ("world", "sn"))
-    if sections.get(""):
-        parser.error(f"unrecognized arguments: {' '.join(sections[''])}")
+    try:
+        cell = cell_options(rest, args.optimum)
+    except ConfigError as error:
+        parser.error(str(error))
     settings = LadderSettings(
         scenes=args.scenes,
         iterations=args.iterations,
         seed=args.seed,
-        world=parse_config(WorldConfig, sections["world"], base=WorldConfig(optimum=args.optimum)),
-        sn=parse_config(SiameseConfig, sections["sn"], base=LadderSettings.sn),
+        world=cell.world,
+        sn=cell.sn,
         ssd=PAPER.ssd.replace(train_precision=args.precision, lr_schedule=args.lr_schedule),
         from_run=args.from_run,
     )

@@ -7,7 +7,10 @@ import json
 import sys
 from pathlib import Path
 
+import pytest
+
 from siamgrasp.datasets import RunStore
+from siamgrasp.errors import ConfigError
 from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.pipeline.presample import PresampleConfig
 
@@ -84,12 +87,12 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
 
 
 def test_ladder_options_set_the_cell_and_the_sns_of_every_rung() -> None:
-    grouped = _ladder_module().section_options(
-        ["--world.optimum", "left", "--sn.teaching_rule", "per_picture", "--bad", "1"],
-        ("world", "sn"),
+    bench = _ladder_module()
+    cell = bench.cell_options(
+        ["--world.optimum", "left", "--sn.teaching_rule", "per_picture"], "center"
     )
-    assert grouped == {
-        "world": ["--optimum", "left"],
-        "sn": ["--teaching_rule", "per_picture"],
-        "": ["--bad", "1"],
-    }
+    assert (cell.world.optimum, cell.sn.teaching_rule) == ("left", "per_picture")
+    assert cell.sn.train_steps == bench.LadderSettings.sn.train_steps  # the rest as before
+    assert bench.cell_options([], "right").world.optimum == "right"
+    with pytest.raises(ConfigError):
+        bench.cell_options(["--bad", "1"], "center")
