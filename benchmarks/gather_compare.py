@@ -4,6 +4,8 @@
 a later baseline, a run stopped early) are gathered here from their own metrics logs,
 ROOT/<object>-<optimum>/<method>/seed<k>/metrics.jsonl, exactly as `compare` summarises them.
 A run stopped early is summarised by its last evaluation (its `ssd_iterations` say where).
+The run directories are not committed: a run found only in ROOT/compare_events.jsonl (an
+earlier gathering, a fresh checkout) keeps its events there, so a new seed joins them.
 
     .venv/bin/python benchmarks/gather_compare.py ROOT
 """
@@ -14,18 +16,14 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from siamgrasp.pipeline.compare import write_comparison
-from siamgrasp.viz.run_data import load_metrics
+from siamgrasp.pipeline.compare import gather
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("root", type=Path)
     args = parser.parse_args()
-    runs = sorted(p.parent for p in args.root.glob("*/*/seed*/metrics.jsonl"))
-    events = [event for run in runs for event in load_metrics(run)]
-    summary = write_comparison(args.root, events)
-    for design, methods in summary.items():
+    for design, methods in gather(args.root).items():
         for method, entry in methods.items():
             finals = [(r["run"], r["ssd_iterations"], r["cond1"]) for r in entry["runs"]]
             print(design, method, finals)

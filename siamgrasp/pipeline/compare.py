@@ -13,6 +13,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from siamgrasp.config_checks import require
+from siamgrasp.errors import DatasetError
 from siamgrasp.datasets.metrics import (
     COLLECT_EVENT,
     EVAL_EVENT,
@@ -29,6 +30,7 @@ from siamgrasp.sim.config import KIND_SEPARATOR
 from siamgrasp.statistics import t_interval, wilson_interval
 from siamgrasp.viz.figures import figure4, save_figure
 from siamgrasp.viz.report import table2_markdown
+from siamgrasp.viz.run_data import load_event_log, load_metrics
 
 # Final figures summarised over seeds: the two conditions, then condition (1)'s two halves.
 FIGURES = (
@@ -104,6 +106,10 @@ def design_config(
     )
 
 
+# Every run's events, each run's log whole and in turn: the figures can be made again from it.
+EVENTS_FILE = "compare_events.jsonl"
+
+
 def run_name(obj: str, optimum: str, method: str, seed: int) -> str:
     """A run's directory under the sweep's root, which names it in the summary."""
     return f"{obj}-{optimum}/{method}/seed{seed}"
@@ -111,15 +117,41 @@ def run_name(obj: str, optimum: str, method: str, seed: int) -> str:
 
 def write_comparison(root: Path, events: list[dict]) -> dict:
     root.mkdir(parents=True, exist_ok=True)
-    (root / "compare_events.jsonl").write_text(
-        "".join(json.dumps(e, sort_keys=True) + "\n" for e in events)
-    )
+    (root / EVENTS_FILE).write_text("".join(json.dumps(e, sort_keys=True) + "\n" for e in events))
     save_figure(figure4(events, "cylinder"), root / "fig4_compare.png")
     table = table2_markdown(events, default_object="cylinder")
     (root / "table2.md").write_text(table + "\n")
     summary = summarise(events)
     (root / "compare.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
     return summary
+
+
+def gather(root: Path) -> dict:
+    """write_comparison for every run under root, made by separate calls or gathered before.
+
+    A run's own directory (root/<run_name>/metrics.jsonl) is its log; a run found only in
+    the events an earlier gathering wrote keeps those (the run directories hold datasets and
+    are not shared with the figures), so a new seed is added beside them.
+    """
+    logs = sorted(p.parent for p in root.glob("*/*/seed*/metrics.jsonl"))
+    logged = {str(run.relative_to(root)): load_metrics(run) for run in logs}
+    runs = _split_by_run(root / EVENTS_FILE) | logged  # the gathered order, new runs after
+    return write_comparison(root, [event for events in runs.values() for event in events])
+
+
+def _split_by_run(path: Path) -> dict[str, list[dict]]:
+    """The events file split back into runs. It holds each run's log whole, in turn, and a
+    log opens with a collect event naming its run; an event that names none (a training
+    step) belongs to the run named last."""
+    runs: dict[str, list[dict]] = {}
+    current = None
+    for event in load_event_log(path):
+        if "method" in event:
+            current = run_name(event["object"], event["optimum"], event["method"], event["seed"])
+        if current is None:
+            raise DatasetError(f"{path}: its first event names no run")
+        runs.setdefault(current, []).append(event)
+    return runs
 
 
 def summarise(events: list[dict]) -> dict:

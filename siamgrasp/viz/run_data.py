@@ -134,11 +134,15 @@ def batches(rows: np.ndarray, size: int = IMAGE_BATCH) -> Iterator[np.ndarray]:
 
 
 def load_metrics(root: Path) -> list[dict[str, Any]]:
-    """The JSON objects of R/metrics.jsonl in file order ([] when absent).
+    """The JSON objects of R/metrics.jsonl in file order ([] when absent)."""
+    return load_event_log(Path(root) / METRICS_FILE)
+
+
+def load_event_log(path: Path) -> list[dict[str, Any]]:
+    """The JSON objects of an event log (one per line) in file order ([] when absent).
 
     A line that is not a JSON object raises DatasetError naming the file and line.
     """
-    path = Path(root) / METRICS_FILE
     if not path.is_file():
         return []
     events = []

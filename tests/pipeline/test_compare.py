@@ -1,8 +1,12 @@
 """`compare`: runs in worker processes give the figures of one process; intervals and n."""
 
 import json
+import shutil
 
-from siamgrasp.pipeline.compare import compare
+import pytest
+
+from siamgrasp.errors import DatasetError
+from siamgrasp.pipeline.compare import EVENTS_FILE, compare, gather
 from siamgrasp.pipeline.run_config import preset
 
 
@@ -31,3 +35,21 @@ def test_compare_with_two_workers_matches_one(tmp_path) -> None:
     assert all(
         "sn_updates_refused" not in run for run in one["cylinder-center"]["baseline"]["runs"]
     )
+    _gathering_again_gives_the_same_figures(tmp_path / "one", tmp_path / "fresh", one)
+
+
+def _gathering_again_gives_the_same_figures(swept, fresh, summary) -> None:
+    # A fresh checkout holds the events file, not the run directories: a run logged there
+    # (a new seed) joins the runs gathered before, and the figures come out the same.
+    fresh.mkdir()
+    shutil.copy(swept / EVENTS_FILE, fresh / EVENTS_FILE)
+    new_run = "cylinder-center/proposed/seed1"
+    shutil.copytree(swept / new_run, fresh / new_run)
+    assert gather(fresh) == summary
+    assert (fresh / EVENTS_FILE).read_bytes() == (swept / EVENTS_FILE).read_bytes()
+    lines = (fresh / EVENTS_FILE).read_text().splitlines()
+    unnamed_first = [line for line in lines if '"method"' not in line][:1] + lines
+    (fresh / EVENTS_FILE).write_text("\n".join(unnamed_first) + "\n")
+    shutil.rmtree(fresh / "cylinder-center")
+    with pytest.raises(DatasetError, match="names no run"):
+        gather(fresh)
