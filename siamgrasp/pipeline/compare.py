@@ -13,7 +13,6 @@ from pathlib import Path
 from tqdm import tqdm
 
 from siamgrasp.config_checks import require
-from siamgrasp.errors import DatasetError
 from siamgrasp.datasets.metrics import (
     COLLECT_EVENT,
     EVAL_EVENT,
@@ -22,6 +21,7 @@ from siamgrasp.datasets.metrics import (
     SN_REFUSED,
     events_of,
 )
+from siamgrasp.errors import DatasetError
 from siamgrasp.pipeline.executors import run_jobs
 from siamgrasp.pipeline.run_config import RunConfig
 from siamgrasp.pipeline.train_ssd import METHODS
