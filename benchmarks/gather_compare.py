@@ -16,6 +16,7 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from siamgrasp.errors import SiamgraspError
 from siamgrasp.pipeline.compare import gather
 
 
@@ -23,7 +24,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("root", type=Path)
     args = parser.parse_args()
-    for design, methods in gather(args.root).items():
+    try:
+        summary = gather(args.root)
+    except SiamgraspError as error:  # a malformed events file, no run there: one line, exit 2
+        parser.error(str(error))
+    for design, methods in summary.items():
         for method, entry in methods.items():
             finals = [(r["run"], r["ssd_iterations"], r["cond1"]) for r in entry["runs"]]
             print(design, method, finals)

@@ -136,6 +136,8 @@ def gather(root: Path) -> dict:
     logs = sorted(p.parent for p in root.glob("*/*/seed*/metrics.jsonl"))
     logged = {str(run.relative_to(root)): load_metrics(run) for run in logs}
     runs = _split_by_run(root / EVENTS_FILE) | logged  # the gathered order, new runs after
+    if not runs:  # a mistyped root: write no empty figures there
+        raise DatasetError(f"no run under {root}: no */*/seed*/metrics.jsonl, no {EVENTS_FILE}")
     return write_comparison(root, [event for events in runs.values() for event in events])
 
 
