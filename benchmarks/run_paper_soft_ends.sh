@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # One paper-size run in compare_paper/ends_soft_finger/'s world (two cameras, converged noslip,
 # soft-finger pads), the layout gather_compare.py reads:
-#   bash benchmarks/run_paper_soft_ends.sh ROOT <center|left|right> <proposed|baseline> SEED [...]
-# e.g. [...]: --presample.suboptimal_skew_share 0.25 (compare_paper/ends_soft_finger_skew025/);
+#   bash benchmarks/run_paper_soft_ends.sh ROOT DESIGN METHOD SEED [...]
+# DESIGN center, left or right; METHOD proposed or baseline;
+# [...] e.g. --presample.suboptimal_skew_share 0.25 (compare_paper/ends_soft_finger_skew025/);
 # --train_ssd.with_presamples false for the runs made before session 24 (D1 without d').
 # --preset medium (after the others, which it overrides): the same world at the medium size
 # (compare_medium/d1_soft_finger_per_picture/).
