@@ -28,8 +28,10 @@ random-policy trial set (the same `collect` stage in every rung's root: the same
 
 Every rung orders the candidates by p(grasp) (SSDConfig's default). `--world.<field>` and
 `--sn.<field>` options set the cell and the SNs of every rung (as `siamgrasp run` does).
-`--online-root` puts the R4 / R5 runs where `siamgrasp compare --preset medium` keeps its seed runs
-(<root>/cylinder-<optimum>/<method>/seed<k>), so a later compare reuses them.
+`--online-root` puts the online rungs where `siamgrasp compare --preset medium` keeps its seed runs
+(<root>/cylinder-<optimum>/<method>/seed<k>): R11 and R5 are compare's proposed and baseline
+runs (D1 with the pre-samples is compare's default), so each reuses the other's stages; a rung
+that departs from compare's run is named so (R4: proposed-no-d1, R7: proposed-oracle-no-d1).
 
     .venv/bin/python benchmarks/bench_ladder.py [--scenes 50] [--iterations 2000] [--workers 2]
         [--rungs R9,R10,R11] [--world.gripper.pad_contact soft_finger ...]
@@ -62,7 +64,7 @@ from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.models.ssd import SSDConfig
 from siamgrasp.models.ssd.config import LR_SCHEDULES
 from siamgrasp.pipeline.collect import CollectConfig, collect
-from siamgrasp.pipeline.compare import FIGURES
+from siamgrasp.pipeline.compare import FIGURES, run_name
 from siamgrasp.pipeline.evaluate import EvaluateConfig, evaluate
 from siamgrasp.pipeline.oracle_score import oracle_score
 from siamgrasp.pipeline.presample import PresampleConfig, presample
@@ -235,7 +237,8 @@ def online_config(rung: str, s: LadderSettings) -> RunConfig:
         n_env=s.online_scenes,
         collect=dataclasses.replace(MEDIUM.collect, n_obj=s.n_obj),
         train_ssd=TrainSSDConfig(
-            iterations=max(1, s.iterations // s.online_scenes), with_presamples=rung in D1_RUNGS
+            iterations=max(1, s.iterations // s.online_scenes),
+            with_presamples=_with_presamples(rung, method),
         ),
         presample=s.presample,
         evaluate=EvaluateConfig(trials_per_setup=s.eval_trials_per_setup),
@@ -246,14 +249,22 @@ def online_config(rung: str, s: LadderSettings) -> RunConfig:
     )
 
 
+def _with_presamples(rung: str, method: str) -> bool:
+    """D1 holds the pre-samples in the D1 rungs only; the baseline has none whatever the flag
+    (uses_presamples), so it keeps the default and R5 is compare's baseline run."""
+    return rung in D1_RUNGS if method == "proposed" else TrainSSDConfig().with_presamples
+
+
 def _online_path(rung: str, root: Path, s: LadderSettings, online_root: Path | None) -> Path:
+    """The rung's run under `--online-root`, named as compare names its run where the two are
+    the same run, and after what departs from it otherwise."""
     if online_root is None:
         return root
     config = online_config(rung, s)
     method = config.method if config.teacher == "sn" else f"{config.method}-{config.teacher}"
-    if config.train_ssd.with_presamples:
-        method += "-d1"
-    return online_root / f"{s.world.object}-{s.world.optimum}" / method / f"seed{s.seed}"
+    if config.method == "proposed" and not config.train_ssd.with_presamples:
+        method += "-no-d1"
+    return online_root / run_name(s.world.object, s.world.optimum, method, s.seed)
 
 
 def _online(rung: str, root: Path, s: LadderSettings) -> dict:

@@ -1,10 +1,11 @@
 """The measurements of issue 10 as one queue on N worker processes (one core each).
 
-Jobs, most important first: the online rungs R4 / R5 of the ladder (which are the medium
-compare's seed-0 runs), the other medium seed runs of the centre design, the left / right
-designs, the offline rungs, then a random policy of +-10 deg instead of +-45 deg (an ablation
-of d_rand's angle spread). Every job is a resumable, deterministic run; afterwards
-`bench_ladder.py` and `siamgrasp compare` (reusing every finished stage) write the records.
+Jobs, most important first: the online rungs R11 / R5 of the ladder (which are the medium
+compare's seed-0 runs: proposed with the pre-samples in D1, and the baseline), the other medium
+seed runs of the centre design, the left / right designs, the offline rungs, then a random
+policy of +-10 deg instead of +-45 deg (an ablation of d_rand's angle spread). Every job is a
+resumable, deterministic run; afterwards `bench_ladder.py` and `siamgrasp compare` (reusing
+every finished stage) write the records.
 
     .venv/bin/python benchmarks/issue10_queue.py --workers 2
 """
@@ -24,7 +25,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 from bench_ladder import LadderSettings, run_rung
 
-from siamgrasp.pipeline.compare import design_config
+from siamgrasp.pipeline.compare import design_config, run_name
 from siamgrasp.pipeline.executors import run_job
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.run_config import MEDIUM
@@ -39,7 +40,7 @@ def compare_job(
     if spread_deg is not None:  # the random policy's angle spread (d_rand), an ablation
         config = dataclasses.replace(config, policy=RandomPolicyConfig(angle_spread_deg=spread_deg))
     started = time.perf_counter()
-    run_job(root / f"cylinder-{optimum}" / method / f"seed{seed}", config, seed)
+    run_job(root / run_name("cylinder", optimum, method, seed), config, seed)
     return {"wall_s": round(time.perf_counter() - started, 1)}
 
 
@@ -56,7 +57,7 @@ def main() -> None:
     centre = RESULTS / "compare_medium" / "center"
     sides = RESULTS / "compare_medium" / "left_right"
     runs = RESULTS / "ladder_runs"
-    jobs = [("ladder", r, runs, centre) for r in ("R4", "R5")]
+    jobs = [("ladder", r, runs, centre) for r in ("R11", "R5")]
     jobs += [("compare", centre, "center", m, s) for s in (1, 2) for m in ("proposed", "baseline")]
     jobs += [
         ("compare", sides, o, m, 0) for o in ("left", "right") for m in ("proposed", "baseline")

@@ -12,7 +12,9 @@ import pytest
 from siamgrasp.datasets import RunStore
 from siamgrasp.errors import ConfigError
 from siamgrasp.models.siamese import SiameseConfig
+from siamgrasp.pipeline.compare import design_config
 from siamgrasp.pipeline.presample import PresampleConfig
+from siamgrasp.pipeline.run_config import MEDIUM
 
 LADDER_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_ladder.py"
 
@@ -45,7 +47,16 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
     )
     online = tmp_path / "compare"
     record = bench.ladder(tmp_path / "runs", settings, workers=1, online_root=online)
-    assert (online / "cylinder-center" / "proposed" / "seed0" / "metrics.jsonl").is_file()
+    # R11 and R5 are compare's proposed and baseline runs; the rest are named by what departs.
+    runs = sorted(p.name for p in (online / "cylinder-center").iterdir())
+    assert runs == [
+        "baseline",
+        "proposed",
+        "proposed-no-d1",
+        "proposed-oracle-no-d1",
+        "proposed-oracle-position-no-d1",
+    ]
+    assert (online / "cylinder-center" / "proposed-no-d1" / "seed0" / "metrics.jsonl").is_file()
     rungs = record["rungs"]
     assert list(rungs) == list(bench.RUNGS)
     for rung in rungs.values():
@@ -60,7 +71,7 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
     assert "trial_set" not in rungs["R9"]
     (alone,) = RunStore(tmp_path / "runs" / "R9").versions("ssd", kind="checkpoint")
     assert [i["name"] for i in alone.inputs] == ["presamples"]
-    d1_run = RunStore(online / "cylinder-center" / "proposed-d1" / "seed0")
+    d1_run = RunStore(online / "cylinder-center" / "proposed" / "seed0")
     assert all(
         "presamples" in {i["name"] for i in c.inputs} for c in d1_run.versions("ssd", "checkpoint")
     )
@@ -71,7 +82,7 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
     table = bench.table_markdown(record)
     assert table.count("\n") == 1 + len(bench.RUNGS)
     # R6 trains on the trial set the online proposed run collected, scored as it scored it.
-    from_run = online / "cylinder-center" / "proposed" / "seed0"
+    from_run = online / "cylinder-center" / "proposed-no-d1" / "seed0"
     offline = bench.ladder(
         tmp_path / "runs", dataclasses.replace(settings, from_run=str(from_run)), ["R6"]
     )["rungs"]["R6"]
@@ -84,6 +95,15 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
     assert sorted(groups) == sorted(f"{r} center" for r in bench.RUNGS)
     assert groups["R7 center"]["cond1"]["mean"] == rungs["R7"]["cond1"]
     assert groups["R7 center"]["runs"][0]["seed"] == 0
+
+
+def test_online_rungs_r11_and_r5_are_compares_medium_runs() -> None:
+    """So `--online-root` on a compare's root reuses its seed runs, and the other way round."""
+    bench = _ladder_module()
+    for rung, method in (("R11", "proposed"), ("R5", "baseline")):
+        compared = design_config(MEDIUM, "cylinder", "center", method, sequential=True)
+        assert bench.online_config(rung, bench.LadderSettings()) == compared
+    assert bench.online_config("R4", bench.LadderSettings()).train_ssd.with_presamples is False
 
 
 def test_ladder_options_set_the_cell_and_the_sns_of_every_rung() -> None:
