@@ -67,8 +67,9 @@ from siamgrasp.models.siamese import SiameseConfig, to_input
 from siamgrasp.models.teaching import DEFAULT_PIXEL_THRESHOLD, pixel_difference_count
 from siamgrasp.robot import wrap_half_turn
 from siamgrasp.sim import PickingWorld, WorldConfig
-from siamgrasp.sim.config import CONVERGED_NOSLIP_ITERATIONS, SideView
+from siamgrasp.sim.config import SideView
 from siamgrasp.sim.objects import KINDS
+from siamgrasp.worlds import CONVERGED_NOSLIP_ITERATIONS
 
 SKEWS_DEG = (0, 3, 5, 8, 10, 13, 15, 17, 20, 25, 30, 45)
 # noslip iterations for the converged variants: the second checks that the first converged.

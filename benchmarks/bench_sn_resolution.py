@@ -52,7 +52,8 @@ from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.score import score
 from siamgrasp.pipeline.threads import pin_process_threads
 from siamgrasp.sim import GripperConfig, PhysicsConfig, SceneConfig, WorldConfig
-from siamgrasp.sim.config import CONVERGED_NOSLIP_ITERATIONS, PadContact, SideView
+from siamgrasp.sim.config import PadContact, SideView
+from siamgrasp.worlds import CONVERGED_NOSLIP_ITERATIONS
 
 BANDS_CM = ((0.0, 1.0), (1.0, 2.0), (2.0, 4.0), (4.0, 100.0))
 # S must rank the angle among grasps near the optimum (far ones it rejects on position).

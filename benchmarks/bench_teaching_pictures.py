@@ -50,7 +50,8 @@ from siamgrasp.models.teaching import (
 from siamgrasp.pipeline.presample import PresampleConfig, make_presamples
 from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.sim import PickingWorld, WorldConfig
-from siamgrasp.sim.config import CONVERGED_NOSLIP_ITERATIONS, SideView, side_view_pictures
+from siamgrasp.sim.config import SideView, side_view_pictures
+from siamgrasp.worlds import CONVERGED_NOSLIP_ITERATIONS
 
 OFFSETS_CM = (0.0, 0.5, -0.5, 1.0, -1.0, 1.5, -1.5, 2.0, -2.0)  # along the cylinder
 SKEWS_DEG = (0, 3, -3, 5, -5, 8, -8, 10, -10, 15, -15, 20, -20)

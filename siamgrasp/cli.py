@@ -17,6 +17,7 @@ from pathlib import Path
 
 from siamgrasp import __version__
 from siamgrasp.errors import ConfigError, DatasetError, SiamgraspError
+from siamgrasp.worlds import DEFAULT_WORLD, WORLDS, in_world
 
 Handler = Callable[[argparse.Namespace], int]
 PRESET_NAMES = ("quick", "medium", "paper", "tiny")  # run_config.PRESETS, without importing sim
@@ -30,6 +31,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(done.code or 0)
     try:
         base = args.config_base(args) if getattr(args, "config_base", None) else None
+        if base is not None and getattr(args, "world", None):  # the world, then the options
+            base = in_world(base, args.world)
         if base is None and rest:
             raise ConfigError(f"unrecognized arguments: {' '.join(rest)}")
         if getattr(args, "help", False):
@@ -136,6 +139,17 @@ def _config_command(
     return sub
 
 
+def _world_option(sub: argparse.ArgumentParser) -> None:
+    """`--world NAME`: the named cell variant (worlds.py) the --world.* options then override."""
+    names = "; ".join(f"{name}: {world.description}" for name, world in WORLDS.items())
+    sub.add_argument(
+        "--world",
+        default=DEFAULT_WORLD,
+        metavar="NAME",
+        help=f"the named world (default {DEFAULT_WORLD}): {names}",
+    )
+
+
 def _version_option(sub: argparse.ArgumentParser, flag: str, help: str) -> None:
     """An option naming a version the command reads; absent (None), the command's default."""
     sub.add_argument(flag, default=None, metavar="NAME@N", help=help)
@@ -197,6 +211,7 @@ def _add_presample(commands: argparse._SubParsersAction) -> None:
         commands, "presample", "make the pre-samples of the optimum (Alg. 1, l. 1)", _presample
     )
     _common(sub)
+    _world_option(sub)
     sub.set_defaults(handler=_run_presample)
 
 
@@ -205,6 +220,7 @@ def _add_collect(commands: argparse._SubParsersAction) -> None:
         commands, "collect", "run scenes of Algorithm 1 and append a trials version", _collect
     )
     _common(sub)
+    _world_option(sub)
     sub.add_argument("--episodes", type=int, help="scenes to collect (required)")
     _version_option(
         sub, "--input", "trials version to append to, e.g. trials@3 (default: the latest)"
@@ -222,6 +238,7 @@ def _add_score(commands: argparse._SubParsersAction) -> None:
         commands, "score", "train/update the SN and give S and y to the unscored trials", _sn
     )
     _common(sub)
+    _world_option(sub)
     _version_option(sub, "--input", "trials version to score (default: latest)")
     _norm_option(sub)
     _device_option(sub)
@@ -256,6 +273,7 @@ def _add_evaluate(commands: argparse._SubParsersAction) -> None:
         commands, "evaluate", "the paper's test protocol for an SSD checkpoint", _evaluate
     )
     _common(sub)
+    _world_option(sub)
     _version_option(sub, "--ssd", "SSD checkpoint (default: the latest)")
     sub.add_argument(
         "--workers", type=int, default=1, help="processes sharing the trials (same results)"
@@ -335,6 +353,7 @@ def _add_run(commands: argparse._SubParsersAction) -> None:
     )
     _common(sub, redo=False)  # a run reuses its stages; rebuild one with that stage's --redo
     _preset_option(sub)
+    _world_option(sub)
     sub.add_argument(
         "--live",
         action="store_true",
@@ -349,6 +368,7 @@ def _add_compare(commands: argparse._SubParsersAction) -> None:
     )
     sub.add_argument("--root", type=Path, help="folder for the runs and figures (required)")
     _preset_option(sub)
+    _world_option(sub)
     sub.add_argument("--objects", default="cylinder", help="comma list, e.g. cylinder,pen")
     sub.add_argument("--optima", default="center", help="cylinder designs, e.g. center,left,right")
     sub.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 per method (default 5)")
@@ -401,6 +421,7 @@ def _add_scene(commands: argparse._SubParsersAction) -> None:
     sub = _config_command(
         commands, "scene", "one seeded scene as an MJCF file for MuJoCo's viewer", _scene
     )
+    _world_option(sub)
     sub.add_argument("--out", type=Path, help="the .xml to write (required)")
     sub.add_argument("--seed", type=int, default=0, help="the scene's seed (default 0)")
     sub.set_defaults(handler=_run_scene, root=Path("."))  # writes no run root

@@ -60,8 +60,8 @@ class PresampleConfig:
     suboptimal_skew_max_deg: float = field(default=30.0, metadata=OMIT_IF_DEFAULT)
     # Also record camera 1's image before each grasp and the grasp's box in it, so that the
     # pre-samples can join D1, the SSD's dataset (Algorithm 1, line 1; a run sets this to
-    # `uses_presamples`). Off: camera 2's images only, as every run before session 24; records
-    # without the field mean off.
+    # `uses_presamples`). Off: camera 2's images only (the SNs' pre-samples); records without
+    # the field mean off.
     record_image1: bool = field(default=True, metadata=omit_if(False))
     # New scenes (and a new offset) tried when a scripted grasp slips or misses: an offset
     # toward the near end of an end design can fall off the object (bounded, deterministic).

@@ -114,9 +114,10 @@ def run(
 
 
 def presample_config(config: RunConfig) -> PresampleConfig:
-    """The pre-samples record camera 1 exactly when D1 is to hold them (Algorithm 1, line 1):
-    the baseline's and the runs without them keep their earlier pre-samples (and keys)."""
-    used = uses_presamples(config.train_ssd, config.method)
+    """The pre-samples record camera 1 exactly when D1 is to hold them (Algorithm 1, line 1),
+    so both methods of one seed share one pre-sample version; the runs without them keep
+    their camera-2-only pre-samples (and keys)."""
+    used = uses_presamples(config.train_ssd)
     return dataclasses.replace(config.presample, record_image1=used)
 
 

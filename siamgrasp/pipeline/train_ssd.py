@@ -3,7 +3,7 @@
 Trains on the successful trials (their camera-1 image, grasp box, S and object count K) and
 publishes an `ssd` checkpoint version. Online learning continues from the previous checkpoint
 (the weights are never re-initialised, Section III-D). Baseline mode (Section V-A): alpha_k = 1
-and S = 1.
+and S = 1 for every sample of D1, the pre-samples of Algorithm 1's line 1 included.
 """
 
 from collections.abc import Callable
@@ -49,10 +49,12 @@ class TrainSSDConfig:
     # reproducible only for a fixed count, so it is part of the provenance.
     torch_threads: int = 1
     # Algorithm 1, line 1: "add d' to D1", the pre-samples join the SSD's training set (their
-    # camera-1 image and box), S = 1 for one at the optimum and 0 for a sub-optimal one, the
-    # labels the person who made them gave. The proposed method only: the baseline has no
-    # pre-samples (Section V-A). Off (every run before session 24): D1 is the trials alone;
-    # records without the field mean off.
+    # camera-1 image and box) for both methods: Algorithm 1 is one algorithm, and Section V-A
+    # changes only the teaching signals. The proposed method gives S = 1 to one at the optimum
+    # and 0 to a sub-optimal one, the labels the person who made them gave; the baseline, whose
+    # signals are binary, S = 1 to each (every pre-sample shows a successful grasp). Off (an
+    # ablation for both methods alike): D1 is the trials alone; records without the field
+    # mean off.
     with_presamples: bool = field(default=True, metadata=omit_if(False))
 
     def __post_init__(self) -> None:
@@ -113,9 +115,10 @@ def training_samples(trials: VersionInfo, baseline: bool) -> list[GraspSample]:
     ]
 
 
-def presample_samples(presamples: VersionInfo) -> list[GraspSample]:
+def presample_samples(presamples: VersionInfo, baseline: bool) -> list[GraspSample]:
     """The pre-samples as SSD samples (Algorithm 1, line 1): S = 1 at the optimum, 0 for a
-    sub-optimal one; K = 1, the one object a person showed each on."""
+    sub-optimal one, or 1 for each in the baseline (binary teaching: each is a success); K = 1,
+    the one object a person showed each on."""
     records = read_presamples(presamples.path)
     if records[0].image_top is None:
         raise DatasetError(
@@ -123,15 +126,19 @@ def presample_samples(presamples: VersionInfo) -> list[GraspSample]:
             "make the pre-samples again with it to train the SSD on them"
         )
     return [
-        GraspSample(r.image_top, np.asarray(r.box, dtype=np.float32), float(r.optimal), 1)
+        GraspSample(
+            r.image_top,
+            np.asarray(r.box, dtype=np.float32),
+            1.0 if baseline else float(r.optimal),
+            1,
+        )
         for r in records
     ]
 
 
-def uses_presamples(config: TrainSSDConfig, method: Method) -> bool:
-    """Whether D1 holds the pre-samples: the proposed method, unless switched off (the
-    baseline has none)."""
-    return config.with_presamples and method == "proposed"
+def uses_presamples(config: TrainSSDConfig) -> bool:
+    """Whether D1 holds the pre-samples: for either method, unless switched off."""
+    return config.with_presamples
 
 
 def train_ssd(
@@ -164,7 +171,7 @@ def train_ssd(
     ssd = ssd.replace(train_precision=resolve_precision(ssd.train.train_precision, device))
     presamples = (
         (presamples or require_latest(store, PRESAMPLES, "presample"))
-        if uses_presamples(config, method)
+        if uses_presamples(config)
         else None
     )
     # Algorithm 1's D1 begins as d': with the pre-samples in it, a root without trials yet
@@ -182,7 +189,11 @@ def train_ssd(
         tried = (
             training_samples(trials, baseline=method == "baseline") if trials is not None else []
         )
-        shown = presample_samples(presamples) if presamples is not None else []
+        shown = (
+            presample_samples(presamples, baseline=method == "baseline")
+            if presamples is not None
+            else []
+        )
         samples = tried + shown
         with torch_threads(config.torch_threads):
             model, done = _starting_model(previous, cfg, seed, device)

@@ -167,11 +167,6 @@ class SceneConfig:
         )
 
 
-# noslip iterations at which a held skew stops changing (100 give the same;
-# benchmarks/bench_skew_hold.py): the "converged" variant, with noslip_while_closing.
-CONVERGED_NOSLIP_ITERATIONS = 30
-
-
 @dataclass(frozen=True)
 class PhysicsConfig:
     """Integrator settings and the step counts of every phase (timeouts are steps)."""

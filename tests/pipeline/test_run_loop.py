@@ -1,3 +1,4 @@
+import dataclasses
 """Algorithm 1 end to end (`siamgrasp run --preset tiny`): artefacts, schedules, kill and resume."""
 
 import itertools
@@ -210,10 +211,14 @@ def test_presamples_alone_are_d1_before_any_trial(tmp_path: Path, capsys) -> Non
     assert [i["name"] for i in checkpoint.inputs] == ["presamples"]
 
 
-def test_the_baseline_never_trains_on_presamples() -> None:
-    config = preset("tiny", method="baseline", train_ssd=TrainSSDConfig(with_presamples=True))
-    assert not uses_presamples(config.train_ssd, config.method)
-    assert not presample_config(config).record_image1  # nor records camera 1 for them
+def test_both_methods_begin_d1_with_the_presamples_unless_switched_off() -> None:
+    for method in ("proposed", "baseline"):
+        config = preset("tiny", method=method)
+        assert uses_presamples(config.train_ssd)
+        assert presample_config(config).record_image1  # camera 1 is recorded for D1
+        off = dataclasses.replace(config, train_ssd=TrainSSDConfig(with_presamples=False))
+        assert not uses_presamples(off.train_ssd)
+        assert not presample_config(off).record_image1
 
 
 def test_presamples_without_image1_are_a_one_line_error(tmp_path: Path, capsys) -> None:

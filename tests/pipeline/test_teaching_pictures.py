@@ -24,11 +24,11 @@ from siamgrasp.pipeline.presample import PRESAMPLES
 from siamgrasp.pipeline.score import SN, load_presample_set
 from siamgrasp.sim import PickingWorld, WorldConfig
 from siamgrasp.sim.config import (
-    CONVERGED_NOSLIP_ITERATIONS,
     GripperConfig,
     PhysicsConfig,
     SceneConfig,
 )
+from siamgrasp.worlds import CONVERGED_NOSLIP_ITERATIONS
 
 END_WORLD = WorldConfig(
     optimum="left",

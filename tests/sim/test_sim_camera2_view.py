@@ -20,13 +20,13 @@ from siamgrasp.robot.camera import wrap_half_turn
 from siamgrasp.robot.geometry import along_object
 from siamgrasp.sim import GripperConfig, PhysicsConfig, PickingWorld, SceneConfig, WorldConfig
 from siamgrasp.sim.config import (
-    CONVERGED_NOSLIP_ITERATIONS,
     SIDE_VIEW_ELEVATIONS_DEG,
     PadContact,
     SideView,
     side_view_pictures,
 )
 from siamgrasp.sim.objects import KINDS, TABLE_RGBA
+from siamgrasp.worlds import CONVERGED_NOSLIP_ITERATIONS
 
 LOOKING_DOWN = [view for view, down in SIDE_VIEW_ELEVATIONS_DEG.items() if max(down) > 0]
 # Noslip converged while the jaws close: the pads keep most of a skew (last test below).
