@@ -1,6 +1,6 @@
-import dataclasses
 """Algorithm 1 end to end (`siamgrasp run --preset tiny`): artefacts, schedules, kill and resume."""
 
+import dataclasses
 import itertools
 import json
 import math
