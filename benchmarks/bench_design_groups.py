@@ -1,4 +1,4 @@
-"""How S ranks grasps in a cell of several designed optima (issue 16: kinds, sizes).
+"""How S ranks grasps in a cell of several designed optima (kinds, sizes).
 
 For each run root given (a `siamgrasp run` of a mixed or sized world): the final evaluation
 (condition (1) overall and per kind or size, with its Wilson interval), and, over the

@@ -1,4 +1,4 @@
-"""The ablation ladder of issue 10: which part of the method loses condition (1)?
+"""The ablation ladder: which part of the method loses condition (1)?
 
 Everything is held fixed but one thing per rung: the world, the SSD design and its training
 budget (iterations), the 100-trial evaluation (1..5 objects x 20) and the seed. R1-R3 share one

@@ -1,4 +1,4 @@
-"""Would turned sub-optimal pre-samples sharpen S's sight of a skew at the end designs? (issue 10)
+"""Would turned sub-optimal pre-samples sharpen S's sight of a skew at the end designs?
 
 A finished proposed run pays a 10 deg grasp at an end design nearly as the design
 (bench_end_bias.py's `sn_by_skew`): its pre-samples show the SN places 2-8 cm off as "not

@@ -35,7 +35,7 @@ from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.viz.run_data import load_metrics
 
 OUT = Path(__file__).parent / "results" / "bench_run_scores.json"
-EARLY_SCENES = (10, 17, 25)  # 17: where session 18's turned-pre-sample runs were paused
+EARLY_SCENES = (10, 17, 25)  # 17: where the turned-pre-sample runs were paused
 
 
 def trials_per_scene(root: Path) -> list[int]:

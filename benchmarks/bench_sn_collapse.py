@@ -1,4 +1,4 @@
-"""Does the SN's embedding collapse: fp32, bf16, centred inputs? (issue 10: where it is lost)
+"""Does the SN's embedding collapse: fp32, bf16, centred inputs?
 
 For each run root given (a `siamgrasp run`): the S its own records hold (how many distinct
 values over the successful trials of its last trials version: 1 means the SN maps every

@@ -1,4 +1,4 @@
-"""Does the SN's input size limit how well S resolves the optimum off centre? (issue 10)
+"""Does the SN's input size limit how well S resolves the optimum off centre?
 
 For the cylinder's centre, left and right designs: pre-samples, then random-policy trials at
 the loop's own angle spread (RandomPolicyConfig's default), then the `score` stage from the

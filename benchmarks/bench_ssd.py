@@ -11,7 +11,7 @@ of `--threads` torch thread counts and, when torch.cuda.is_available(), on the G
 Baseline measured in the same run: torchvision's own ssd300_vgg16 (random weights, 91
 classes) batch-1 inference, the reference implementation of the paper's detector.
 
-`--supervised-check` runs the issue-5 check (train the small SSD on oracle-optimum cylinder
+`--supervised-check` runs the supervised check (train the small SSD on oracle-optimum cylinder
 trials, then >= 90 % condition-(1) success on 100 evaluation trials). It needs the simulator,
 which models/ may not import: it calls `run_supervised_check(seed=..., out_dir=...) -> dict`
 of benchmarks/supervised_check.py (benchmark code, outside the package) when that exists and

@@ -1,4 +1,4 @@
-"""Throughput of a sweep of short runs: 1 and 2 workers, local processes and Ray (issue 12).
+"""Throughput of a sweep of short runs: 1 and 2 workers, local processes and Ray.
 
 The same sweep (the `tiny` preset at --scenes scenes, cylinder centre, both methods, --seeds
 seeds) runs in a fresh root per (executor, workers); each records runs per minute, and the

@@ -1,4 +1,4 @@
-"""The exploration ablation of issue 10 as one queue, most informative runs first.
+"""The exploration ablation as one queue, most informative runs first.
 
 `--preset` (default `medium`), +-10 deg random policy (d_rand's angle spread) and SSD
 candidates tried displaced by up to +-1.5 cm (`policy.candidate_jitter_cm`, outside the

@@ -1,4 +1,4 @@
-"""The supervised check of the SSD alone (issue 5): oracle grasps in, condition-(1) rate out.
+"""The supervised check of the SSD alone: oracle grasps in, condition-(1) rate out.
 
 No Siamese network is involved: the teaching signal is the simulator's oracle. Three stages
 on one run directory:
@@ -39,7 +39,7 @@ from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
 from siamgrasp.pipeline.train_ssd import Method, TrainSSDConfig, train_ssd
 from siamgrasp.sim import PickingWorld, WorldConfig
 
-TARGET_COND1 = 0.9  # issue 5: at least 90 % condition-(1) success on 100 evaluation trials
+TARGET_COND1 = 0.9  # at least 90 % condition-(1) success on 100 evaluation trials
 
 
 def supervised_ssd_config() -> SSDConfig:

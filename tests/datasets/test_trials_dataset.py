@@ -33,7 +33,7 @@ REPO_ID = "siamgrasp/trials"
 @pytest.fixture
 def offline_hub(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> Path:
     """No hub, a private cache. (`datasets` reads HF_DATASETS_CACHE when first imported, so
-    the session-wide temporary cache of tests/conftest.py is the one that takes effect.)"""
+    the suite-wide temporary cache of tests/conftest.py is the one that takes effect.)"""
     cache = tmp_path / "hf-datasets-cache"
     monkeypatch.setenv("HF_HUB_OFFLINE", "1")
     monkeypatch.setenv("HF_DATASETS_CACHE", str(cache))

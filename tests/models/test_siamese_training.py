@@ -64,7 +64,7 @@ def test_each_precision_is_deterministic_and_bf16_is_its_own_arithmetic() -> Non
     assert all(p.dtype == torch.float32 for p in bf16.parameters())  # weights stay fp32
 
 
-# Uncentred (the inputs as before session 10), this pre-training from init 3 puts every
+# Uncentred (`centre_inputs=False`), this pre-training from init 3 puts every
 # pre-sample at one point and from init 0 does not.
 UNCENTRED = SiameseConfig(batch_pairs=16, pretrain_steps=30, train_steps=30, centre_inputs=False)
 COLLAPSING_INIT, SEPARATING_INIT = 3, 0

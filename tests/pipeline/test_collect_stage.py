@@ -184,7 +184,7 @@ def test_versions_of_a_missing_run_directory_is_an_error(tmp_path: Path, capsys)
 
 def test_rerunning_a_completed_collect_is_a_no_op(tmp_path: Path, capsys) -> None:
     """A crash just after the publish looks like success to nobody: the re-run must not
-    append a second set of scenes (issue 13)."""
+    append a second set of scenes."""
     args = [*COLLECT, "--root", str(tmp_path), "--seed", "3"]
     assert cli(*args) == 0
     first = RunStore(tmp_path).latest("trials")

@@ -1,6 +1,6 @@
 """The `score` and `rescore` stages on real simulator data, through the real CLI.
 
-Issue 4, "What must be true": on trials collected with random grasps on cylinders, S ranks the
+What must be true: on trials collected with random grasps on cylinders, S ranks the
 successful trials by their true distance from the designed optimum (Spearman of S against
 `sim.position_error_cm` <= -0.6, ROC AUC of condition (1) from S >= 0.85), for the centre,
 left and right designs. Data: 30 pre-samples (`presample`, seed 0), then 24 scenes of random
@@ -121,12 +121,12 @@ def test_s_ranks_centre_grasps_by_distance_from_the_optimum(center_run: Path) ->
     assert (table["grasp.label"][ok][err > 3.0] == 1).all()
 
 
-# The right design misses this check on main (measured since session 7, before and after
+# The right design misses this check (measured before and after
 # design groups): at 24 scenes 3 condition-(1) successes where 4 are asked for; at 32 scenes
 # Spearman(S, error) -0.48 (fp32) / -0.52 (bf16) against -0.6, while the AUC is 0.97-0.98.
-# Kept as a strict xfail so the shortfall stays visible and a fix turns it red (issue 10).
+# Kept as a strict xfail so the shortfall stays visible and a fix turns it red.
 RIGHT_SHORTFALL = pytest.mark.xfail(
-    strict=True, reason="right design: S misses issue 4's ranking target (issue 10)"
+    strict=True, reason="right design: S misses the ranking target (Spearman <= -0.6)"
 )
 
 
