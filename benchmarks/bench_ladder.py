@@ -55,7 +55,7 @@ import torch
 from supervised_check import SupervisedCheckConfig, collect_oracle_trials
 
 from siamgrasp import __version__
-from siamgrasp.cli_config import parse_config
+from siamgrasp.cli.config_bridge import parse_config
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table
 from siamgrasp.datasets.lock import writer_lock
 from siamgrasp.errors import ConfigError

@@ -7,10 +7,11 @@ import draccus
 import pytest
 
 from siamgrasp.cli import main
-from siamgrasp.cli_config import parse_config
+from siamgrasp.cli.config_bridge import parse_config
 from siamgrasp.errors import ConfigError
 from siamgrasp.pipeline.collect import CollectOptions
 from siamgrasp.pipeline.run_config import MEDIUM, PRESETS, RunConfig
+from siamgrasp.worlds import DEFAULT_WORLD, in_world
 
 
 def test_options_override_the_preset_and_keep_the_rest():
@@ -51,7 +52,8 @@ def test_print_config_is_a_config_file_for_the_same_run(tmp_path, capsys):
     printed.write_text(capsys.readouterr().out)
     with printed.open() as stream:
         loaded = draccus.load(RunConfig, stream)
-    assert loaded == parse_config(RunConfig, ["--n_env", "7"], base=MEDIUM)
+    # `run` lays the preset in the default world before the options.
+    assert loaded == parse_config(RunConfig, ["--n_env", "7"], base=in_world(MEDIUM, DEFAULT_WORLD))
     assert not (tmp_path / "runs").exists() and list(tmp_path.iterdir()) == [printed]
     # It only resolves the options, so it needs no run directory.
     assert main(["run", "--preset", "medium", "--n_env", "7", "--print-config"]) == 0

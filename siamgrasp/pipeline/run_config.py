@@ -14,6 +14,7 @@ from siamgrasp.pipeline.evaluate import EvaluateConfig
 from siamgrasp.pipeline.presample import PresampleConfig, presample_plan
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.train_ssd import Method, TrainSSDConfig, check_method
+from siamgrasp.preset_names import PRESET_NAMES
 from siamgrasp.sim import WorldConfig
 
 Schedule = Literal["pipelined", "sequential"]
@@ -85,7 +86,7 @@ QUICK = RunConfig(
     train_ssd=TrainSSDConfig(iterations=40),
     evaluate=EvaluateConfig(trials_per_setup=4),
 )
-# The smallest loop on which the method's effect is measurable (issue 10), ~10 minutes a run
+# The smallest loop on which the method's effect is measurable, ~10 minutes a run
 # on one core: 20 scenes of 5 cylinders (100 picks), 2,000 SSD iterations (100 a scene),
 # 100 SN updates a scene, the paper's 100-trial evaluation after every 5 scenes.
 MEDIUM = RunConfig(
@@ -106,7 +107,8 @@ TINY = RunConfig(
     train_ssd=TrainSSDConfig(iterations=3),
     evaluate=EvaluateConfig(trials_per_setup=1),
 )
-PRESETS = {"paper": PAPER, "medium": MEDIUM, "quick": QUICK, "tiny": TINY}
+# Named in preset_names.py, in its order (the command line reads the names without MuJoCo).
+PRESETS = dict(zip(PRESET_NAMES, (PAPER, MEDIUM, QUICK, TINY), strict=True))
 
 
 def preset(name: str, **overrides: object) -> RunConfig:

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from siamgrasp.cli_config import parse_config
+from siamgrasp.cli.config_bridge import parse_config
 from siamgrasp.errors import ConfigError
 from siamgrasp.pipeline.collect import CollectOptions
 from siamgrasp.sim import OBJECT_KINDS, PickingWorld, WorldConfig

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from test_mixed_scenes import slots_drawn_by_seed
 
-from siamgrasp.cli_config import parse_config
+from siamgrasp.cli.config_bridge import parse_config
 from siamgrasp.errors import ConfigError
 from siamgrasp.pipeline.collect import CollectOptions
 from siamgrasp.sim import GripperConfig, PickingWorld, WorldConfig

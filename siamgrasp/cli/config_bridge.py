@@ -1,0 +1,117 @@
+"""Command-line options generated from the config dataclasses, with draccus (as LeRobot does).
+
+Every field of a command's config is an option named by its dotted path (`--n_env 10`,
+`--ssd.train.batch_size 8`, `--world.optimum left`), its help taken from the field's comment.
+The base config the options override is the command's own (a preset for `run` and `compare`),
+laid in the named world `--world NAME` (worlds.py) first: draccus then merges the options into
+it exactly as into a config file given with `--config_path`.
+"""
+
+import argparse
+import sys
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+from siamgrasp.errors import ConfigError, SiamgraspError
+from siamgrasp.worlds import in_world
+
+
+def config_base(args: argparse.Namespace) -> object | None:
+    """The config the command's options override, in its named world; None for a command
+    without a config."""
+    base = args.config_base(args) if getattr(args, "config_base", None) else None
+    if base is not None and getattr(args, "world", None):  # the world, then the options
+        base = in_world(base, args.world)
+    return base
+
+
+def print_config(config: object) -> None:
+    """`config` as YAML on stdout (the result of --print-config, usable as --config_path)."""
+    import draccus
+
+    draccus.dump(config, sys.stdout)
+
+
+def parse_config[T](config_class: type[T], args: Sequence[str], *, base: T | None = None) -> T:
+    """The config `args` describe over `base` (the class defaults when None).
+
+    Raises ConfigError with one line for an unknown option, a value of the wrong type, or a
+    value the config's own checks refuse.
+    """
+    import draccus  # here, not at the top: building the parser needs none of draccus
+    from draccus.utils import DraccusException
+
+    with tempfile.TemporaryDirectory() as folder:
+        config_path = None
+        if base is not None:
+            config_path = Path(folder) / "base.yaml"
+            with config_path.open("w") as stream:
+                draccus.dump(base, stream)
+        try:
+            return draccus.parse(
+                config_class, config_path=config_path, args=list(args), exit_on_error=False
+            )
+        except (DraccusException, argparse.ArgumentError) as error:
+            raise ConfigError(_first_cause(error)) from error
+
+
+def config_help(config: object, prog: str) -> str:
+    """The generated options of `config` (a dataclass instance: its values are the defaults)."""
+    from draccus.argparsing import ArgumentParser
+
+    return ArgumentParser(config, prog=prog).parser.format_help()
+
+
+def _first_cause(error: BaseException) -> str:
+    """Our own check's message when a config refused its value, else draccus's first line."""
+    cause: BaseException | None = error
+    while cause is not None:
+        if isinstance(cause, SiamgraspError):
+            return str(cause)
+        cause = cause.__cause__ or cause.__context__
+    lines = str(error).strip().splitlines()
+    return lines[0] if lines else type(error).__name__
+
+
+# The config each command's generated options override (imported late: sim imports mujoco).
+def scene_base(args: argparse.Namespace):
+    from siamgrasp.sim.scene_file import SceneFileConfig
+
+    return SceneFileConfig()
+
+
+def presample_base(args: argparse.Namespace):
+    from siamgrasp.pipeline.presample import PresampleOptions
+
+    return PresampleOptions()
+
+
+def collect_base(args: argparse.Namespace):
+    from siamgrasp.pipeline.collect import CollectOptions
+
+    return CollectOptions()
+
+
+def sn_base(args: argparse.Namespace):
+    from siamgrasp.models.siamese import SiameseConfig
+
+    return SiameseConfig()
+
+
+def train_ssd_base(args: argparse.Namespace):
+    from siamgrasp.pipeline.train_ssd import TrainSSDOptions
+
+    return TrainSSDOptions()
+
+
+def evaluate_base(args: argparse.Namespace):
+    from siamgrasp.pipeline.evaluate import EvaluateOptions
+
+    return EvaluateOptions()
+
+
+def preset_base(args: argparse.Namespace):
+    from siamgrasp.pipeline.run_config import preset
+
+    return preset(args.preset)

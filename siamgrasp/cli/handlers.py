@@ -1,0 +1,263 @@
+"""The commands' bodies: each reads its parsed options (and `args.config`, the config its
+options resolve to) and calls its stage. Each prints its result with `args.result` (stdout);
+log lines go to stderr. The heavy packages are imported inside each handler, so that the
+parser and `--help` load neither MuJoCo nor torch.
+"""
+
+import argparse
+import json
+
+from siamgrasp.cli.config_bridge import preset_base
+from siamgrasp.errors import ConfigError, DatasetError
+
+
+def _scoring(args: argparse.Namespace):
+    from siamgrasp.models.grasp_score import ScoreConfig
+
+    return ScoreConfig(norm=args.norm)
+
+
+def _device(args: argparse.Namespace) -> str:
+    from siamgrasp.models.device import resolve_device
+
+    return resolve_device(args.device)
+
+
+def _remote(args: argparse.Namespace):
+    from siamgrasp.datasets.remotes import DirectoryRemote, HubRemote
+
+    return DirectoryRemote(args.remote) if args.remote is not None else HubRemote()
+
+
+def _existing_store(args: argparse.Namespace):
+    """The RunStore of `--root` for a command that only reads it (it must exist)."""
+    from siamgrasp.datasets import RunStore
+
+    if not args.root.is_dir():
+        raise DatasetError(f"no run directory at {args.root}")
+    return RunStore(args.root)
+
+
+def require_options(args: argparse.Namespace, *names: str) -> None:
+    missing = [f"--{n.replace('_', '-')}" for n in names if getattr(args, n) is None]
+    if missing:
+        raise ConfigError(f"the following arguments are required: {', '.join(missing)}")
+
+
+def run_push(args: argparse.Namespace) -> int:
+    from siamgrasp.pipeline.share import push
+
+    store = _existing_store(args)
+    if args.version:
+        versions = [store.resolve(args.version)]
+    else:
+        versions = store.versions(args.name, kind="dataset")
+        if not versions:
+            raise DatasetError(f"no {args.name} dataset in {args.root}")
+    for revision in push(store, args.repo, versions, _remote(args), private=args.private):
+        args.result(f"{args.repo}@{revision}")
+    return 0
+
+
+def run_pull(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets import RunStore
+    from siamgrasp.pipeline.share import pull
+
+    version = pull(RunStore(args.root), args.repo, args.revision, _remote(args), redo=args.redo)
+    args.result(version.ref)
+    return 0
+
+
+def run_scene(args: argparse.Namespace) -> int:
+    from siamgrasp.sim.scene_file import write_scene_file
+
+    require_options(args, "out")
+    written = write_scene_file(args.out, args.config, args.seed)
+    args.result(str(written))
+    return 0
+
+
+def run_presample(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets import RunStore
+    from siamgrasp.pipeline.presample import PresampleConfig, presample
+    from siamgrasp.pipeline.stage import settings_of
+
+    config = settings_of(PresampleConfig, args.config)
+    world = args.config.world
+    presample(RunStore(args.root), seed=args.seed, config=config, world=world, redo=args.redo)
+    return 0
+
+
+def run_collect(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets import RunStore
+    from siamgrasp.pipeline.collect import TRIALS, CollectConfig, collect, rerun_of
+    from siamgrasp.pipeline.stage import settings_of
+
+    require_options(args, "episodes")
+    store = RunStore(args.root)
+    ssd = store.resolve(args.ssd, kind="checkpoint") if args.ssd else None
+    call = {"episodes": args.episodes, "seed": args.seed, "ssd": ssd, "device": _device(args)}
+    call["config"] = settings_of(CollectConfig, args.config)
+    call |= {"world": args.config.world, "policy": args.config.policy}
+    if args.fresh:
+        base = None
+    elif args.input:
+        base = store.resolve(args.input)
+    else:  # appends to the latest version, unless that is this very command's output
+        base = store.latest(TRIALS)
+        if rerun_of(base, **call):
+            if not args.redo:
+                print(f"collect: {base.ref} is this command's output already; nothing to do")
+                return 0
+            base = store.input_of(base, TRIALS)  # --redo rebuilds that output from its base
+    collect(store, base=base, redo=args.redo, **call)
+    return 0
+
+
+def run_score(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets import RunStore
+    from siamgrasp.pipeline.score import score
+
+    store = RunStore(args.root)
+    trials = store.resolve(args.input) if args.input else None
+    score(
+        store,
+        seed=args.seed,
+        config=args.config,
+        scoring=_scoring(args),
+        trials=trials,
+        redo=args.redo,
+        device=_device(args),
+    )
+    return 0
+
+
+def run_rescore(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets import RunStore
+    from siamgrasp.pipeline.score import rescore
+
+    store = RunStore(args.root)
+    trials = store.resolve(args.input) if args.input else None
+    sn = store.resolve(args.sn, kind="checkpoint") if args.sn else None
+    rescore(
+        store, trials=trials, sn=sn, scoring=_scoring(args), redo=args.redo, device=_device(args)
+    )
+    return 0
+
+
+def run_train_ssd(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets import RunStore
+    from siamgrasp.pipeline.stage import settings_of
+    from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
+
+    store = RunStore(args.root)
+    trials = store.resolve(args.input) if args.input else None
+    previous = store.resolve(args.continue_from, kind="checkpoint") if args.continue_from else None
+    train_ssd(
+        store,
+        seed=args.seed,
+        config=settings_of(TrainSSDConfig, args.config),
+        method=args.config.method,
+        ssd=args.config.ssd,
+        trials=trials,
+        previous=previous,
+        redo=args.redo,
+        device=_device(args),
+    )
+    return 0
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets import RunStore
+    from siamgrasp.pipeline.evaluate import EvaluateConfig, append_metrics, eval_event, evaluate
+    from siamgrasp.pipeline.score import require_latest
+    from siamgrasp.pipeline.stage import settings_of
+    from siamgrasp.pipeline.train_ssd import SSD
+
+    store = RunStore(args.root)
+    ssd = (
+        store.resolve(args.ssd, kind="checkpoint")
+        if args.ssd
+        else require_latest(store, SSD, "train-ssd", kind="checkpoint")
+    )
+    result, figures = evaluate(
+        store,
+        ssd=ssd,
+        seed=args.seed,
+        config=settings_of(EvaluateConfig, args.config),
+        world=args.config.world,
+        policy=args.config.policy,
+        redo=args.redo,
+        device=_device(args),
+        workers=args.workers,
+    )
+    if not result.reused:
+        append_metrics(
+            store, eval_event(ssd, result.version, args.seed, args.config.world, figures)
+        )
+    args.result(json.dumps(figures, sort_keys=True))
+    return 0
+
+
+def run_versions(args: argparse.Namespace) -> int:
+    for version in _existing_store(args).versions():
+        if args.json:
+            args.result(json.dumps(version.to_json(), sort_keys=True))
+        else:
+            inputs = ", ".join(f"{i['name']}@v{i['version']}" for i in version.inputs) or "-"
+            short_hash = version.content_hash.removeprefix("sha256:")[:12]
+            args.result(
+                f"{version.name}@v{version.version}  {version.stage:<10} {short_hash}  "
+                f"inputs: {inputs}  {version.path}"
+            )
+    return 0
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    from siamgrasp.pipeline.compare import compare, parse_designs
+
+    require_options(args, "root")
+    base = preset_base(args)
+    if (args.config.method, args.config.world.object, args.config.world.optimum) != (
+        base.method,
+        base.world.object,
+        base.world.optimum,
+    ):
+        raise ConfigError("compare sets method and world per run: use --objects and --optima")
+    summary = compare(
+        args.root,
+        args.config,
+        designs=parse_designs(args.objects, args.optima),
+        seeds=range(args.seeds),
+        workers=args.workers,
+        executor=args.executor,
+        ray_address=args.ray_address,
+    )
+    args.result(json.dumps(summary, sort_keys=True))
+    return 0
+
+
+def run_viz(args: argparse.Namespace) -> int:
+    from siamgrasp.viz import write_recording
+
+    out = args.out or args.root / "run.rrd"
+    args.result(str(write_recording(args.root, out, spawn=args.spawn, serve=args.serve)))
+    return 0
+
+
+def run_report(args: argparse.Namespace) -> int:
+    from siamgrasp.viz import write_report
+
+    args.result(str(write_report(args.root, args.out)))
+    return 0
+
+
+def run_main(args: argparse.Namespace) -> int:
+    from siamgrasp.datasets.metrics import EVAL_EVENT, events_of
+    from siamgrasp.pipeline.main_job import main_job
+
+    state = main_job(args.root, args.config, seed=args.seed, live=args.live)
+    evals = events_of(state.events, EVAL_EVENT)
+    if evals:  # the result: the final evaluation's figures, as `evaluate` prints them
+        args.result(json.dumps(evals[-1], sort_keys=True))
+    return 0
