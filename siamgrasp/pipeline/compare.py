@@ -119,9 +119,10 @@ def write_comparison(root: Path, events: list[dict]) -> dict:
     root.mkdir(parents=True, exist_ok=True)
     (root / EVENTS_FILE).write_text("".join(json.dumps(e, sort_keys=True) + "\n" for e in events))
     save_figure(figure4(events, "cylinder"), root / "fig4_compare.png")
-    table = table2_markdown(events, default_object="cylinder")
-    (root / "table2.md").write_text(table + "\n")
     summary = summarise(events)
+    table = table2_markdown(events, default_object="cylinder")
+    paired = paired_markdown(summary)
+    (root / "table2.md").write_text(f"{table}\n\n{paired}\n")
     (root / "compare.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
     return summary
 
@@ -186,6 +187,8 @@ def summarise(events: list[dict]) -> dict:
     for methods in summary.values():
         for entry in methods.values():
             entry.update(_over_seeds(entry["runs"]))
+        if set(METHODS) <= set(methods):
+            methods[PAIRED] = paired_difference(methods["proposed"], methods["baseline"])
             kinds = {name for r in entry["runs"] for name in r.get(PER_KIND) or {}} - {NO_KIND}
             if kinds:  # a mixed cell: each kind's figures over the seeds, as for the cell
                 entry[PER_KIND] = {
@@ -195,6 +198,57 @@ def summarise(events: list[dict]) -> dict:
                     for name in sorted(kinds)
                 }
     return summary
+
+
+# The like-for-like comparison: per seed, proposed minus baseline (the same seed's inputs, the
+# method the one switch), over the seeds both methods ran.
+PAIRED = "paired_difference"
+PAIRED_FIGURES = ("cond1", "cond2")
+
+
+def paired_difference(proposed: dict, baseline: dict) -> dict:
+    """Each figure's per-seed difference (proposed - baseline) and their mean with its 95 % t
+    interval, over the seeds both methods have; "seeds" names them."""
+    by_seed = [{r["seed"]: r for r in entry["runs"]} for entry in (proposed, baseline)]
+    seeds = sorted(set(by_seed[0]) & set(by_seed[1]))
+    paired: dict = {"seeds": seeds}
+    for figure in PAIRED_FIGURES:
+        diffs = [by_seed[0][s][figure] - by_seed[1][s][figure] for s in seeds]
+        if diffs:
+            paired[figure] = t_interval(diffs) | {"per_seed": [round(d, 4) for d in diffs]}
+    return paired
+
+
+def paired_markdown(summary: dict) -> str:
+    """Table II's claim, per design: the paired difference of condition (1) (points) with its
+    95 % t interval, and whether the interval lies above zero."""
+    lines = [
+        "| Design | seeds | proposed - baseline, cond. 1 (points) [95 % t] | per seed "
+        "| above zero | proposed - baseline, cond. 2 (points) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for design, methods in sorted(summary.items()):
+        paired = methods.get(PAIRED)
+        if not paired or "cond1" not in paired:
+            continue
+        c1, c2 = paired["cond1"], paired.get("cond2")
+        interval = f"{100 * c1['mean']:+.1f} [{100 * c1['low']:+.1f}, {100 * c1['high']:+.1f}]"
+        verdict = _verdict(c1)
+        per_seed = ", ".join(f"{100 * d:+.0f}" for d in c1["per_seed"])
+        cond2 = f"{100 * c2['mean']:+.1f}" if c2 else "-"
+        lines.append(
+            f"| {design} | {len(paired['seeds'])} | {interval} | {per_seed} | {verdict} | {cond2} |"
+        )
+    return "\n".join(lines)
+
+
+def _verdict(interval: dict) -> str:
+    """Confirmed where the whole interval is above zero; a single seed decides nothing."""
+    if interval["n"] < 2:
+        return "n = 1: open"
+    if interval["low"] > 0:
+        return "confirmed"
+    return "not confirmed" if interval["mean"] <= 0 or interval["low"] <= 0 else "open"
 
 
 def _over_seeds(runs: list[dict]) -> dict:

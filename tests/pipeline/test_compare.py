@@ -6,7 +6,7 @@ import shutil
 import pytest
 
 from siamgrasp.errors import DatasetError
-from siamgrasp.pipeline.compare import EVENTS_FILE, compare, gather
+from siamgrasp.pipeline.compare import EVENTS_FILE, PAIRED, compare, gather, paired_difference
 from siamgrasp.pipeline.run_config import preset
 
 
@@ -27,6 +27,14 @@ def test_compare_with_two_workers_matches_one(tmp_path) -> None:
     saved = json.loads((tmp_path / "two" / "compare.json").read_text())
     assert saved == json.loads(json.dumps(two))
     assert "n=2" in (tmp_path / "two" / "table2.md").read_text()
+    # The like-for-like figure: per seed, proposed minus baseline of that seed.
+    paired = one["cylinder-center"][PAIRED]
+    baseline = {r["seed"]: r["cond1"] for r in one["cylinder-center"]["baseline"]["runs"]}
+    assert paired["seeds"] == [0, 1]
+    assert paired["cond1"]["per_seed"] == [
+        round(r["cond1"] - baseline[r["seed"]], 4) for r in entry["runs"]
+    ]
+    assert "proposed - baseline, cond. 1" in (tmp_path / "two" / "table2.md").read_text()
     # Algorithm 1 exploits: the share of SSD candidates per scene is recorded for each run.
     assert len(entry["runs"][0]["ssd_share_per_scene"]) == 2
     assert entry["runs"][0]["ssd_share_per_scene"][0] == 0.0  # no SSD before scene 1
@@ -53,3 +61,15 @@ def _gathering_again_gives_the_same_figures(swept, fresh, summary) -> None:
     shutil.rmtree(fresh / "cylinder-center")
     with pytest.raises(DatasetError, match="names no run"):
         gather(fresh)
+
+
+def test_the_paired_difference_uses_only_the_seeds_both_methods_ran() -> None:
+    def runs(figures: dict[int, float]) -> dict:
+        return {"runs": [{"seed": k, "cond1": v, "cond2": 1.0} for k, v in figures.items()]}
+
+    paired = paired_difference(runs({0: 0.9, 1: 0.8, 2: 0.7}), runs({0: 0.5, 1: 0.8, 5: 0.0}))
+    assert paired["seeds"] == [0, 1]
+    assert paired["cond1"]["per_seed"] == [0.4, 0.0]
+    assert paired["cond1"]["mean"] == pytest.approx(0.2) and paired["cond1"]["n"] == 2
+    assert paired["cond1"]["low"] < 0.0 < paired["cond1"]["high"]  # t(0.975, 1) = 12.7
+    assert paired["cond2"]["per_seed"] == [0.0, 0.0]
