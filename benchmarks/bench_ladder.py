@@ -25,6 +25,11 @@ random-policy trial set (the same `collect` stage in every rung's root: the same
   R9 the pre-samples alone (no trial: what the person's 30 grasps teach the detector by
   themselves), R10 R2 with them, R11 R4 with them. R9 against R10 and R11 is the share of the
   pre-samples in the method's figure, and what the trials and their S add to it.
+- R5 is the like-for-like baseline: Algorithm 1 with binary teaching, its D1 beginning as d'
+  too (each pre-sample a success with S = 1). R12 is the baseline without d' (D1 the trials
+  alone). R13 / R14 split Eq. 1-2's feedback, both with d' in D1: R13 S's weighting of the
+  positives alone (alpha_k = 1), R14 alpha_k alone (S = 1). So R11 - R5 is the method's
+  effect, R11 - R14 S's share, R11 - R13 alpha_k's, R5 - R12 and R11 - R4 d''s.
 
 Every rung orders the candidates by p(grasp) (SSDConfig's default). `--world.<field>` and
 `--sn.<field>` options set the cell and the SNs of every rung (as `siamgrasp run` does).
@@ -75,25 +80,29 @@ from siamgrasp.pipeline.score import score
 from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
 from siamgrasp.sim import WorldConfig
 from siamgrasp.statistics import wilson_interval
+from siamgrasp.worlds import DEFAULT_WORLD, WORLD_NAMES, in_world
 
 # R6 needs --from-run, so it runs only when asked for by name.
-RUNGS = ("R0", "R1", "R2", "R3", "R4", "R5", "R7", "R8", "R9", "R10", "R11")
+RUNGS = ("R0", "R1", "R2", "R3", "R4", "R5", "R7", "R8", "R9", "R10", "R11", "R12", "R13", "R14")
 RUNG_NAMES = {
     "R0": "oracle grasps, S = 1",
     "R1": "random trials, true S (Eq. 6 norm of the true error)",
     "R2": "random trials, S from the SNs (offline)",
     "R3": "random trials, S = alpha = 1 (baseline loss)",
     "R4": "online loop, proposed",
-    "R5": "online loop, baseline",
+    "R5": "online loop, baseline (d' in D1: like for like)",
     "R6": "the online loop's trials and S, trained offline",
     "R7": "online loop, proposed, true S (the oracle teacher)",
     "R8": "online loop, proposed, true S of the position alone",
     "R9": "the pre-samples alone in D1 (no trial)",
     "R10": "random trials, S from the SNs (offline), pre-samples in D1",
     "R11": "online loop, proposed, pre-samples in D1",
+    "R12": "online loop, baseline without d' (D1 the trials alone)",
+    "R13": "online loop, S weights the positives alone (alpha_k = 1), d' in D1",
+    "R14": "online loop, alpha_k alone (S = 1), d' in D1",
 }
 # The rungs whose D1 holds the pre-samples (Algorithm 1, line 1).
-D1_RUNGS = ("R9", "R10", "R11")
+D1_RUNGS = ("R5", "R9", "R10", "R11", "R13", "R14")
 
 
 ONLINE_RUNGS = {
@@ -102,7 +111,14 @@ ONLINE_RUNGS = {
     "R7": ("proposed", "oracle"),
     "R8": ("proposed", "oracle-position"),
     "R11": ("proposed", "sn"),
+    "R12": ("baseline", "sn"),
+    "R13": ("score_only", "sn"),
+    "R14": ("alpha_only", "sn"),
 }
+
+
+# The medium preset's SNs with the default world's teaching rule.
+LADDER_SN = in_world(MEDIUM.sn, DEFAULT_WORLD)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,10 +127,12 @@ class LadderSettings:
     n_obj: int = 5  # objects per scene (paper: N_obj 5)
     iterations: int = 2000  # SSD training iterations of every rung
     eval_trials_per_setup: int = 20  # 1..5 objects x this (paper: 20, 100 trials)
-    sn: SiameseConfig = MEDIUM.sn  # the SNs (R2, R4); train_steps are its updates per scene
+    sn: SiameseConfig = LADDER_SN  # the SNs (R2, R4); train_steps are its updates per scene
     online_scenes: int = MEDIUM.n_env  # scenes of the online rungs R4 / R5
     seed: int = 0
-    world: WorldConfig = dataclasses.field(default_factory=WorldConfig)
+    world: WorldConfig = dataclasses.field(
+        default_factory=lambda: in_world(WorldConfig(), DEFAULT_WORLD)
+    )
     ssd: SSDConfig = PAPER.ssd  # the detector of every rung (`--precision` sets its training's)
     presample: PresampleConfig = PAPER.presample  # d' of the rungs that make pre-samples
     from_run: str = ""  # R6: the online run whose latest trial set it trains on
@@ -250,9 +268,9 @@ def online_config(rung: str, s: LadderSettings) -> RunConfig:
 
 
 def _with_presamples(rung: str, method: str) -> bool:
-    """D1 holds the pre-samples in the D1 rungs only; the baseline has none whatever the flag
-    (uses_presamples), so it keeps the default and R5 is compare's baseline run."""
-    return rung in D1_RUNGS if method == "proposed" else TrainSSDConfig().with_presamples
+    """D1 holds the pre-samples in the D1 rungs only (for either method, as in compare's runs,
+    so R11 and R5 are compare's proposed and baseline runs)."""
+    return rung in D1_RUNGS
 
 
 def _online_path(rung: str, root: Path, s: LadderSettings, online_root: Path | None) -> Path:
@@ -262,7 +280,7 @@ def _online_path(rung: str, root: Path, s: LadderSettings, online_root: Path | N
         return root
     config = online_config(rung, s)
     method = config.method if config.teacher == "sn" else f"{config.method}-{config.teacher}"
-    if config.method == "proposed" and not config.train_ssd.with_presamples:
+    if not config.train_ssd.with_presamples:
         method += "-no-d1"
     return online_root / run_name(s.world.object, s.world.optimum, method, s.seed)
 
@@ -371,14 +389,17 @@ def _percent(value: float | None) -> str:
 class LadderCell:
     """What the `--world.<field>` / `--sn.<field>` options set for every rung."""
 
-    world: WorldConfig = dataclasses.field(default_factory=WorldConfig)
+    world: WorldConfig = dataclasses.field(
+        default_factory=lambda: in_world(WorldConfig(), DEFAULT_WORLD)
+    )
     sn: SiameseConfig = LadderSettings.sn
 
 
-def cell_options(args: list[str], optimum: str) -> LadderCell:
-    """The cell and SNs `args` describe (the project's own option parser: ConfigError on an
-    unknown option or a bad value)."""
-    return parse_config(LadderCell, args, base=LadderCell(world=WorldConfig(optimum=optimum)))
+def cell_options(args: list[str], optimum: str, world: str = DEFAULT_WORLD) -> LadderCell:
+    """The cell and SNs `args` describe over the named world `world` (the project's own option
+    parser: ConfigError on an unknown option or a bad value)."""
+    base = in_world(LadderCell(world=WorldConfig(optimum=optimum)), world)
+    return parse_config(LadderCell, args, base=base)
 
 
 def _quiet(_line: str) -> None:
@@ -394,6 +415,7 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--rungs", default=",".join(RUNGS))
     parser.add_argument("--optimum", default="center")
+    parser.add_argument("--world", default=DEFAULT_WORLD, choices=WORLD_NAMES)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--online-root", type=Path, default=None)
     parser.add_argument("--precision", choices=PRECISIONS, default=PAPER.ssd.train.train_precision)
@@ -401,7 +423,7 @@ def main() -> None:
     parser.add_argument("--from-run", default="", help="R6: an online run's root")
     args, rest = parser.parse_known_args()
     try:
-        cell = cell_options(rest, args.optimum)
+        cell = cell_options(rest, args.optimum, args.world)
     except ConfigError as error:
         parser.error(str(error))
     settings = LadderSettings(

@@ -13,7 +13,7 @@ from siamgrasp.pipeline.collect import CollectConfig
 from siamgrasp.pipeline.evaluate import EvaluateConfig
 from siamgrasp.pipeline.presample import PresampleConfig, presample_plan
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
-from siamgrasp.pipeline.train_ssd import Method, TrainSSDConfig, check_method
+from siamgrasp.pipeline.train_ssd import Method, TrainSSDConfig, check_method, uses_score
 from siamgrasp.preset_names import PRESET_NAMES
 from siamgrasp.sim import WorldConfig
 
@@ -73,7 +73,9 @@ class RunConfig:
 
     @property
     def baseline(self) -> bool:
-        return self.method == "baseline"
+        """Whether the SSD is taught without S (the baseline, or the alpha_only ablation):
+        then no SN is trained and every success has S = 1."""
+        return not uses_score(self.method)
 
 
 PAPER = RunConfig()  # Algorithm 1's parameters: 30 pre-samples, N_env 50, N_trial 5, N_obj 5

@@ -35,9 +35,24 @@ from siamgrasp.pipeline.stage import StageResult, config_dict, run_stage
 from siamgrasp.pipeline.threads import torch_threads
 
 # The one switch between the paper's two methods: "proposed" (S and alpha_k, Eq. 1-2) or
-# "baseline" (Section V-A: alpha_k = 1 and S = 1, binary teaching).
-Method = Literal["proposed", "baseline"]
-METHODS = get_args(Method)
+# "baseline" (Section V-A: alpha_k = 1 and S = 1, binary teaching); and, for the ablation
+# ladder, each of Eq. 1-2's two feedbacks alone: "score_only" (S weights the positives,
+# alpha_k = 1) and "alpha_only" (alpha_k spares the potential positions, S = 1).
+Method = Literal["proposed", "baseline", "score_only", "alpha_only"]
+METHODS = ("proposed", "baseline")  # the paper's two, which compare and Table II set apart
+# Per method, (S weights the positive terms (Eq. 1), alpha_k for the top K-1 negatives (Eq. 2)).
+FEEDBACKS = {
+    "proposed": (True, True),
+    "baseline": (False, False),
+    "score_only": (True, False),
+    "alpha_only": (False, True),
+}
+assert set(FEEDBACKS) == set(get_args(Method))
+
+
+def uses_score(method: Method) -> bool:
+    """Whether the method's SSD is taught by S (so the SNs score its trials)."""
+    return FEEDBACKS[method][0]
 
 
 @dataclass(frozen=True)
@@ -77,7 +92,7 @@ class TrainSSDOptions(TrainSSDConfig):
 def check_method(owner: str, method: str, ssd: SSDConfig) -> None:
     """The method is the one switch of Eq. 1-2's feedback: the detector's flags must not be
     set apart from it (detector_config sets them)."""
-    one_of(owner, "method", method, METHODS)
+    one_of(owner, "method", method, FEEDBACKS)
     require(
         ssd.loss.potential_alpha and ssd.loss.use_score_weight,
         "ssd.loss.potential_alpha and ssd.loss.use_score_weight follow the method: set "
@@ -88,12 +103,13 @@ def check_method(owner: str, method: str, ssd: SSDConfig) -> None:
 def detector_config(ssd: SSDConfig, method: Method) -> SSDConfig:
     """The SSD config with Eq. 1-2's feedback switched by the method.
 
-    The baseline's candidates are always ordered by p(grasp): with S = 1 for every success
-    its s head is taught no order.
+    A method without S (the baseline, alpha_only) orders its candidates by p(grasp): with
+    S = 1 for every success its s head is taught no order.
     """
-    if method == "proposed":
-        return ssd.replace(potential_alpha=True, use_score_weight=True)
-    return ssd.replace(potential_alpha=False, use_score_weight=False, rank_by="conf")
+    score, alpha = FEEDBACKS[method]
+    if score:
+        return ssd.replace(potential_alpha=alpha, use_score_weight=True)
+    return ssd.replace(potential_alpha=alpha, use_score_weight=False, rank_by="conf")
 
 
 def training_samples(trials: VersionInfo, baseline: bool) -> list[GraspSample]:
@@ -187,10 +203,10 @@ def train_ssd(
 
     def build(out_dir: Path) -> None:
         tried = (
-            training_samples(trials, baseline=method == "baseline") if trials is not None else []
+            training_samples(trials, baseline=not uses_score(method)) if trials is not None else []
         )
         shown = (
-            presample_samples(presamples, baseline=method == "baseline")
+            presample_samples(presamples, baseline=not uses_score(method))
             if presamples is not None
             else []
         )

@@ -15,6 +15,7 @@ from siamgrasp.models.siamese import SiameseConfig
 from siamgrasp.pipeline.compare import design_config
 from siamgrasp.pipeline.presample import PresampleConfig
 from siamgrasp.pipeline.run_config import MEDIUM
+from siamgrasp.worlds import DEFAULT_WORLD, in_world
 
 LADDER_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_ladder.py"
 
@@ -50,11 +51,14 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
     # R11 and R5 are compare's proposed and baseline runs; the rest are named by what departs.
     runs = sorted(p.name for p in (online / "cylinder-center").iterdir())
     assert runs == [
+        "alpha_only",
         "baseline",
+        "baseline-no-d1",
         "proposed",
         "proposed-no-d1",
         "proposed-oracle-no-d1",
         "proposed-oracle-position-no-d1",
+        "score_only",
     ]
     assert (online / "cylinder-center" / "proposed-no-d1" / "seed0" / "metrics.jsonl").is_file()
     rungs = record["rungs"]
@@ -100,10 +104,16 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
 def test_online_rungs_r11_and_r5_are_compares_medium_runs() -> None:
     """So `--online-root` on a compare's root reuses its seed runs, and the other way round."""
     bench = _ladder_module()
+    medium = in_world(MEDIUM, DEFAULT_WORLD)  # compare's runs are in the default world
     for rung, method in (("R11", "proposed"), ("R5", "baseline")):
-        compared = design_config(MEDIUM, "cylinder", "center", method, sequential=True)
+        compared = design_config(medium, "cylinder", "center", method, sequential=True)
         assert bench.online_config(rung, bench.LadderSettings()) == compared
-    assert bench.online_config("R4", bench.LadderSettings()).train_ssd.with_presamples is False
+    for rung in ("R4", "R12"):  # without d': the proposed and the baseline
+        assert bench.online_config(rung, bench.LadderSettings()).train_ssd.with_presamples is False
+    # R13 / R14 each keep one of Eq. 1-2's feedbacks, d' in D1 as in R11.
+    for rung, method in (("R13", "score_only"), ("R14", "alpha_only")):
+        config = bench.online_config(rung, bench.LadderSettings())
+        assert (config.method, config.train_ssd.with_presamples) == (method, True)
 
 
 def test_ladder_options_set_the_cell_and_the_sns_of_every_rung() -> None:
