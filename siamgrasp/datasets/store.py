@@ -278,6 +278,16 @@ class RunStore:
                 return self.get(name, int(ref["version"]), kind)
         return None
 
+    def lineage(self, info: VersionInfo) -> Iterator[VersionInfo]:
+        """`info`, then the version of its own name it was made from, and so on back (the
+        trials a collect appended to or a score scored, the SN an update continued)."""
+        seen = set()
+        current: VersionInfo | None = info
+        while current is not None and current.version not in seen:
+            seen.add(current.version)
+            yield current
+            current = self.input_of(current, current.name, current.kind)
+
     def find(self, name: str, provenance_key: str, kind: str | None = None) -> VersionInfo | None:
         """The latest version of `name` made with this provenance key, if any (for reuse)."""
         matches = [v for v in self.versions(name, kind) if v.provenance_key == provenance_key]

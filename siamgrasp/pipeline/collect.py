@@ -30,7 +30,13 @@ from siamgrasp.models.device import device_facts
 from siamgrasp.pipeline.proposer import Proposer, ssd_proposer
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig, jittered, random_grasp
 from siamgrasp.pipeline.seeding import derive_seed, rng_for
-from siamgrasp.pipeline.stage import StageResult, config_dict, provenance_key, run_stage
+from siamgrasp.pipeline.stage import (
+    StageResult,
+    config_dict,
+    earlier_run,
+    provenance_key,
+    run_stage,
+)
 from siamgrasp.robot import GraspingRobot, GraspOutcome, GraspPose, RobotFactory
 from siamgrasp.sim import PickingWorld, WorldConfig
 
@@ -164,6 +170,27 @@ def rerun_of(
         and latest.config == config_dict(_stage_config(episodes, config, world, policy, device))
         and ssd_inputs == wanted
     )
+
+
+def earlier_collect(
+    store: RunStore,
+    latest: VersionInfo | None,
+    *,
+    episodes: int,
+    seed: int,
+    config: CollectConfig,
+    world: WorldConfig,
+    policy: RandomPolicyConfig,
+    ssd: VersionInfo | None = None,
+    device: str = "cpu",
+) -> VersionInfo | None:
+    """This very collect call's earlier output (`rerun_of`) where the latest trials version
+    is it or was made from it (scored, rescored, appended to by another command), else None.
+    A call that appends to the latest trials is then a re-run: it has nothing to do, however
+    many stages ran after it (`--redo` rebuilds that output from its own base)."""
+    call = {"episodes": episodes, "seed": seed, "config": config, "world": world}
+    call |= {"policy": policy, "ssd": ssd, "device": device}
+    return earlier_run(store, latest, lambda version: rerun_of(version, **call))
 
 
 @dataclass(frozen=True)

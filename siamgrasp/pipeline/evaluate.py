@@ -34,7 +34,15 @@ from siamgrasp.datasets.features import (
     STRICT,
     SUCCESS,
 )
-from siamgrasp.datasets.metrics import EVAL_EVENT, NO_KIND, PER_KIND, PER_SIZE, append_events
+from siamgrasp.datasets.metrics import (
+    COMMAND,
+    EVAL_EVENT,
+    EVALUATE_COMMAND,
+    NO_KIND,
+    PER_KIND,
+    PER_SIZE,
+    append_events,
+)
 from siamgrasp.datasets.records import SOURCE_RANDOM, SOURCE_SSD, TrialRecord
 from siamgrasp.errors import PhysicsFault
 from siamgrasp.models.device import device_facts
@@ -382,6 +390,14 @@ def eval_event(
         **run_facts,
         **figures,
     }
+
+
+def standalone_event(
+    ssd: VersionInfo, evaluation: VersionInfo, seed: int, world: WorldConfig, figures: dict
+) -> dict:
+    """The eval event of a standalone `evaluate` command: it says so, and is shown apart from
+    the run's own evaluations (`metrics.standalone`)."""
+    return eval_event(ssd, evaluation, seed, world, figures) | {COMMAND: EVALUATE_COMMAND}
 
 
 def append_metrics(store: RunStore, event: dict) -> None:

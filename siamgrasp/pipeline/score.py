@@ -40,7 +40,7 @@ from siamgrasp.models.teaching import TeachingSignal, calibrate
 from siamgrasp.pipeline.collect import TRIALS
 from siamgrasp.pipeline.presample import PRESAMPLES
 from siamgrasp.pipeline.seeding import derive_seed
-from siamgrasp.pipeline.stage import StageResult, run_stage
+from siamgrasp.pipeline.stage import StageResult, config_dict, earlier_run, run_stage
 from siamgrasp.pipeline.threads import torch_threads
 from siamgrasp.sim.config import recorded_pictures
 
@@ -108,14 +108,29 @@ def score(
 
     `continue_latest=False` starts from the pre-trained SN instead of the root's latest one,
     so that re-running the same call reuses its versions. Trials whose S is not finite are
-    refused before anything is published (the checkpoint and the scores come together)."""
-    trials = trials or require_latest(store, TRIALS, "collect")
-    presamples = presamples or require_latest(store, PRESAMPLES, "presample")
+    refused before anything is published (the checkpoint and the scores come together).
+
+    Without `trials` the latest trials are scored, unless they are this very call's output
+    (or were only rescored since, `earlier_score`): then the call takes the inputs that
+    output was made from and reuses its versions, instead of training the SN again on them."""
+    rerun = None
+    if trials is None:
+        rerun = earlier_score(
+            store,
+            seed=seed,
+            config=config,
+            scoring=scoring,
+            presamples=presamples,
+            continue_latest=continue_latest,
+            device=device,
+        )
+    if rerun is not None:
+        trials, presamples, previous = rerun_inputs(store, rerun)
+    else:
+        trials = trials or require_latest(store, TRIALS, "collect")
+        presamples = presamples or require_latest(store, PRESAMPLES, "presample")
+        previous = _continued_sn(store, config, device) if continue_latest else None
     require_finite_scores(trials)
-    previous = store.latest(SN, kind="checkpoint") if continue_latest else None
-    # The checkpoint's provenance holds the config it was trained with: no need to load it.
-    if previous is not None and previous.config != sn_provenance_config(config, device):
-        previous = None  # a different SN design starts afresh from the pre-samples
     sn = train_sn(
         store,
         seed=seed,
@@ -142,6 +157,73 @@ def score(
     return sn, scored
 
 
+def _continued_sn(store: RunStore, config: SiameseConfig, device: str) -> VersionInfo | None:
+    """The latest SN checkpoint, when it has this SN design (else the SN starts afresh)."""
+    previous = store.latest(SN, kind="checkpoint")
+    # The checkpoint's provenance holds the config it was trained with: no need to load it.
+    if previous is not None and previous.config != sn_provenance_config(config, device):
+        return None
+    return previous
+
+
+def earlier_score(
+    store: RunStore,
+    *,
+    seed: int,
+    config: SiameseConfig,
+    scoring: ScoreConfig,
+    presamples: VersionInfo | None,
+    continue_latest: bool,
+    device: str,
+) -> VersionInfo | None:
+    """This very score call's earlier output where the latest trials are it, or it rescored
+    since (no trial added after it: `earlier_run`'s same_rows), else None."""
+    wanted = config_dict(scores_config(True, scoring, device))
+    sn_wanted = config_dict(sn_provenance_config(config, device))
+
+    def made_by_this_call(version: VersionInfo) -> bool:
+        if version.stage != "score" or version.config != wanted:
+            return False
+        if presamples is not None and not _has_input(version, presamples):
+            return False
+        try:
+            sn = store.input_of(version, SN, "checkpoint")
+        except DatasetError:  # a ref that does not resolve: not a version to reuse
+            return False
+        return (
+            sn is not None
+            and sn.seed == seed
+            and sn.config == sn_wanted
+            and (continue_latest or not any(i["name"] == SN for i in sn.inputs))
+        )
+
+    return earlier_run(store, store.latest(TRIALS), made_by_this_call, same_rows=True)
+
+
+def rerun_inputs(
+    store: RunStore, scored: VersionInfo
+) -> tuple[VersionInfo, VersionInfo, VersionInfo | None]:
+    """(trials, presamples, previous SN) a score output was made from."""
+    sn = store.input_of(scored, SN, "checkpoint")
+    trials = store.input_of(scored, TRIALS)
+    presamples = store.input_of(scored, PRESAMPLES)
+    if sn is None or trials is None or presamples is None:
+        raise DatasetError(f"{scored.ref} does not name the trials, pre-samples and SN it used")
+    return trials, presamples, store.input_of(sn, SN, "checkpoint")
+
+
+def _has_input(version: VersionInfo, wanted: VersionInfo) -> bool:
+    return any(
+        i["name"] == wanted.name and i["content_hash"] == wanted.content_hash
+        for i in version.inputs
+    )
+
+
+def scores_config(only_unscored: bool, scoring: ScoreConfig, device: str) -> dict:
+    """The config a scores version (score, rescore) records."""
+    return {"only_unscored": only_unscored, "norm": scoring.norm} | device_facts(device)
+
+
 def rescore(
     store: RunStore,
     *,
@@ -153,10 +235,28 @@ def rescore(
     device: str = "cpu",
     log: Callable[[str], None] = print,
 ) -> StageResult:
-    """Algorithm 1, line 20: S and y of every trial again, with the current SN."""
-    trials = trials or require_latest(store, TRIALS, "collect")
+    """Algorithm 1, line 20: S and y of every trial again, with the current SN.
+
+    Without `trials` the latest trials are rescored, unless they are already this very
+    call's output (the same SN, pre-samples and config, no trial added since): then its
+    inputs are taken and its version is reused."""
     presamples = presamples or require_latest(store, PRESAMPLES, "presample")
     sn = sn or require_latest(store, SN, "score", kind="checkpoint")
+    if trials is None:
+        wanted = config_dict(scores_config(False, scoring, device))
+
+        def made_by_this_call(version: VersionInfo) -> bool:
+            return (
+                version.stage == "rescore"
+                and version.config == wanted
+                and _has_input(version, sn)
+                and _has_input(version, presamples)
+            )
+
+        latest = store.latest(TRIALS)
+        rerun = earlier_run(store, latest, made_by_this_call, same_rows=True)
+        trials = store.input_of(rerun, TRIALS) if rerun is not None else latest
+    trials = trials or require_latest(store, TRIALS, "collect")
     return write_scores(
         store,
         trials=trials,
@@ -331,7 +431,7 @@ def write_scores(
         kind="dataset",
         name=TRIALS,
         inputs=[trials, presamples, sn],
-        config={"only_unscored": only_unscored, "norm": scoring.norm} | device_facts(device),
+        config=scores_config(only_unscored, scoring, device),
         seed=None,
         build=build,
         redo=redo,

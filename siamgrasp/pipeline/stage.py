@@ -5,6 +5,11 @@ A stage is identified by its provenance key: a hash of the stage name, its input
 stage whose key already has a version reuses that version (unless `redo`), so re-running a
 pipeline is cheap and deterministic. Outputs are built in a staging directory and published
 atomically by the store; a failure leaves no version behind.
+
+A stage whose input defaults to the latest version of its own output's name (collect appends
+to the latest trials, score and rescore score them) would take its own earlier output for a
+new input when it runs again. `earlier_run` finds that output in the latest version's lineage,
+so that the command resolves its inputs as they were then and reuses its version.
 """
 
 import dataclasses
@@ -17,6 +22,7 @@ from typing import Any
 
 from siamgrasp.config_checks import as_recorded
 from siamgrasp.datasets import RunStore, VersionInfo
+from siamgrasp.datasets.layout import load_info
 from siamgrasp.datasets.store import provenance_key, provenance_record
 
 
@@ -74,3 +80,33 @@ def run_stage(
     short_hash = version.content_hash.removeprefix("sha256:")[:12]
     log(f"{stage}: wrote {name}@v{version.version} ({short_hash})")
     return StageResult(version, reused=False, seconds=time.perf_counter() - started)
+
+
+def earlier_run(
+    store: RunStore,
+    latest: VersionInfo | None,
+    made_by_this_call: Callable[[VersionInfo], bool],
+    *,
+    same_rows: bool = False,
+) -> VersionInfo | None:
+    """The newest version in `latest`'s lineage (`RunStore.lineage`) that this very call made,
+    or None: then the call is a re-run of that version.
+
+    `same_rows`: only while the versions from `latest` back to it hold the same rows, i.e.
+    nothing was appended since (a stage that consumes new trials, such as score, has work to
+    do once a collect added some; collect itself only appends, so anything after its own
+    output is no new input to it)."""
+    if latest is None:
+        return None
+    rows = frame_count(latest) if same_rows else None
+    for version in store.lineage(latest):
+        if rows is not None and frame_count(version) != rows:
+            return None
+        if made_by_this_call(version):
+            return version
+    return None
+
+
+def frame_count(version: VersionInfo) -> int:
+    """The rows (frames) of a dataset version, from its info.json."""
+    return int(load_info(version.path)["total_frames"])

@@ -8,7 +8,9 @@ provenance chain of the named versions:
 - method: train-ssd's `method` (checkpoints older than that field say `baseline: bool`);
 - scene: the last episode of the trials version the checkpoint was trained on;
 - seed: the seed of the `eval` dataset version.
-Keys an event already has are kept; a ref that does not resolve adds nothing.
+Keys an event already has are kept; a ref that does not resolve adds nothing. A standalone
+evaluation (`metrics.standalone`) is marked {"command": "evaluate"} before its scene is filled
+in, so that it stays apart from the run's own after completion.
 """
 
 from typing import Any
@@ -16,7 +18,14 @@ from typing import Any
 from siamgrasp.artifacts import SSD, TRIALS
 from siamgrasp.datasets import RunStore, VersionInfo
 from siamgrasp.datasets.layout import load_info
-from siamgrasp.datasets.metrics import EVAL_EVENT
+from siamgrasp.datasets.metrics import (
+    COMMAND,
+    EVAL_EVENT,
+    EVALUATE_COMMAND,
+    event_identity,
+    standalone,
+    unique_events,
+)
 from siamgrasp.errors import DatasetError
 
 
@@ -25,8 +34,22 @@ def complete_events(store: RunStore, events: list[dict]) -> list[dict]:
     return [_complete(store, e) if e.get("event") == EVAL_EVENT else e for e in events]
 
 
+def distinct_events(store: RunStore, events: list[dict]) -> list[dict]:
+    """`events` with each event counted once: events that name different versions of the same
+    contents (a `--redo`) are one, the first kept (`metrics.event_identity`)."""
+    hashes: dict[tuple[str, str], str | None] = {}
+
+    def content_of(kind: str, ref: str) -> str | None:
+        if (kind, ref) not in hashes:
+            version = _resolve(store, ref, kind)
+            hashes[(kind, ref)] = version.content_hash if version is not None else None
+        return hashes[(kind, ref)]
+
+    return unique_events(events, lambda event: event_identity(event, content_of))
+
+
 def _complete(store: RunStore, event: dict) -> dict:
-    found: dict[str, Any] = {}
+    found: dict[str, Any] = {COMMAND: EVALUATE_COMMAND} if standalone(event) else {}
     checkpoint = _resolve(store, event.get("ssd"), "checkpoint")
     if checkpoint is not None:
         found.update(ssd_facts(store, checkpoint))

@@ -17,11 +17,15 @@ from siamgrasp.datasets import RunStore, VersionInfo, read_side_images, read_top
 from siamgrasp.datasets.features import BOX, OPTIMUM_POSE, POSE, SIM_KNOWN, SUCCESS
 from siamgrasp.datasets.metrics import (
     COLLECT_EVENT,
+    EFFICIENCY_THRESHOLD,
     EVAL_EVENT,
+    FIRST_REACHED,
     NO_KIND,
     PER_KIND,
     PER_SIZE,
+    STAYS_FROM,
     events_of,
+    sample_efficiency,
 )
 from siamgrasp.statistics import t_interval
 from siamgrasp.viz.candidates import CandidatePredictor
@@ -59,7 +63,7 @@ def write_report(root: Path, out_dir: Path | None = None) -> Path:
     out_dir = Path(out_dir) if out_dir is not None else store.root / "report"
     out_dir.mkdir(parents=True, exist_ok=True)
     run = load_run(store)
-    history, events, sn = run.history, run.events, run.sn
+    history, events, sn = run.history, run.own_events, run.sn
     save_figure(figure4(events, run_object(history)), out_dir / FIG4)
     panels = fig5_panels(store, history)
     save_figure(figure5(panels), out_dir / FIG5)
@@ -72,6 +76,8 @@ def write_report(root: Path, out_dir: Path | None = None) -> Path:
         _fig5_section(history, panels),
         _fig6_section(history, sn, run.presample_info, fig6),
         _table2_section(events, run_object(history)),
+        _efficiency_section(events),
+        _standalone_section(run.standalone_evaluations),
         _versions_section(store),
     ]
     path = out_dir / "report.md"
@@ -296,6 +302,60 @@ def _table2_section(events: list[dict], default_object: str) -> str:
         "on the commanded grasp (the detector's error, as the paper defines it); 'as held' "
         "judges where the pads hold the object after the lift, from the simulator. "
         f"{_metrics_sources(events)}"
+    )
+
+
+def efficiency_by_run(events: list[dict]) -> dict[tuple[str, object], dict]:
+    """{(method, seed): `metrics.sample_efficiency`} of a log's own events, per run in it."""
+    runs: dict[tuple[str, object], list[dict]] = defaultdict(list)
+    for event in events:
+        if event.get("event") in (COLLECT_EVENT, EVAL_EVENT):
+            runs[(str(event.get("method", "proposed")), event.get("seed"))].append(event)
+    return {key: sample_efficiency(runs[key]) for key in sorted(runs, key=str)}
+
+
+def _efficiency_section(events: list[dict]) -> str:
+    percent = f"{100 * EFFICIENCY_THRESHOLD:.0f} %"
+    lines = [
+        "## Sample efficiency: trials until condition (1) reaches " + percent,
+        "",
+        f"| Method | Seed | trials until cond. 1 first >= {percent} "
+        f"| trials from which it stays >= {percent} |",
+        "|---|---|---|---|",
+    ]
+    for (method, seed), found in efficiency_by_run(events).items():
+        cells = [_trials(found[FIRST_REACHED]), _trials(found[STAYS_FROM])]
+        lines.append(f"| {method} | {seed} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + (
+        "\n\nThe trials the evaluated SSD had been trained on (the scenes up to its "
+        "checkpoint's, from the collect events); 'never' where no evaluation reached it, or "
+        "the last one fell below it."
+    )
+
+
+def _trials(value: int | None) -> str:
+    return "never" if value is None else str(value)
+
+
+def _standalone_section(evaluations: list[dict]) -> str:
+    """The standalone `evaluate` commands' results, apart from the run's figures."""
+    title = "## Standalone evaluations"
+    if not evaluations:
+        return f"{title}\n\nNone: every evaluation in `{METRICS_FILE}` is the run's own."
+    lines = [
+        "| Evaluation | Checkpoint | Seed | SSD iterations | Cond. 1 (%) | Cond. 2 (%) | Trials |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for e in evaluations:
+        rates = [
+            f"{100 * e[c]:.1f}" if isinstance(e.get(c), int | float) else "n/a"
+            for c in ("cond1", "cond2")
+        ]
+        cells = [e.get("eval"), e.get("ssd"), e.get("seed"), e.get("ssd_iterations"), *rates]
+        lines.append("| " + " | ".join(str(c) for c in [*cells, e.get("trials")]) + " |")
+    return (
+        f"{title}\n\nMade by `siamgrasp evaluate` on this run directory, not by the run: "
+        "they are not seeds of Table II or points of Fig. 4.\n\n" + "\n".join(lines)
     )
 
 

@@ -3,7 +3,9 @@
 - the latest trials version (the whole trial history) and, per trial, the version that
   first contained it;
 - the latest pre-samples, the latest SN checkpoint and the SN embeddings of images;
-- the events of R/metrics.jsonl (absent file: none; unknown events are kept, ignored later).
+- the events of R/metrics.jsonl (absent file: none; unknown events are kept, ignored later),
+  each counted once (`eval_events.distinct_events`): the run's own, and the standalone
+  evaluations beside them (`metrics.standalone`).
 """
 
 import json
@@ -24,9 +26,10 @@ from siamgrasp.datasets import (
     read_trial_table,
 )
 from siamgrasp.datasets.layout import load_info
+from siamgrasp.datasets.metrics import run_events, standalone
 from siamgrasp.datasets.records import PresampleRecord
 from siamgrasp.errors import DatasetError
-from siamgrasp.viz.eval_events import complete_events
+from siamgrasp.viz.eval_events import complete_events, distinct_events
 
 IMAGE_BATCH = 64  # images decoded at a time (memory bound: 64 x 300 x 300 x 3 = 17 MB)
 
@@ -62,16 +65,26 @@ class RunData:
 
     store: RunStore
     history: TrialHistory
-    events: list[dict[str, Any]]  # the metrics log, eval events completed from provenance
+    events: list[dict[str, Any]]  # the metrics log, each event once, eval events completed
     sn: "tuple[VersionInfo, Any, Any] | None"  # the latest SN checkpoint (load_sn)
     presample_info: VersionInfo | None
     presamples: list[PresampleRecord]
+
+    @property
+    def own_events(self) -> list[dict[str, Any]]:
+        """The run's own events: what its figures and Table II are made of."""
+        return run_events(self.events)
+
+    @property
+    def standalone_evaluations(self) -> list[dict[str, Any]]:
+        """The eval events of standalone `evaluate` commands on the run's root."""
+        return [e for e in self.events if standalone(e)]
 
 
 def load_run(store: RunStore) -> RunData:
     """A run's trial history, metrics, SN and pre-samples; DatasetError without trials."""
     history = load_history(store)
-    events = complete_events(store, load_metrics(store.root))
+    events = complete_events(store, distinct_events(store, load_metrics(store.root)))
     presample_info, presamples = load_presamples(store)
     return RunData(store, history, events, load_sn(store), presample_info, presamples)
 
@@ -131,6 +144,11 @@ def batches(rows: np.ndarray, size: int = IMAGE_BATCH) -> Iterator[np.ndarray]:
     rows = np.asarray(rows, dtype=np.int64)
     for start in range(0, len(rows), size):
         yield rows[start : start + size]
+
+
+def own_events(root: Path) -> list[dict[str, Any]]:
+    """The run's own events of R/metrics.jsonl, each once, as logged (for `compare`)."""
+    return run_events(distinct_events(RunStore(root), load_metrics(root)))
 
 
 def load_metrics(root: Path) -> list[dict[str, Any]]:

@@ -43,10 +43,13 @@ def test_eval_event_of_the_evaluate_stage_is_placed_by_provenance(run):
     assert row["Scalars:scalars"] == [0.6]
 
 
-def test_report_names_the_checkpoint_and_fills_table2(run):
+def test_report_names_the_checkpoint_and_shows_the_standalone_evaluation_apart(run):
+    """The evaluate stage's event is no run's own: it is listed with its provenance, and
+    Table II (the run's evaluations) stays empty."""
     root, _ = run
     report = write_report(root, root / "report").read_text()
     assert "trial 3 (scene 1), S=0.00, from trials@v2; candidates of ssd@v2" in report
     assert "trial 0 (scene 0), S=0.00, from trials@v1; no SSD candidates" in report
-    assert "| cylinder (left optimum) | n/a | 60.0 | n/a | 90.0 | n/a | n/a |" in report
-    assert "methods proposed, seeds 41." in report
+    assert "| cylinder (left optimum) | n/a | n/a | n/a | n/a | n/a | n/a |" in report
+    standalone = report.split("## Standalone evaluations")[1].split("##")[0]
+    assert "| eval@v1 | ssd@v2 | 41 | 80 | 60.0 | 90.0 | 3 |" in standalone
