@@ -82,7 +82,7 @@ def test_the_patterns_find_what_they_are_for():
         f"{_ENTRY.capitalize()}s 16, 10 measured it",
         f"the {_ENTRY}-5 target",
         f"benchmarks/{_ENTRY}10_queue.py",
-        "as asked in #12.",
+        f"as asked in #{12}.",
     ]
     clean = [
         "the SSD's loss (Eq. 1-2)",

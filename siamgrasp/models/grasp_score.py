@@ -28,8 +28,8 @@ class ScoreConfig:
     # Eq. 6's norm. Per image (min-max is not), so S is stable across rescoring and a
     # single trial can be scored. "clip", not "exp": Eq. 5 leaves every "different" trial
     # near D^2 = margin, where exp still gives S ~ 1/e, a floor of positive weight in Eq. 1
-    # that held the paper-size loop off the optimum; clip gives those trials S = 0 (README,
-    # "Eq. 6's norm at the paper's size").
+    # that held the paper-size loop off the optimum; clip gives those trials S = 0 (docs/method.md,
+    # "Eq. 6's norm").
     norm: Norm = "clip"
 
     def __post_init__(self) -> None:

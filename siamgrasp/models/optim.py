@@ -2,7 +2,7 @@
 
 `foreach=True` updates all parameters with a few fused multi-tensor ops instead of a loop
 over tensors: the same arithmetic in the same order, so the weights are bit-identical to the
-per-tensor loop (torch's CPU default) and only faster (README, "Where a paper-size run's
+per-tensor loop (torch's CPU default) and only faster (docs/method.md, "Where a paper-size run's
 time goes").
 `fused=True` would be faster still, but it rounds differently and would change every hash.
 """

@@ -206,7 +206,7 @@ class SiameseNet(nn.Module):
             "input_mean", torch.zeros(1, 3, side, side), persistent=cfg.centre_inputs
         )
         # NHWC convs: oneDNN runs the 5x5 convs over 3 and 20 channels faster than in NCHW
-        # (README, "Where a paper-size run's time goes"); the network is the same.
+        # (docs/method.md, "Where a paper-size run's time goes"); the network is the same.
         self.to(memory_format=torch.channels_last)
 
     def embed(self, x: torch.Tensor) -> torch.Tensor:

@@ -185,7 +185,7 @@ class SSDPostprocessConfig:
     # rotated boxes themselves: another angle at the same place survives as a candidate).
     nms: NmsKind = "envelope"
     # Order of the candidates: "conf" (p(grasp), which Eq. 1's S-weighted positives make the
-    # optimality score) or "s" (Algorithm 1's literal rule: measured worse here, README).
+    # optimality score) or "s" (Algorithm 1's literal rule: measured worse, docs/method.md).
     rank_by: RankKey = "conf"
     # The most confident NMS survivors that rank_by orders (None: all of them).
     candidate_pool: int | None = None
@@ -209,14 +209,14 @@ class SSDTrainingConfig:
     """The optimiser, the batch, the arithmetic and the augmentation of SSD training."""
 
     # "bf16": autocast of the network's forward pass (weights, loss and Adam stay fp32), ~1.8x
-    # faster where the device has bf16 units and as accurate on the ladder (README); "fp32";
+    # faster where the device has bf16 units and as accurate on the ladder (docs/method.md); "fp32";
     # "auto": bf16 where the device has those units, else fp32 (models/device.py), resolved
     # before training and recorded so, since the two give other weights.
     train_precision: Precision = "auto"
     lr: float = 1e-3  # Adam learning rate (Section IV-C names Adam; the rate is not given)
     # Adam's rate over the detector's iterations: "cosine" falls by a half cosine from lr to 0
     # at `lr_horizon`; "constant" keeps lr. The paper is silent; at a constant rate the last
-    # checkpoint's angle is still SGD noise (README, "The ablation ladder").
+    # checkpoint's angle is still SGD noise (docs/method.md, "Learning rate").
     lr_schedule: LrSchedule = field(default="constant", metadata=OMIT_IF_DEFAULT)
     # The iteration (counted from the detector's first) where "cosine" reaches 0: a run sets
     # its total, n_env x iterations; None: the end of the training call.

@@ -9,8 +9,8 @@
 - The s head regresses S itself at the positives: L_s = BCE(sigmoid(s), S), not weighted by S.
 - Negatives: SSD hard-negative mining keeps the `neg_pos_ratio * n_pos` negatives of highest
   background cross-entropy; L_neg,k is the background cross-entropy of negative k.
-- alpha_k (Eq. 2): conf_k is read as the box's grasp-class probability p(grasp) (README,
-  "Reading the method into software": Fig. 5 numbers boxes by descending conf and calls
+- alpha_k (Eq. 2): conf_k is read as the box's grasp-class probability p(grasp) (docs/method.md,
+  "The detector": Fig. 5 numbers boxes by descending conf and calls
   bbox2..bbox5, the other objects, potential grasp positions). Ranked over all negatives by
   conf_k, the top K-1 get alpha_k = 0.5 (1 - conf_k)^2 in [0, 0.5] (detached), the rest 1.0. K
   = objects in the image; K-1 because the grasped object's own box is the positive (Fig. 5's

@@ -10,7 +10,7 @@ Why no absolute threshold by default: with one positive box per trial among seve
 graspable places, p(grasp) of a good box stays far below 0.5 for thousands of iterations, so a
 threshold silently turns Algorithm 1 into random collection. Why p(grasp) orders them: Eq. 1
 weights every positive term by S, so p(grasp) itself grows where S is high; the s head,
-taught only at matched boxes, ranked worse (measured on the same checkpoints, README).
+taught only at matched boxes, ranked worse (measured on the same checkpoints, docs/method.md).
 Converting pixel boxes to table poses is the world's camera model's job (pipeline/).
 """
 
