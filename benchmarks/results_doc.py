@@ -1,7 +1,7 @@
 """docs/results.md from benchmarks/results/: every Table II with its command, commit and machine.
 
-    .venv/bin/python benchmarks/results_doc.py           # writes docs/results.md
-    .venv/bin/python benchmarks/results_doc.py --check   # exit 1 if docs/results.md is stale
+    .venv/bin/python -m benchmarks.results_doc           # writes docs/results.md
+    .venv/bin/python -m benchmarks.results_doc --check   # exit 1 if docs/results.md is stale
 
 A Table II folder is any folder under the results holding `table2.md`; its `settings.json`
 (the folder's or the nearest parent's) gives `command`, `commit` (or `code`), `machine` and
@@ -268,7 +268,8 @@ def main(argv: list[str] | None = None) -> int:
         current = args.out.is_file() and args.out.read_text() == text
         if not current:
             print(
-                f"results_doc: {args.out} is stale; run benchmarks/results_doc.py", file=sys.stderr
+                f"results_doc: {args.out} is stale; run python -m benchmarks.results_doc",
+                file=sys.stderr,
             )
         return 0 if current else 1
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -42,7 +42,7 @@ OLD = {"command": "siamgrasp run --preset paper", "code": "def5678", "machine": 
 
 def test_docs_results_md_is_the_generators_output():
     page = ROOT / "docs" / "results.md"
-    assert page.read_text() == results_doc.render(), "run benchmarks/results_doc.py"
+    assert page.read_text() == results_doc.render(), "run python -m benchmarks.results_doc"
 
 
 def test_a_like_for_like_folder_comes_first_with_its_command_commit_and_machine(tmp_path):
