@@ -79,14 +79,36 @@ def content_hash(path: Path) -> str:
 
 def files_hash(root: Path, exclude: tuple[str, ...] = ("provenance.json",)) -> str:
     """A checkpoint's content hash: sha256 over its files' relative paths and bytes."""
+    return digest_files(root, exclude)[0]
+
+
+def file_digest(path: Path) -> str:
+    """ "sha256:..." of one file's bytes."""
     h = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return "sha256:" + h.hexdigest()
+
+
+def digest_files(
+    root: Path, exclude: tuple[str, ...] = ("provenance.json",)
+) -> tuple[str, dict[str, str]]:
+    """`files_hash` of `root` and each file's own sha256 ({relative path: "sha256:..."}),
+    from one read of every byte. The per-file digests let a check name the files that
+    changed; the files hash is what older records hold."""
+    h = hashlib.sha256()
+    digests: dict[str, str] = {}
     for path in tree_files(root):
         rel = path.relative_to(root).as_posix()
         if rel in exclude:
             continue
         _update_strings(h, [rel])
         h.update(struct.pack("<Q", path.stat().st_size))
+        own = hashlib.sha256()
         with path.open("rb") as f:
             for block in iter(lambda: f.read(1 << 20), b""):
                 h.update(block)
-    return "sha256:" + h.hexdigest()
+                own.update(block)
+        digests[rel] = "sha256:" + own.hexdigest()
+    return "sha256:" + h.hexdigest(), digests

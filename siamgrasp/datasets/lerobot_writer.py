@@ -17,7 +17,7 @@ OpenCV at PNG_COMPRESSION rather than by PIL at level 6, which is ~10x faster (s
 """
 
 import contextlib
-import logging
+import json
 import shutil
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -25,6 +25,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+import pyarrow.parquet as pq
 
 from siamgrasp.datasets._fs import copy_fresh, link_or_copy, prepare_empty_dir, tree_files
 from siamgrasp.datasets.card import ROBOT_TYPE
@@ -38,23 +39,24 @@ _NOT_LEROBOT = ("provenance.json",)  # the store's record, not part of the LeRob
 # camera-like images: level 1 encodes in ~8 ms at 130 KB, PIL's level 6 (add_frame's) in ~80 ms
 # at 114 KB. Two images per trial make this the main cost of adding a trial.
 PNG_COMPRESSION = 1
+# LeRobotDataset picks a video decoder whenever it opens or creates a dataset, videos or not:
+# left to choose, it imports torchcodec, which logs a ~100-line traceback where FFmpeg's
+# libraries are missing. Our datasets hold no video, so naming PyAV skips that probe, and
+# nothing is ever decoded with it.
+VIDEO_BACKEND = "pyav"
 
 
 def lerobot_dataset_class() -> Any:
-    """LeRobotDataset, imported on first use (torch and friends take seconds to import).
-
-    Our datasets hold no video, so LeRobot's warning that torchcodec cannot load FFmpeg
-    (a video decoder) is noise here and is silenced.
-    """
-    logging.getLogger("lerobot.utils.import_utils").setLevel(logging.ERROR)
+    """LeRobotDataset, imported on first use (torch and friends take seconds to import)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     return LeRobotDataset
 
 
 def open_lerobot(path: Path, repo_id: str = "siamgrasp/trials", **kwargs: Any) -> Any:
-    """A published version opened as a `LeRobotDataset` (root=path, offline), without
-    LeRobot's torchcodec/FFmpeg warning; `kwargs` go to LeRobotDataset (delta_timestamps...)."""
+    """A published version opened as a `LeRobotDataset` (root=path, offline), with
+    VIDEO_BACKEND named; `kwargs` go to LeRobotDataset (delta_timestamps...)."""
+    kwargs.setdefault("video_backend", VIDEO_BACKEND)
     return lerobot_dataset_class()(repo_id, root=Path(path), **kwargs)
 
 
@@ -175,6 +177,9 @@ def write_episodes(
                 dataset.finalize()
         _remove_empty_staging_images(out_dir)
         _check_links_intact(linked)
+        for path in sorted((out_dir / DATA_DIR).rglob("*.parquet")):
+            if path not in linked:
+                drop_fingerprint(path)
     except BaseException:
         shutil.rmtree(out_dir, ignore_errors=True)  # nothing half-written stays behind
         raise
@@ -194,10 +199,12 @@ def _open_for_writing(
             root=out_dir,
             robot_type=ROBOT_TYPE,
             use_videos=False,
+            video_backend=VIDEO_BACKEND,
         )
         return dataset, {}
     linked = clone_for_append(Path(base), out_dir)
-    return dataset_class.resume(repo_id, root=out_dir), linked
+    resumed = dataset_class.resume(repo_id, root=out_dir, video_backend=VIDEO_BACKEND)
+    return resumed, linked
 
 
 def _remove_empty_staging_images(out_dir: Path) -> None:
@@ -208,3 +215,31 @@ def _remove_empty_staging_images(out_dir: Path) -> None:
         if leftovers:
             raise DatasetError(f"LeRobot left staged images behind in {images}")
         shutil.rmtree(images)
+
+
+def drop_fingerprint(path: Path) -> None:
+    """Rewrite a data parquet LeRobot wrote without the `datasets` fingerprint in its schema
+    metadata, so identical runs give identical bytes.
+
+    LeRobot builds each episode's table with `datasets` (`Dataset.from_dict`, then a `map`
+    that embeds the images), and `datasets` stores that table's fingerprint in the file. The
+    fingerprint hashes the staged PNGs' absolute paths, which lie in a randomly named staging
+    directory. Nothing reads it back (`datasets` makes its own when it loads a file), so it
+    is dropped; row groups, compression and dictionary encoding stay as LeRobot wrote them.
+    """
+    source = pq.ParquetFile(path)
+    schema = source.schema_arrow
+    metadata = dict(schema.metadata or {})
+    info = json.loads(metadata.get(b"huggingface", b"{}"))
+    if "fingerprint" not in info:
+        return
+    del info["fingerprint"]
+    metadata[b"huggingface"] = json.dumps(info).encode()
+    fresh = path.with_name(path.name + ".tmp")
+    with pq.ParquetWriter(
+        fresh, schema.with_metadata(metadata), compression="snappy", use_dictionary=True
+    ) as writer:
+        for group in range(source.num_row_groups):
+            writer.write_table(source.read_row_group(group))
+    source.close()
+    fresh.replace(path)  # a new file: never a write through a link

@@ -34,7 +34,7 @@ from typing import Any, Literal
 from siamgrasp import __version__
 from siamgrasp.datasets._fs import fsync_dir, fsync_tree, make_read_only
 from siamgrasp.datasets.card import write_card
-from siamgrasp.datasets.hashing import content_hash, files_hash
+from siamgrasp.datasets.hashing import content_hash, digest_files, files_hash
 from siamgrasp.datasets.layout import one_line
 from siamgrasp.errors import DatasetError
 
@@ -370,7 +370,8 @@ class RunStore:
         record = self._provenance_record(kind, name, provenance, content)
         if kind == "dataset":
             write_card(tmp, record)  # the Hub's README.md: not a value, not in the content hash
-        record["files_hash"] = files_hash(tmp)  # what `verify` checks cheaply on every read
+        # What `verify` checks on every read (the files hash), and what names a changed file.
+        record["files_hash"], record["file_digests"] = digest_files(tmp)
         parent = self._kind_dir(kind) / name
         parent.mkdir(parents=True, exist_ok=True)
         existing = [v for v, _ in self._version_dirs_in(parent)]
