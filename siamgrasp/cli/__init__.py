@@ -27,8 +27,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         args, rest = parser.parse_known_args(argv)
     except SystemExit as done:  # argparse has printed the usage error (2) or help (0)
         return int(done.code or 0)
+    from siamgrasp.cli.signals import EXIT_TERMINATED, Terminated, sigterm_as_interrupt
+
     try:
-        return _run(args, rest)
+        with sigterm_as_interrupt():
+            return _run(args, rest)
     except SiamgraspError as error:
         print(f"siamgrasp {args.command}: error: {error}", file=sys.stderr)
         return 2
@@ -36,12 +39,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         where = f": {error.filename}" if error.filename else ""
         print(f"siamgrasp {args.command}: error: {error.strerror or error}{where}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (signals.py): the same clean-up
+        how = "terminated" if isinstance(stop, Terminated) else "interrupted"
         print(
-            f"siamgrasp {args.command}: interrupted; re-run the same command to resume",
+            f"siamgrasp {args.command}: {how}; re-run the same command to resume",
             file=sys.stderr,
         )
-        return 130
+        return EXIT_TERMINATED if isinstance(stop, Terminated) else 130
 
 
 def _run(args: argparse.Namespace, rest: list[str]) -> int:

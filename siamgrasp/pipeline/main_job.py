@@ -20,11 +20,13 @@ def main_job(
     seed: int,
     n_images: int = 4,
     live: bool = False,
+    redo: bool = False,
     log: Callable[[str], None] = print,
 ) -> RunState:
     """Run Algorithm 1, then write images, the Rerun recording and the report.
 
-    `live`: also show the run in a spawned Rerun viewer, refreshed after every scene.
+    `live`: also show the run in a spawned Rerun viewer, refreshed after every scene;
+    `redo`: rebuild every stage instead of reusing its version.
     """
     on_scene = None
     if live:
@@ -33,7 +35,7 @@ def main_job(
         def on_scene(_state: RunState) -> None:
             log_run(stream, Path(root))
 
-    state = run(root, config, seed=seed, log=log, on_scene=on_scene)
+    state = run(root, config, seed=seed, log=log, on_scene=on_scene, redo=redo)
     images = Path(root) / "images"
     export_trial_images(state.trials.path, images, n_images)
     table = read_trial_table(state.trials.path)

@@ -54,6 +54,7 @@ class RunState:
     checkpoints: list[VersionInfo] = field(default_factory=list)  # C[0], C[1], ...
     events: list[dict] = field(default_factory=list)  # metrics of this run, in order
     seconds: dict[str, float] = field(default_factory=dict)  # wall time per stage (benchmarks)
+    redo: bool = False  # rebuild every stage (`run --redo`) instead of reusing its version
 
     def timed(self, result: StageResult) -> VersionInfo:
         stage = result.version.stage
@@ -68,10 +69,12 @@ def run(
     seed: int,
     log: Callable[[str], None] = print,
     on_scene: Callable[[RunState], None] | None = None,
+    redo: bool = False,
 ) -> RunState:
     """Algorithm 1 end to end; returns the final state (versions and metrics).
 
     `on_scene(state)` is called after every scene (e.g. to refresh a live Rerun viewer).
+    `redo` rebuilds every stage as a new version (the same contents: its events count once).
     """
     pin_process_threads()
     config = dataclasses.replace(
@@ -85,7 +88,9 @@ def run(
             log=log,
             config=presample_config(config),
             world=config.world,
-        ).version
+            redo=redo,
+        ).version,
+        redo=redo,
     )
     scenes = tqdm(range(config.n_env), desc=f"run ({config.method})", unit="scene")
     due = None  # the newest checkpoint, when its evaluation is due
@@ -158,6 +163,7 @@ def _collect_scene(
             policy=config.policy,
             base=state.trials,
             ssd=ssd,
+            redo=state.redo,
             device=config.device,
             log=log,
         )
@@ -184,7 +190,7 @@ def _collect_scene(
                 trials=trials,
                 presamples=state.presamples,
                 previous=state.sn,
-                redo=False,
+                redo=state.redo,
                 device=config.device,
                 log=log,
             )
@@ -200,7 +206,7 @@ def _collect_scene(
                 scoring=config.score,
                 only_unscored=False,
                 stage="rescore",
-                redo=False,
+                redo=state.redo,
                 device=config.device,
                 log=log,
             )
@@ -211,7 +217,7 @@ def _collect_scene(
 def _ssd_job(store: RunStore, config: RunConfig, state: RunState, seed: int) -> "_SSDJob":
     """C[m] = train-ssd(C[m-1], the trials so far): runnable here or in the trainer process."""
     previous = state.checkpoints[-1] if state.checkpoints else None
-    return _SSDJob(store.root, config, state.trials, previous, state.presamples, seed)
+    return _SSDJob(store.root, config, state.trials, previous, state.presamples, seed, state.redo)
 
 
 @dataclass(frozen=True)
@@ -222,6 +228,7 @@ class _SSDJob:
     previous: VersionInfo | None
     presamples: VersionInfo  # D1's pre-samples when the config asks (train_ssd.uses_presamples)
     seed: int
+    redo: bool = False
 
     def __call__(self) -> StageResult:
         pin_process_threads()
@@ -235,6 +242,7 @@ class _SSDJob:
             previous=self.previous,
             presamples=self.presamples,
             device=self.config.device,
+            redo=self.redo,
             log=print,
         )
 
@@ -284,6 +292,7 @@ def _evaluate_due(
         policy=config.policy,
         device=config.device,
         workers=evaluators,
+        redo=state.redo,
         log=log,
     )
     state.timed(result)
