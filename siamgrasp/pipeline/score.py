@@ -240,23 +240,14 @@ def rescore(
     Without `trials` the latest trials are rescored, unless they are already this very
     call's output (the same SN, pre-samples and config, no trial added since): then its
     inputs are taken and its version is reused."""
+    latest = trials or require_latest(store, TRIALS, "collect")
     presamples = presamples or require_latest(store, PRESAMPLES, "presample")
     sn = sn or require_latest(store, SN, "score", kind="checkpoint")
     if trials is None:
-        wanted = config_dict(scores_config(False, scoring, device))
-
-        def made_by_this_call(version: VersionInfo) -> bool:
-            return (
-                version.stage == "rescore"
-                and version.config == wanted
-                and _has_input(version, sn)
-                and _has_input(version, presamples)
-            )
-
-        latest = store.latest(TRIALS)
-        rerun = earlier_run(store, latest, made_by_this_call, same_rows=True)
+        rerun = earlier_rescore(
+            store, latest, sn, presamples, scores_config(False, scoring, device)
+        )
         trials = store.input_of(rerun, TRIALS) if rerun is not None else latest
-    trials = trials or require_latest(store, TRIALS, "collect")
     return write_scores(
         store,
         trials=trials,
@@ -269,6 +260,24 @@ def rescore(
         device=device,
         log=log,
     )
+
+
+def earlier_rescore(
+    store: RunStore, latest: VersionInfo, sn: VersionInfo, presamples: VersionInfo, config: dict
+) -> VersionInfo | None:
+    """The rescore output (by this SN, of these pre-samples, with this config) that the latest
+    trials are, or were only rescored from since (`earlier_run`'s same_rows), else None."""
+    wanted = config_dict(config)
+
+    def made_by_this_call(version: VersionInfo) -> bool:
+        return (
+            version.stage == "rescore"
+            and version.config == wanted
+            and _has_input(version, sn)
+            and _has_input(version, presamples)
+        )
+
+    return earlier_run(store, latest, made_by_this_call, same_rows=True)
 
 
 def sn_provenance_config(config: SiameseConfig, device: str) -> dict:
