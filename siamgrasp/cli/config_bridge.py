@@ -8,9 +8,10 @@ it exactly as into a config file given with `--config_path`.
 """
 
 import argparse
+import importlib
 import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from siamgrasp.errors import ConfigError, SiamgraspError
@@ -74,44 +75,27 @@ def _first_cause(error: BaseException) -> str:
     return lines[0] if lines else type(error).__name__
 
 
-# The config each command's generated options override (imported late: sim imports mujoco).
-def scene_base(args: argparse.Namespace):
-    from siamgrasp.sim.scene_file import SceneFileConfig
+def default_of(module: str, name: str) -> Callable[[argparse.Namespace], object]:
+    """A command's base config: class `name` of `module` at its defaults, imported only when
+    the command runs (sim imports MuJoCo, the models torch)."""
 
-    return SceneFileConfig()
+    def base(args: argparse.Namespace) -> object:
+        return getattr(importlib.import_module(module), name)()
 
-
-def presample_base(args: argparse.Namespace):
-    from siamgrasp.pipeline.presample import PresampleOptions
-
-    return PresampleOptions()
+    return base
 
 
-def collect_base(args: argparse.Namespace):
-    from siamgrasp.pipeline.collect import CollectOptions
-
-    return CollectOptions()
-
-
-def sn_base(args: argparse.Namespace):
-    from siamgrasp.models.siamese import SiameseConfig
-
-    return SiameseConfig()
-
-
-def train_ssd_base(args: argparse.Namespace):
-    from siamgrasp.pipeline.train_ssd import TrainSSDOptions
-
-    return TrainSSDOptions()
-
-
-def evaluate_base(args: argparse.Namespace):
-    from siamgrasp.pipeline.evaluate import EvaluateOptions
-
-    return EvaluateOptions()
+# The config each command's generated options override.
+scene_base = default_of("siamgrasp.sim.scene_file", "SceneFileConfig")
+presample_base = default_of("siamgrasp.pipeline.presample", "PresampleOptions")
+collect_base = default_of("siamgrasp.pipeline.collect", "CollectOptions")
+sn_base = default_of("siamgrasp.models.siamese", "SiameseConfig")
+train_ssd_base = default_of("siamgrasp.pipeline.train_ssd", "TrainSSDOptions")
+evaluate_base = default_of("siamgrasp.pipeline.evaluate", "EvaluateOptions")
 
 
 def preset_base(args: argparse.Namespace):
+    """`run`'s and `compare`'s base: the preset `--preset` names."""
     from siamgrasp.pipeline.run_config import preset
 
     return preset(args.preset)

@@ -90,12 +90,12 @@ def run_presample(args: argparse.Namespace) -> int:
 
 def run_collect(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
-    from siamgrasp.pipeline.collect import TRIALS, CollectConfig, collect, rerun_of
+    from siamgrasp.pipeline.collect import TRIALS, CollectConfig, collect, earlier_collect
     from siamgrasp.pipeline.stage import settings_of
 
     require_options(args, "episodes")
     store = RunStore(args.root)
-    ssd = store.resolve(args.ssd, kind="checkpoint") if args.ssd else None
+    ssd = _named(store, args.ssd, kind="checkpoint")
     call = {"episodes": args.episodes, "seed": args.seed, "ssd": ssd, "device": _device(args)}
     call["config"] = settings_of(CollectConfig, args.config)
     call |= {"world": args.config.world, "policy": args.config.policy}
@@ -103,13 +103,14 @@ def run_collect(args: argparse.Namespace) -> int:
         base = None
     elif args.input:
         base = store.resolve(args.input)
-    else:  # appends to the latest version, unless that is this very command's output
+    else:  # appends to the latest version, unless that holds this very command's output
         base = store.latest(TRIALS)
-        if rerun_of(base, **call):
+        earlier = earlier_collect(store, base, **call)
+        if earlier is not None:
             if not args.redo:
-                print(f"collect: {base.ref} is this command's output already; nothing to do")
+                print(f"collect: {earlier.ref} is this command's output already; nothing to do")
                 return 0
-            base = store.input_of(base, TRIALS)  # --redo rebuilds that output from its base
+            base = store.input_of(earlier, TRIALS)  # --redo rebuilds it from its own base
     collect(store, base=base, redo=args.redo, **call)
     return 0
 
@@ -119,16 +120,8 @@ def run_score(args: argparse.Namespace) -> int:
     from siamgrasp.pipeline.score import score
 
     store = RunStore(args.root)
-    trials = store.resolve(args.input) if args.input else None
-    score(
-        store,
-        seed=args.seed,
-        config=args.config,
-        scoring=_scoring(args),
-        trials=trials,
-        redo=args.redo,
-        device=_device(args),
-    )
+    trials = _named(store, args.input)
+    score(store, config=args.config, scoring=_scoring(args), trials=trials, **_stage_call(args))
     return 0
 
 
@@ -137,8 +130,7 @@ def run_rescore(args: argparse.Namespace) -> int:
     from siamgrasp.pipeline.score import rescore
 
     store = RunStore(args.root)
-    trials = store.resolve(args.input) if args.input else None
-    sn = store.resolve(args.sn, kind="checkpoint") if args.sn else None
+    trials, sn = _named(store, args.input), _named(store, args.sn, kind="checkpoint")
     rescore(
         store, trials=trials, sn=sn, scoring=_scoring(args), redo=args.redo, device=_device(args)
     )
@@ -151,49 +143,51 @@ def run_train_ssd(args: argparse.Namespace) -> int:
     from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
 
     store = RunStore(args.root)
-    trials = store.resolve(args.input) if args.input else None
-    previous = store.resolve(args.continue_from, kind="checkpoint") if args.continue_from else None
-    train_ssd(
-        store,
-        seed=args.seed,
-        config=settings_of(TrainSSDConfig, args.config),
-        method=args.config.method,
-        ssd=args.config.ssd,
-        trials=trials,
-        previous=previous,
-        redo=args.redo,
-        device=_device(args),
+    config, method, ssd = (
+        settings_of(TrainSSDConfig, args.config),
+        args.config.method,
+        args.config.ssd,
     )
+    inputs = {
+        "trials": _named(store, args.input),
+        "previous": _named(store, args.continue_from, kind="checkpoint"),
+    }
+    train_ssd(store, config=config, method=method, ssd=ssd, **inputs, **_stage_call(args))
     return 0
+
+
+def _named(store, ref: str | None, kind: str = "dataset"):
+    """The version `ref` (NAME@N) names in `store`; None when the option was not given."""
+    return store.resolve(ref, kind) if ref else None
+
+
+def _stage_call(args: argparse.Namespace) -> dict:
+    """The arguments every stage command passes its stage: seed, --redo, the device."""
+    return {"seed": args.seed, "redo": args.redo, "device": _device(args)}
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
-    from siamgrasp.pipeline.evaluate import EvaluateConfig, append_metrics, eval_event, evaluate
+    from siamgrasp.pipeline.evaluate import (
+        EvaluateConfig,
+        append_metrics,
+        evaluate,
+        standalone_event,
+    )
     from siamgrasp.pipeline.score import require_latest
     from siamgrasp.pipeline.stage import settings_of
     from siamgrasp.pipeline.train_ssd import SSD
 
     store = RunStore(args.root)
-    ssd = (
-        store.resolve(args.ssd, kind="checkpoint")
-        if args.ssd
-        else require_latest(store, SSD, "train-ssd", kind="checkpoint")
+    ssd = _named(store, args.ssd, kind="checkpoint") or require_latest(
+        store, SSD, "train-ssd", kind="checkpoint"
     )
-    result, figures = evaluate(
-        store,
-        ssd=ssd,
-        seed=args.seed,
-        config=settings_of(EvaluateConfig, args.config),
-        world=args.config.world,
-        policy=args.config.policy,
-        redo=args.redo,
-        device=_device(args),
-        workers=args.workers,
-    )
+    config, world = settings_of(EvaluateConfig, args.config), args.config.world
+    call = {"policy": args.config.policy, "workers": args.workers} | _stage_call(args)
+    result, figures = evaluate(store, ssd=ssd, config=config, world=world, **call)
     if not result.reused:
         append_metrics(
-            store, eval_event(ssd, result.version, args.seed, args.config.world, figures)
+            store, standalone_event(ssd, result.version, args.seed, args.config.world, figures)
         )
     args.result(json.dumps(figures, sort_keys=True))
     return 0
@@ -256,7 +250,7 @@ def run_main(args: argparse.Namespace) -> int:
     from siamgrasp.datasets.metrics import EVAL_EVENT, events_of
     from siamgrasp.pipeline.main_job import main_job
 
-    state = main_job(args.root, args.config, seed=args.seed, live=args.live)
+    state = main_job(args.root, args.config, seed=args.seed, live=args.live, redo=args.redo)
     evals = events_of(state.events, EVAL_EVENT)
     if evals:  # the result: the final evaluation's figures, as `evaluate` prints them
         args.result(json.dumps(evals[-1], sort_keys=True))

@@ -10,9 +10,12 @@ from collections.abc import Callable
 from pathlib import Path
 
 from siamgrasp import __version__
-from siamgrasp.cli import config_bridge, handlers
+from siamgrasp.cli import config_bridge as bases
+from siamgrasp.cli import handlers
 from siamgrasp.preset_names import DEFAULT_PRESET, PRESET_HELP, PRESET_NAMES
 from siamgrasp.worlds import DEFAULT_WORLD, WORLDS
+
+Commands = argparse._SubParsersAction  # what `add_subparsers` returns
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,7 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _config_command(
-    commands: argparse._SubParsersAction, name: str, help: str, base: Callable
+    commands: Commands, name: str, help: str, base: Callable, handler: Callable
 ) -> argparse.ArgumentParser:
     """A command whose config fields are options too; `base(args)` is the config they override."""
     sub = commands.add_parser(
@@ -57,7 +60,23 @@ def _config_command(
         action="store_true",
         help="print the config the options resolve to (YAML, usable as --config_path) and exit",
     )
-    sub.set_defaults(config_base=base, subparser=sub)
+    sub.set_defaults(config_base=base, subparser=sub, handler=handler)
+    return sub
+
+
+def _stage_command(
+    commands: Commands, name: str, help: str, base: Callable, handler: Callable, **options: bool
+) -> argparse.ArgumentParser:
+    """A config command writing into --root (`_common`, given `seed` and `redo`), in a named
+    world unless `world` is False (it builds no cell), with --device unless `device` is False
+    (it runs no network)."""
+    sub = _config_command(commands, name, help, base, handler)
+    world, device = options.pop("world", True), options.pop("device", True)
+    _common(sub, **options)
+    if world:
+        _world_option(sub)
+    if device:
+        _device_option(sub)
     return sub
 
 
@@ -116,102 +135,9 @@ def _common(sub: argparse.ArgumentParser, *, seed: bool = True, redo: bool = Tru
     sub.set_defaults(writes=True)  # holds the root's writer lock (datasets/lock.py)
 
 
-def _add_presample(commands: argparse._SubParsersAction) -> None:
-    sub = _config_command(
-        commands,
-        "presample",
-        "make the pre-samples of the optimum (Alg. 1, l. 1)",
-        config_bridge.presample_base,
-    )
-    _common(sub)
-    _world_option(sub)
-    sub.set_defaults(handler=handlers.run_presample)
-
-
-def _add_collect(commands: argparse._SubParsersAction) -> None:
-    sub = _config_command(
-        commands,
-        "collect",
-        "run scenes of Algorithm 1 and append a trials version",
-        config_bridge.collect_base,
-    )
-    _common(sub)
-    _world_option(sub)
-    sub.add_argument("--episodes", type=int, help="scenes to collect (required)")
-    _version_option(
-        sub, "--input", "trials version to append to, e.g. trials@3 (default: the latest)"
-    )
-    sub.add_argument("--fresh", action="store_true", help="start a new history (no base version)")
-    _version_option(
-        sub, "--ssd", "SSD checkpoint proposing candidates, e.g. ssd@2 (default: random poses)"
-    )
-    _device_option(sub)
-    sub.set_defaults(handler=handlers.run_collect)
-
-
-def _add_score(commands: argparse._SubParsersAction) -> None:
-    sub = _config_command(
-        commands,
-        "score",
-        "train/update the SN and give S and y to the unscored trials",
-        config_bridge.sn_base,
-    )
-    _common(sub)
-    _world_option(sub)
-    _version_option(sub, "--input", "trials version to score (default: latest)")
-    _norm_option(sub)
-    _device_option(sub)
-    sub.set_defaults(handler=handlers.run_score)
-
-
-def _add_rescore(commands: argparse._SubParsersAction) -> None:
-    sub = commands.add_parser("rescore", help="recompute S and y of every trial (Alg. 1, l. 20)")
-    _common(sub, seed=False)
-    _version_option(sub, "--input", "trials version to rescore (default: latest)")
-    _version_option(sub, "--sn", "SN checkpoint, e.g. sn@2 (default: latest)")
-    _norm_option(sub)
-    _device_option(sub)
-    sub.set_defaults(handler=handlers.run_rescore)
-
-
-def _add_train_ssd(commands: argparse._SubParsersAction) -> None:
-    sub = _config_command(
-        commands,
-        "train-ssd",
-        "train the SSD on a trials version (Eq. 1-2)",
-        config_bridge.train_ssd_base,
-    )
-    _common(sub)
-    _version_option(sub, "--input", "trials version (default: the latest)")
-    _version_option(
-        sub, "--continue-from", "SSD checkpoint to continue training, e.g. ssd@1 (default: fresh)"
-    )
-    _device_option(sub)
-    sub.set_defaults(handler=handlers.run_train_ssd)
-
-
-def _add_evaluate(commands: argparse._SubParsersAction) -> None:
-    sub = _config_command(
-        commands,
-        "evaluate",
-        "the paper's test protocol for an SSD checkpoint",
-        config_bridge.evaluate_base,
-    )
-    _common(sub)
-    _world_option(sub)
-    _version_option(sub, "--ssd", "SSD checkpoint (default: the latest)")
-    sub.add_argument(
-        "--workers", type=int, default=1, help="processes sharing the trials (same results)"
-    )
-    _device_option(sub)
-    sub.set_defaults(handler=handlers.run_evaluate)
-
-
-def _add_versions(commands: argparse._SubParsersAction) -> None:
-    sub = commands.add_parser("versions", help="list every version in a run directory")
+def _read_root(sub: argparse.ArgumentParser) -> None:
+    """--root of a command that only reads the run directory (it takes no writer lock)."""
     sub.add_argument("--root", type=Path, required=True, help="run directory")
-    sub.add_argument("--json", action="store_true", help="one JSON object per line")
-    sub.set_defaults(handler=handlers.run_versions)
 
 
 def _remote_option(sub: argparse.ArgumentParser) -> None:
@@ -224,9 +150,81 @@ def _remote_option(sub: argparse.ArgumentParser) -> None:
     )
 
 
-def _add_push(commands: argparse._SubParsersAction) -> None:
+def _preset_option(sub: argparse.ArgumentParser) -> None:
+    presets = ", ".join(f"{name} ({what})" for name, what in PRESET_HELP.items())
+    sub.add_argument(
+        "--preset",
+        default=DEFAULT_PRESET,
+        choices=PRESET_NAMES,
+        help=f"the RunConfig the options override: {presets}; default {DEFAULT_PRESET}",
+    )
+
+
+def _add_presample(commands: Commands) -> None:
+    help = "make the pre-samples of the optimum (Alg. 1, l. 1)"
+    _stage_command(
+        commands, "presample", help, bases.presample_base, handlers.run_presample, device=False
+    )
+
+
+def _add_collect(commands: Commands) -> None:
+    help = "run scenes of Algorithm 1 and append a trials version"
+    sub = _stage_command(commands, "collect", help, bases.collect_base, handlers.run_collect)
+    sub.add_argument("--episodes", type=int, help="scenes to collect (required)")
+    _version_option(
+        sub, "--input", "trials version to append to, e.g. trials@3 (default: the latest)"
+    )
+    _version_option(
+        sub, "--ssd", "SSD checkpoint proposing candidates, e.g. ssd@2 (default: random poses)"
+    )
+    sub.add_argument("--fresh", action="store_true", help="start a new history (no base version)")
+
+
+def _add_score(commands: Commands) -> None:
+    help = "train/update the SN and give S and y to the unscored trials"
+    sub = _stage_command(commands, "score", help, bases.sn_base, handlers.run_score)
+    _version_option(sub, "--input", "trials version to score (default: latest)")
+    _norm_option(sub)
+
+
+def _add_rescore(commands: Commands) -> None:
+    sub = commands.add_parser("rescore", help="recompute S and y of every trial (Alg. 1, l. 20)")
+    _common(sub, seed=False)
+    _version_option(sub, "--input", "trials version to rescore (default: latest)")
+    _version_option(sub, "--sn", "SN checkpoint, e.g. sn@2 (default: latest)")
+    _norm_option(sub)
+    _device_option(sub)
+    sub.set_defaults(handler=handlers.run_rescore)
+
+
+def _add_train_ssd(commands: Commands) -> None:
+    help, base = "train the SSD on a trials version (Eq. 1-2)", bases.train_ssd_base
+    sub = _stage_command(commands, "train-ssd", help, base, handlers.run_train_ssd, world=False)
+    _version_option(sub, "--input", "trials version (default: the latest)")
+    _version_option(
+        sub, "--continue-from", "SSD checkpoint to continue training, e.g. ssd@1 (default: fresh)"
+    )
+
+
+def _add_evaluate(commands: Commands) -> None:
+    help = "the paper's test protocol for an SSD checkpoint"
+    sub = _stage_command(commands, "evaluate", help, bases.evaluate_base, handlers.run_evaluate)
+    _version_option(sub, "--ssd", "SSD checkpoint (default: the latest)")
+    sub.add_argument(
+        "--workers", type=int, default=1, help="processes sharing the trials (same results)"
+    )
+
+
+def _add_versions(commands: Commands) -> None:
+    sub = commands.add_parser("versions", help="list every version in a run directory")
+    _read_root(sub)
+    sub.add_argument("--json", action="store_true", help="one JSON object per line")
+    sub.set_defaults(handler=handlers.run_versions)
+
+
+def _add_push(commands: Commands) -> None:
     sub = commands.add_parser("push", help="share dataset versions, each as its Hub revision vNNNN")
-    sub.add_argument("--root", type=Path, required=True, help="run directory")
+    _read_root(sub)
     _remote_option(sub)
     _version_option(sub, "--version", "one version, e.g. trials@8 (default: all)")
     sub.add_argument("--name", default="trials", help="dataset whose versions to push (all)")
@@ -234,7 +232,7 @@ def _add_push(commands: argparse._SubParsersAction) -> None:
     sub.set_defaults(handler=handlers.run_push)
 
 
-def _add_pull(commands: argparse._SubParsersAction) -> None:
+def _add_pull(commands: Commands) -> None:
     sub = commands.add_parser("pull", help="bring one shared revision back as a new version")
     _common(sub, seed=False)
     _remote_option(sub)
@@ -242,31 +240,21 @@ def _add_pull(commands: argparse._SubParsersAction) -> None:
     sub.set_defaults(handler=handlers.run_pull)
 
 
-def _add_run(commands: argparse._SubParsersAction) -> None:
-    sub = _config_command(
-        commands,
-        "run",
-        "the main job: Algorithm 1's online loop end to end",
-        config_bridge.preset_base,
-    )
-    _common(sub, redo=False)  # a run reuses its stages; rebuild one with that stage's --redo
+def _add_run(commands: Commands) -> None:
+    help = "the main job: Algorithm 1's online loop end to end"
+    # A run reuses its stages; --redo rebuilds every one of them as a new version.
+    sub = _stage_command(commands, "run", help, bases.preset_base, handlers.run_main, device=False)
     _preset_option(sub)
-    _world_option(sub)
     sub.add_argument(
         "--live",
         action="store_true",
         help="show the run in a Rerun viewer, refreshed after every scene",
     )
-    sub.set_defaults(handler=handlers.run_main)
 
 
-def _add_compare(commands: argparse._SubParsersAction) -> None:
-    sub = _config_command(
-        commands,
-        "compare",
-        "proposed vs baseline over objects and seeds",
-        config_bridge.preset_base,
-    )
+def _add_compare(commands: Commands) -> None:
+    help = "proposed vs baseline over objects and seeds"
+    sub = _config_command(commands, "compare", help, bases.preset_base, handlers.run_compare)
     sub.add_argument("--root", type=Path, help="folder for the runs and figures (required)")
     _preset_option(sub)
     _world_option(sub)
@@ -287,22 +275,11 @@ def _add_compare(commands: argparse._SubParsersAction) -> None:
         default=None,
         help="Ray cluster to join (default: start a local one of --workers CPUs)",
     )
-    sub.set_defaults(handler=handlers.run_compare)
 
 
-def _preset_option(sub: argparse.ArgumentParser) -> None:
-    presets = ", ".join(f"{name} ({what})" for name, what in PRESET_HELP.items())
-    sub.add_argument(
-        "--preset",
-        default=DEFAULT_PRESET,
-        choices=PRESET_NAMES,
-        help=f"the RunConfig the options override: {presets}; default {DEFAULT_PRESET}",
-    )
-
-
-def _add_viz(commands: argparse._SubParsersAction) -> None:
+def _add_viz(commands: Commands) -> None:
     sub = commands.add_parser("viz", help="write a Rerun recording of the run's trial history")
-    sub.add_argument("--root", type=Path, required=True, help="run directory")
+    _read_root(sub)
     sub.add_argument("--out", type=Path, default=None, help="the .rrd to write (default R/run.rrd)")
     viewer = sub.add_mutually_exclusive_group()
     viewer.add_argument("--spawn", action="store_true", help="open the native Rerun viewer")
@@ -310,21 +287,17 @@ def _add_viz(commands: argparse._SubParsersAction) -> None:
     sub.set_defaults(handler=handlers.run_viz)
 
 
-def _add_report(commands: argparse._SubParsersAction) -> None:
+def _add_report(commands: Commands) -> None:
     sub = commands.add_parser("report", help="figures (Fig. 4-6), Table II and report.md")
-    sub.add_argument("--root", type=Path, required=True, help="run directory")
+    _read_root(sub)
     sub.add_argument("--out", type=Path, default=None, help="folder (default R/report)")
     sub.set_defaults(handler=handlers.run_report)
 
 
-def _add_scene(commands: argparse._SubParsersAction) -> None:
-    sub = _config_command(
-        commands,
-        "scene",
-        "one seeded scene as an MJCF file for MuJoCo's viewer",
-        config_bridge.scene_base,
-    )
+def _add_scene(commands: Commands) -> None:
+    help = "one seeded scene as an MJCF file for MuJoCo's viewer"
+    sub = _config_command(commands, "scene", help, bases.scene_base, handlers.run_scene)
     _world_option(sub)
     sub.add_argument("--out", type=Path, help="the .xml to write (required)")
     sub.add_argument("--seed", type=int, default=0, help="the scene's seed (default 0)")
-    sub.set_defaults(handler=handlers.run_scene, root=Path("."))  # writes no run root
+    sub.set_defaults(root=Path("."))  # writes no run root
