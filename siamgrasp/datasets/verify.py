@@ -71,7 +71,9 @@ def folder_problems(
     return problems
 
 
-def _digest_problems(folder: Path, digests: dict[str, str], cache: DigestCache) -> list[str]:
+def _digest_problems(folder: Path, digests: dict[str, str], cache: DigestCache | None) -> list[str]:
+    """Files missing, added or (with a cache to hash through) changed; `cache` None compares
+    the file names alone, reading no bytes."""
     found = {
         p.relative_to(folder).as_posix(): p
         for p in tree_files(folder)
@@ -83,9 +85,20 @@ def _digest_problems(folder: Path, digests: dict[str, str], cache: DigestCache) 
             problems.append(f"{rel} missing")
         elif rel not in digests:
             problems.append(f"{rel} added")
-        elif cache.digest(found[rel]) != digests[rel]:
+        elif cache is not None and cache.digest(found[rel]) != digests[rel]:
             problems.append(f"{rel} changed")
     return problems
+
+
+def listing_problems(folder: Path) -> list[str]:
+    """What `versions` can tell without reading a data byte: an unreadable or edited record,
+    a file missing or added. A changed byte takes `version_problems` (`siamgrasp verify`)."""
+    record = read_record(folder)
+    if record is None:
+        return [f"{PROVENANCE} unreadable"]
+    digests = record.get("file_digests")
+    names = _digest_problems(folder, digests, None) if isinstance(digests, dict) else []
+    return record_problems(record) + names
 
 
 def version_problems(
