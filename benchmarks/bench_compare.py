@@ -7,21 +7,17 @@ fig4_compare.png, compare_events.jsonl and bench_compare.json (machine, settings
 Finished runs are reused, so a second call only aggregates. The paper preset itself is
 `siamgrasp compare --preset paper --objects cylinder,pen,scissors,ladle,rice_paddle --seeds 5`.
 
-    .venv/bin/python benchmarks/bench_compare.py [--optima center] [--seeds 3] [--workers 2]
+    .venv/bin/python -m benchmarks.bench_compare [--optima center] [--seeds 3] [--workers 2]
 """
 
 import argparse
 import dataclasses
 import json
 import os
-import platform
 import time
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
-
+from benchmarks.common import machine_record
 from siamgrasp.pipeline.compare import compare, parse_designs
 from siamgrasp.pipeline.run_config import MEDIUM
 
@@ -36,7 +32,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--workers", type=int, default=1)
     args = parser.parse_args()
-    load_start = os.getloadavg()
+    machine = machine_record()
     started = time.perf_counter()
     summary = compare(
         args.out,
@@ -46,12 +42,7 @@ def main() -> None:
         workers=args.workers,
     )
     record = {
-        "machine": {
-            "platform": platform.platform(),
-            "cpus": os.cpu_count(),
-            "load_average_at_start": load_start,
-            "load_average_at_end": os.getloadavg(),
-        },
+        "machine": machine | {"load_average_at_end": os.getloadavg()},
         "settings": dataclasses.asdict(MEDIUM) | {"seeds": args.seeds, "workers": args.workers},
         "wall_s": round(time.perf_counter() - started, 1),
         "summary": summary,

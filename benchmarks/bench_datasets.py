@@ -1,37 +1,32 @@
 """Benchmark of siamgrasp.datasets on one core: adding trials, finalizing scenes, opening,
 rescoring 1,000 trials (with_scores) against rewriting them from records.
 
-    .venv/bin/python benchmarks/bench_datasets.py [--trials 1000] [--out FILE]
+    .venv/bin/python -m benchmarks.bench_datasets [--trials 1000] [--out FILE]
 
 Writes JSON (default benchmarks/results/bench_datasets.json): machine, settings, figures.
 Images are 300x300 synthetic camera-like scenes (tests/datasets/synthetic_trials.py), not
 constant arrays, whose PNGs would be unrealistically small.
 """
 
-import os
-
-os.environ["OMP_NUM_THREADS"] = "1"  # before numpy / torch are imported
-os.environ["HF_HUB_OFFLINE"] = "1"
-
 import argparse
 import json
+import os
 import platform
 import shutil
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(REPO), str(REPO / "tests" / "datasets")]
-CACHE = Path(tempfile.mkdtemp(prefix="bench-datasets-hf-cache-"))
-os.environ["HF_DATASETS_CACHE"] = str(CACHE)
+# A private datasets cache, before `datasets` is imported (it reads it then): opening a
+# dataset copies it there, and a warm cache of earlier runs would time nothing. main()
+# removes it; --help never creates it.
+os.environ["HF_DATASETS_CACHE"] = str(Path(tempfile.gettempdir()) / f"bench-datasets-{os.getpid()}")
 
-import numpy as np  # noqa: E402
-from synthetic_trials import synthetic_scenes  # noqa: E402
+import numpy as np
 
-from siamgrasp.datasets import (  # noqa: E402
+from benchmarks.common import RESULTS, from_tests
+from siamgrasp.datasets import (
     RunStore,
     TrialJournal,
     content_hash,
@@ -41,9 +36,11 @@ from siamgrasp.datasets import (  # noqa: E402
     with_scores,
     write_trials,
 )
-from siamgrasp.datasets.features import trial_frame  # noqa: E402
-from siamgrasp.datasets.lerobot_writer import _episode_buffer, lerobot_dataset_class  # noqa: E402
+from siamgrasp.datasets.features import trial_frame
+from siamgrasp.datasets.lerobot_writer import _episode_buffer, lerobot_dataset_class
 
+synthetic_scenes = from_tests("datasets/synthetic_trials").synthetic_scenes
+CACHE = Path(os.environ["HF_DATASETS_CACHE"])
 SHAPE = (300, 300, 3)
 TASK = "pick the cylinder at its center grasp"
 
@@ -182,7 +179,7 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=1000, help="trials in the big dataset")
     parser.add_argument("--per-scene", type=int, default=5, help="trials per scene (episode)")
     parser.add_argument("--timed-scenes", type=int, default=6, help="scenes for add/finalize")
-    parser.add_argument("--out", type=Path, default=REPO / "benchmarks/results/bench_datasets.json")
+    parser.add_argument("--out", type=Path, default=RESULTS / "bench_datasets.json")
     args = parser.parse_args()
     core = pin_to_one_core()
     work = Path(tempfile.mkdtemp(prefix="bench-datasets-"))

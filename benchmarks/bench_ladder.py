@@ -57,8 +57,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 import torch
-from supervised_check import SupervisedCheckConfig, collect_oracle_trials
 
+from benchmarks.supervised_check import SupervisedCheckConfig, collect_oracle_trials
 from siamgrasp import __version__
 from siamgrasp.cli.config_bridge import parse_config
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table

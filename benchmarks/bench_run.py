@@ -11,7 +11,21 @@ the SN training step against its own floor: its FLOPs (torch's FlopCounterMode) 
 core's fp32 GEMM rate. `evaluate_100_trials` times the paper's 100 evaluation trials on the
 quick run's last checkpoint with 1 and 2 worker processes (and checks the trials agree).
 
-    .venv/bin/python benchmarks/bench_run.py [--out benchmarks/results/bench_run.json] [--paper]
+Every run records `busy_s`: the CPU seconds of the main process and of its children (the SSD
+trainer process, and evaluation workers when there are more than one), so `core_share` =
+busy / (2 x wall) says how much of the 2 cores the run kept busy.
+
+`--part NAME` computes only that part and merges it into the existing file (every other key
+is kept; each part carries its own machine record and load):
+- `roofline`: the SSD step against its floor (benchmarks/roofline.py), both precisions.
+- `side_by_side`: `--preset` (default paper) run with this tree's code and, at the same
+  time in a second process tree, with the code of `--baseline REV` for the files that set
+  the SSD step and the schedule (`SPEED_PATHS`; the rest of the tree is this one), each with
+  its own bare-step floor; records both and the wall ratio. On 2 cores the two share them.
+
+    .venv/bin/python -m benchmarks.bench_run [--out PATH] [--paper]
+    .venv/bin/python -m benchmarks.bench_run --part roofline
+    .venv/bin/python -m benchmarks.bench_run --part side_by_side --preset medium --baseline REV
 """
 
 import argparse
@@ -20,6 +34,9 @@ import json
 import os
 import platform
 import resource
+import shutil
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -30,9 +47,10 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 import numpy as np
 import torch
-from machine import machine_record
 from torch.utils.flop_counter import FlopCounterMode
 
+from benchmarks.common import REPO, machine_record
+from benchmarks.roofline import roofline_record
 from siamgrasp import __version__
 from siamgrasp.artifacts import SSD
 from siamgrasp.datasets import RunStore, read_trial_table
@@ -56,15 +74,19 @@ from siamgrasp.pipeline.train_ssd import detector_config
 
 
 def measure(config, seed: int, root: Path) -> dict:
+    before = _cpu_seconds()
     started = time.perf_counter()
     state = run(root, config, seed=seed, log=lambda _line: None)
     wall = time.perf_counter() - started
+    busy = {k: round(v - before[k], 1) for k, v in _cpu_seconds().items()}
     trials = len(read_trial_table(state.trials.path)["grasp.success"])
     iterations = config.train_ssd.iterations * len(state.checkpoints)
     evals = [e for e in state.events if e["event"] == "eval"]
     return {
         "schedule": config.schedule,
         "wall_s": round(wall, 2),
+        "busy_s": busy,
+        "core_share": round((busy["main"] + busy["children"]) / (2 * wall), 3),
         "seconds_by_stage": {k: round(v, 2) for k, v in sorted(state.seconds.items())},
         "trials": trials,
         "trials_per_s": round(trials / state.seconds.get("collect", wall), 3),
@@ -77,6 +99,17 @@ def measure(config, seed: int, root: Path) -> dict:
             "trials": state.trials.content_hash,
             "ssd": state.checkpoints[-1].content_hash,
         },
+    }
+
+
+def _cpu_seconds() -> dict[str, float]:
+    """User + system CPU seconds of this process and of its reaped children (a run's
+    trainer process is reaped when the run ends)."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return {
+        "main": own.ru_utime + own.ru_stime,
+        "children": children.ru_utime + children.ru_stime,
     }
 
 
@@ -230,17 +263,82 @@ def evaluation_workers(root: Path, seed: int) -> dict:
     return out
 
 
-def paper_measured(seed: int, root: Path, floor_step_s: float) -> dict:
-    figures = measure(PAPER, seed, root)
-    iterations = PAPER.n_env * PAPER.train_ssd.iterations
+def paper_measured(config, seed: int, root: Path, floor_step_s: float) -> dict:
+    figures = measure(config, seed, root)
+    iterations = config.n_env * config.train_ssd.iterations
     floor = floor_step_s * iterations
     return {
         **figures,
         "measured": True,
         "ssd_step_s": round(floor_step_s, 4),
-        "train_precision": resolve_precision(PAPER.ssd.train.train_precision, "cpu"),
+        "train_precision": resolve_precision(config.ssd.train.train_precision, "cpu"),
         "ssd_floor_s": round(floor, 1),
         "ratio": round(figures["wall_s"] / floor, 3),
+    }
+
+
+# The files whose code sets the SSD step and the schedule: what `side_by_side` takes from the
+# baseline revision (the rest of the tree is this one, so only these differ between the two).
+SPEED_PATHS = (
+    "siamgrasp/models/ssd/training.py",
+    "siamgrasp/models/ssd/network.py",
+    "siamgrasp/models/ssd/heads.py",
+    "siamgrasp/models/ssd/loss.py",
+    "siamgrasp/models/ssd/augment.py",
+    "siamgrasp/pipeline/run.py",
+    "siamgrasp/pipeline/threads.py",
+)
+PARTS = ("roofline", "side_by_side", "run")  # "run": one side of side_by_side
+
+
+def part_record(name: str, args) -> dict:
+    torch.set_num_threads(STAGE_THREADS)
+    record = {"machine": machine_record()}
+    if name == "roofline":
+        cfg = detector_config(PAPER.ssd, PAPER.method)
+        record |= roofline_record(cfg, rounds=args.rounds)
+    elif name == "side_by_side":
+        record |= side_by_side(args.preset, args.baseline, args.seed)
+    else:
+        config = preset(args.preset, schedule="pipelined")
+        floor_step = ssd_step_s(config)
+        with tempfile.TemporaryDirectory() as tmp:
+            record |= paper_measured(config, args.seed, Path(tmp) / "run", floor_step)
+    record["machine"]["load_average_at_end"] = os.getloadavg()
+    return record
+
+
+def side_by_side(preset_name: str, baseline: str, seed: int) -> dict:
+    """The preset run by this tree and, at the same time, by the baseline's SPEED_PATHS."""
+    with tempfile.TemporaryDirectory() as tmp:
+        old_tree = Path(tmp) / "baseline"
+        shutil.copytree(REPO / "siamgrasp", old_tree / "siamgrasp")
+        for path in SPEED_PATHS:
+            shown = subprocess.run(
+                ["git", "show", f"{baseline}:{path}"], cwd=REPO, capture_output=True, check=True
+            )
+            (old_tree / path).write_bytes(shown.stdout)
+        sides = {"this_code": None, "baseline_code": old_tree}
+        procs = {}
+        for label, tree in sides.items():
+            env = os.environ | ({"PYTHONPATH": f"{tree}:{REPO}"} if tree else {})
+            out = Path(tmp) / f"{label}.json"
+            command = [sys.executable, "-m", "benchmarks.bench_run", "--part", "run"]
+            command += ["--preset", preset_name, "--seed", str(seed), "--out", str(out)]
+            procs[label] = (subprocess.Popen(command, cwd=REPO, env=env), out)
+        results = {}
+        for label, (proc, out) in procs.items():
+            if proc.wait() != 0:
+                raise SystemExit(f"bench_run: the {label} side exited with {proc.returncode}")
+            results[label] = json.loads(out.read_text())["run"]
+    return {
+        "preset": preset_name,
+        "baseline": baseline,
+        "speed_paths": list(SPEED_PATHS),
+        **results,
+        "wall_ratio_baseline_over_this": round(
+            results["baseline_code"]["wall_s"] / results["this_code"]["wall_s"], 3
+        ),
     }
 
 
@@ -249,7 +347,22 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/bench_run.json"))
     parser.add_argument("--paper", action="store_true", help="also run the paper preset")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--part", choices=PARTS, help="only this part, merged into --out")
+    parser.add_argument("--preset", default="paper", help="side_by_side's preset")
+    parser.add_argument("--baseline", default="HEAD", help="side_by_side's baseline revision")
+    parser.add_argument("--rounds", type=int, default=12, help="roofline's timing rounds")
     args = parser.parse_args()
+    results = json.loads(args.out.read_text()) if args.out.exists() else {}
+    if args.part is not None:
+        results[args.part] = part_record(args.part, args)
+    else:
+        results |= full_record(args)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
+    print(json.dumps(results.get(args.part, results), indent=2, sort_keys=True))
+
+
+def full_record(args) -> dict:
     results = {
         "machine": machine_record()
         | {"python": platform.python_version(), "siamgrasp": __version__},
@@ -269,12 +382,10 @@ def main() -> None:
         results["ssd_step_ms"] = ssd_step_by_precision(PAPER)
         if args.paper:
             floor_step = ssd_step_s(PAPER)
-            results["paper"] = paper_measured(args.seed, Path(tmp) / "paper", floor_step)
+            results["paper"] = paper_measured(PAPER, args.seed, Path(tmp) / "paper", floor_step)
     results["peak_memory"] = peak_memory_mb()
     results["machine"]["load_average_at_end"] = os.getloadavg()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
-    print(json.dumps(results, indent=2, sort_keys=True))
+    return results
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ Writes JSON (default benchmarks/results/bench_siamese.json):
   over the successful trials; baselines from the same run: the SN after pre-training only,
   and the whole stage with the old, narrow sub-optimal pre-samples (2-3.5 cm).
 
-    .venv/bin/python benchmarks/bench_siamese.py [--out PATH] [--quick]
+    .venv/bin/python -m benchmarks.bench_siamese [--out PATH] [--quick]
 """
 
 import argparse
@@ -21,7 +21,6 @@ import json
 import os
 import platform
 import statistics
-import sys
 import tempfile
 import time
 from dataclasses import replace
@@ -31,14 +30,7 @@ from typing import Any
 import numpy as np
 import torch
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-# The synthetic camera-2 images live with the tests that also use them.
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "models"))
-
-from synthetic_side import SyntheticSideCamera, side_images
-
+from benchmarks.common import from_tests
 from siamgrasp.datasets import RunStore, read_trial_table
 from siamgrasp.models.contrastive import contrastive_loss
 from siamgrasp.models.grasp_score import NORMS, normalise, ranking_figures
@@ -56,6 +48,9 @@ from siamgrasp.pipeline.score import load_presample_set, score, successful_side_
 from siamgrasp.pipeline.seeding import derive_seed
 from siamgrasp.sim import WorldConfig
 
+# The synthetic camera-2 images live with the tests that also use them.
+_synthetic = from_tests("models/synthetic_side")
+SyntheticSideCamera, side_images = _synthetic.SyntheticSideCamera, _synthetic.side_images
 THREADS = 2
 SEED = 0
 

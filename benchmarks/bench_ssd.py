@@ -12,36 +12,31 @@ Baseline measured in the same run: torchvision's own ssd300_vgg16 (random weight
 classes) batch-1 inference, the reference implementation of the paper's detector.
 
 `--supervised-check` runs the supervised check (train the small SSD on oracle-optimum cylinder
-trials, then >= 90 % condition-(1) success on 100 evaluation trials). It needs the simulator,
-which models/ may not import: it calls `run_supervised_check(seed=..., out_dir=...) -> dict`
-of benchmarks/supervised_check.py (benchmark code, outside the package) when that exists and
-otherwise records that it is not wired and exits with status 3.
+trials, then >= 90 % condition-(1) success on 100 evaluation trials): the simulator's part,
+which models/ may not import, is benchmarks/supervised_check.py's `run_supervised_check`.
 
-Usage: python benchmarks/bench_ssd.py [--out PATH] [--threads 2] [--skip-vgg16] ...
+    .venv/bin/python -m benchmarks.bench_ssd [--out PATH] [--threads 1,2] [--skip-vgg16] ...
 """
 
 import argparse
-import importlib
 import json
 import os
 import platform
 import statistics
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "2")  # the most threads timed; torch lowers it per run
-
 import numpy as np
 import torch
 
+from benchmarks.common import RESULTS
+from benchmarks.supervised_check import run_supervised_check
 from siamgrasp.models.ssd import SSDConfig, SSDTrainer, build_ssd, predict
 from siamgrasp.models.ssd.network import count_parameters
 from siamgrasp.models.ssd.training import GraspSample, prepare_samples
 
-DEFAULT_OUT = Path(__file__).parent / "results" / "bench_ssd.json"
-SUPERVISED_HOOK = "supervised_check"  # benchmarks/supervised_check.py
+DEFAULT_OUT = RESULTS / "bench_ssd.json"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -70,14 +65,14 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(max(args.threads))
     devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
     result["baseline_torchvision_ssd300_vgg16"] = _torchvision_baseline(image, devices, args)
-    status = 0
     if args.supervised_check:
-        result["supervised_check"], status = _supervised_check(args)
+        report = run_supervised_check(seed=args.seed, out_dir=args.out.parent)
+        result["supervised_check"] = {"status": "ran", **report}
     result["machine"]["load_average_1m_at_end"] = round(os.getloadavg()[0], 2)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
     print(f"wrote {args.out}")
-    return status
+    return 0
 
 
 def _parse(argv: list[str] | None) -> argparse.Namespace:
@@ -100,7 +95,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument(
         "--supervised-check",
         action="store_true",
-        help=f"run the simulator check via {SUPERVISED_HOOK}.run_supervised_check",
+        help="also run the supervised check (benchmarks/supervised_check.py)",
     )
     return p.parse_args(argv)
 
@@ -164,17 +159,6 @@ def _torchvision_baseline(image: np.ndarray, devices: list[str], args) -> dict:
             "inference_batch1_ms": _ms(_timed(run, args.warmup, 3, torch.device(device))),
         }
     return out
-
-
-def _supervised_check(args: argparse.Namespace) -> tuple[dict, int]:
-    try:
-        hook = importlib.import_module(SUPERVISED_HOOK)
-    except ModuleNotFoundError:
-        message = f"not wired: {SUPERVISED_HOOK}.run_supervised_check does not exist yet"
-        print(message, file=sys.stderr)
-        return {"status": "not wired", "reason": message}, 3
-    report = hook.run_supervised_check(seed=args.seed, out_dir=args.out.parent)
-    return {"status": "ran", **report}, 0
 
 
 def _synthetic_samples(n: int, seed: int) -> list[GraspSample]:

@@ -6,7 +6,7 @@ seeds) runs in a fresh root per (executor, workers); each records runs per minut
 do not depend on the executor). Ray starts a local instance of `workers` CPUs, or joins
 --ray-address (a cluster whose nodes all see --work: a shared filesystem).
 
-    .venv/bin/python benchmarks/bench_sweep.py [--seeds 3] [--ray-address ray://head:10001]
+    .venv/bin/python -m benchmarks.bench_sweep [--seeds 3] [--ray-address ray://head:10001]
 """
 
 import argparse
@@ -16,12 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
-
-from machine import machine_record
-
+from benchmarks.common import machine_record
 from siamgrasp.pipeline.compare import compare
 from siamgrasp.pipeline.run_config import preset
 

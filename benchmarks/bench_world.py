@@ -7,28 +7,23 @@ bare step time is a tight mj_step loop from the settled 5-object scene, without 
 world's Python around it, timed without and with noslip (which the world turns on only for
 the lift and hold steps). Targets: a trial <= 100 ms, a 300 x 300 render <= 10 ms.
 
-    .venv/bin/python benchmarks/bench_world.py [--out PATH] [--repeats N] [--object KIND]
+    .venv/bin/python -m benchmarks.bench_world [--out PATH] [--repeats N] [--object KIND]
 """
 
+import argparse
+import json
 import os
+import platform
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
 
-for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
-    os.environ[_var] = "1"
-os.environ.setdefault("MUJOCO_GL", "egl")
+import mujoco
+import numpy as np
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-import platform  # noqa: E402
-import statistics  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from collections.abc import Callable  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-
-from siamgrasp.sim import OBJECT_KINDS, PickingWorld, WorldConfig  # noqa: E402
+from siamgrasp.sim import OBJECT_KINDS, PickingWorld, WorldConfig
 
 TARGET_TRIAL_S = 0.100
 TARGET_RENDER_S = 0.010

@@ -7,14 +7,11 @@ A run stopped early is summarised by its last evaluation (its `ssd_iterations` s
 The run directories are not committed: a run found only in ROOT/compare_events.jsonl (an
 earlier gathering, a fresh checkout) keeps its events there, so a new seed joins them.
 
-    .venv/bin/python benchmarks/gather_compare.py ROOT
+    .venv/bin/python -m benchmarks.gather_compare ROOT
 """
 
 import argparse
-import os
 from pathlib import Path
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 from siamgrasp.errors import SiamgraspError
 from siamgrasp.pipeline.compare import gather

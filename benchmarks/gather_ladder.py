@@ -4,7 +4,7 @@ Each record in the given folders is one `bench_ladder.py` call; their rungs are 
 (rung, design) over the seeds, with each run's Wilson interval and, over the seeds, the mean
 and the 95 % t interval of every figure. Writes the JSON summary and prints a README table.
 
-    .venv/bin/python benchmarks/gather_ladder.py benchmarks/results/ladder_r7 \\
+    .venv/bin/python -m benchmarks.gather_ladder benchmarks/results/ladder_r7 \\
         benchmarks/results/ladder_r8 --out benchmarks/results/bench_ladder_online.json
 """
 

@@ -4,21 +4,18 @@ Evaluates one run's latest SSD checkpoint (the paper's protocol, 1..5 objects) u
 post-processing rules, everything else equal, and writes
 benchmarks/results/bench_candidate_order.json.
 
-    .venv/bin/python benchmarks/bench_candidate_order.py --root RUN [--trials-per-setup 20]
+    .venv/bin/python -m benchmarks.investigations.bench_candidate_order --root RUN
+        [--trials-per-setup 20]
 """
 
 import argparse
 import json
 import os
-import platform
 from pathlib import Path
-
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 import numpy as np
 
+from benchmarks.common import machine_record
 from siamgrasp.datasets import RunStore
 from siamgrasp.pipeline import proposer
 from siamgrasp.pipeline.evaluate import EvaluateConfig, Protocol, evaluation_trials
@@ -87,8 +84,9 @@ def main() -> None:
             name: {"overrides": o} | evaluate_rule(args.root, o, args.trials_per_setup)
             for name, o in RULES.items()
         },
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+        "machine": machine_record(),
     }
+    record["machine"]["load_average_at_end"] = os.getloadavg()
     args.out.write_text(json.dumps(record, indent=2) + "\n")
     for name, figures in record["rules"].items():
         print(f"{name}: {figures}")

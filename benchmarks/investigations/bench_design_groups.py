@@ -8,22 +8,17 @@ error, Spearman(S, error), and how often the nearest optimum centre (what Eq. 6 
 against) is the trial's own group's. Also the centres and each group's spread in feature
 space.
 
-    .venv/bin/python benchmarks/bench_design_groups.py NAME=ROOT [NAME=ROOT ...] --out OUT.json
-        [--settings "how the runs were made"]
+    .venv/bin/python -m benchmarks.investigations.bench_design_groups NAME=ROOT [NAME=ROOT ...]
+        --out OUT.json [--settings "how the runs were made"]
 """
 
 import argparse
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
-
-from machine import machine_record
-
+from benchmarks.common import machine_record
 from siamgrasp.artifacts import PRESAMPLES, SN
 from siamgrasp.datasets import RunStore, read_side_images, read_trial_table
 from siamgrasp.datasets.features import OBJECT_INDEX, POSITION_ERROR, SCORE, SUCCESS

@@ -15,27 +15,21 @@ the teaching signal calls the picture "the same" as the optimum, and the in-hand
 place on the object as held (the pads' point against the designed one);
 whether S can tell the loop a commanded skew at all.
 
-    .venv/bin/python benchmarks/bench_end_bias.py \
+    .venv/bin/python -m benchmarks.investigations.bench_end_bias \
         --base benchmarks/results/compare_medium/spread10 --designs left,right \
         [--method proposed --seed 0] [--out ...json]
 """
 
 import argparse
-import dataclasses
 import itertools
 import json
 import os
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
-
 import numpy as np
 import torch
-from bench_skew_hold import grasp_at_design
-from machine import machine_record
 
+from benchmarks.common import grasp_at_design, machine_record, world_of_record
 from siamgrasp.datasets import RunStore, read_trial_table
 from siamgrasp.datasets.features import (
     EPISODE_INDEX,
@@ -141,13 +135,7 @@ def probe_checkpoint(world: PickingWorld, root: Path) -> dict:
 
 def recorded_world(root: Path) -> WorldConfig:
     """The cell the run's pre-samples were made in (its provenance), options included."""
-    record = RunStore(root).latest("presamples").config["world"]
-    default = WorldConfig()
-    fields = {}
-    for name, value in record.items():
-        current = getattr(default, name)
-        fields[name] = dataclasses.replace(current, **value) if isinstance(value, dict) else value
-    return WorldConfig(**fields)
+    return world_of_record(RunStore(root).latest("presamples").config["world"])
 
 
 @torch.no_grad()

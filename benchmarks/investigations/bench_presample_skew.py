@@ -1,4 +1,4 @@
-"""Would turned sub-optimal pre-samples sharpen S's sight of a skew at the end designs?
+"""How S sees a skew at the end designs when sub-optimal pre-samples are turned, on a run.
 
 A finished proposed run pays a 10 deg grasp at an end design nearly as the design
 (bench_end_bias.py's `sn_by_skew`): its pre-samples show the SN places 2-8 cm off as "not
@@ -11,7 +11,7 @@ those within 1 cm (what the SSD would be taught), and `sn_by_skew` (S at the des
 either side, by skew, on fresh grasps). The SSD is not retrained: this measures S on the
 loop's own trial distribution, not the loop's answer to it.
 
-    .venv/bin/python benchmarks/bench_presample_skew.py --base runs/paper_soft \
+    .venv/bin/python -m benchmarks.investigations.bench_presample_skew --base runs/paper_soft \
         [--designs left,right] [--shares 0,0.5] [--out ...json]
 """
 
@@ -23,14 +23,10 @@ import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
-
 import numpy as np
-from bench_end_bias import probe_sn, recorded_world
-from machine import machine_record
 
+from benchmarks.common import band_means, machine_record
+from benchmarks.investigations.bench_end_bias import probe_sn, recorded_world
 from siamgrasp.datasets import RunStore, read_side_images, read_trial_table
 from siamgrasp.datasets.features import ANGLE_ERROR, POSITION_ERROR, SUCCESS
 from siamgrasp.models.grasp_score import ScoreConfig
@@ -43,7 +39,6 @@ from siamgrasp.pipeline.threads import pin_process_threads
 from siamgrasp.robot import STRICT_POSITION_CM
 from siamgrasp.sim import PickingWorld
 
-ANGLE_BANDS_DEG = ((0.0, 5.0), (5.0, 10.0), (10.0, 20.0), (20.0, 90.0))  # 5: condition (1)'s
 PRESET = "paper"  # the runs this replays were made at it
 NORM = "clip"  # Eq. 6's norm those runs used
 
@@ -85,19 +80,6 @@ def s_of_run_trials(store: RunStore, trials_path: Path) -> dict:
     )
     angle = table[ANGLE_ERROR][near]
     return band_means(scores, angle, np.ones(len(near), dtype=bool))
-
-
-def band_means(score, angle, inside, name: str = "mean_S") -> dict:
-    """Mean `score` (S, or any per-row value: `name` its key) of the rows `inside` by
-    ANGLE_BANDS_DEG band of their angle error."""
-    out = {}
-    for low, high in ANGLE_BANDS_DEG:
-        rows = inside & (angle >= low) & (angle < high)
-        out[f"{low:g}-{high:g} deg"] = {
-            "n": int(rows.sum()),
-            name: round(float(score[rows].mean()), 3) if rows.any() else None,
-        }
-    return out
 
 
 def measure(root: Path, share: float, seed: int, work: Path) -> dict:

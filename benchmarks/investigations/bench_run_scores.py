@@ -10,7 +10,7 @@ images against its optimum pre-samples, at the calibrated threshold, the largest
 percentile optimum-pair count): whether any threshold parts the bands condition (1) cuts.
 Reads the run's datasets only: no world, no network.
 
-    .venv/bin/python benchmarks/bench_run_scores.py --label NAME ROOT [ROOT ...]
+    .venv/bin/python -m benchmarks.investigations.bench_run_scores --label NAME ROOT [ROOT ...]
 
 Merges {label: {root: ...}} into benchmarks/results/bench_run_scores.json.
 """
@@ -21,9 +21,8 @@ import json
 from pathlib import Path
 
 import numpy as np
-from bench_presample_skew import band_means
-from machine import machine_record
 
+from benchmarks.common import RESULTS, band_means, machine_record
 from siamgrasp.datasets import RunStore, read_side_images, read_trial_table
 from siamgrasp.datasets.features import ANGLE_ERROR, LABEL, POSITION_ERROR, SCORE, SUCCESS
 from siamgrasp.datasets.metrics import COLLECT_EVENT
@@ -34,7 +33,7 @@ from siamgrasp.pipeline.score import load_presample_set
 from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.viz.run_data import load_metrics
 
-OUT = Path(__file__).parent / "results" / "bench_run_scores.json"
+OUT = RESULTS / "bench_run_scores.json"
 EARLY_SCENES = (10, 17, 25)  # 17: where the turned-pre-sample runs were paused
 
 

@@ -40,12 +40,12 @@ Checks beside it:
   with the held axis's tilt from level; and `camera2` with soft-finger pads at every design,
   in each view.
 - `sight_soft_finger` (`--views`, written into the existing record): `camera2` at every
-  design and `end_design` at END_DESIGN in the end designs' runs' world (converged noslip,
-  soft-finger pads), for the views named, measured side by side.
+  design and `end_design` at END_DESIGN with soft-finger pads and the converged noslip
+  (world `soft_one_view`, its view swept), for the views named, measured side by side.
 
-    .venv/bin/python benchmarks/bench_skew_hold.py [--scenes 6] [--sight-scenes 3] [--out ...json]
-    .venv/bin/python benchmarks/bench_skew_hold.py --phases [--scenes 4]
-    .venv/bin/python benchmarks/bench_skew_hold.py --views VIEW... [--sight-scenes 3]
+    .venv/bin/python -m benchmarks.investigations.bench_skew_hold [--scenes 6] [--sight-scenes 3]
+    .venv/bin/python -m benchmarks.investigations.bench_skew_hold --phases [--scenes 4]
+    .venv/bin/python -m benchmarks.investigations.bench_skew_hold --views VIEW... [--sight-scenes 3]
 """
 
 import argparse
@@ -57,25 +57,32 @@ import os
 from pathlib import Path
 from typing import get_args
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-
 import numpy as np
-from machine import machine_record
 
+from benchmarks.common import (
+    design_pose,
+    grasp_at_design,
+    machine_record,
+    noslip_world,
+    with_view,
+)
 from siamgrasp.models.siamese import SiameseConfig, to_input
 from siamgrasp.models.teaching import DEFAULT_PIXEL_THRESHOLD, pixel_difference_count
-from siamgrasp.robot import wrap_half_turn
 from siamgrasp.sim import PickingWorld, WorldConfig
 from siamgrasp.sim.config import SideView
 from siamgrasp.sim.objects import KINDS
-from siamgrasp.worlds import CONVERGED_NOSLIP_ITERATIONS
+from siamgrasp.worlds import CONVERGED_NOSLIP_ITERATIONS, in_world
 
 SKEWS_DEG = (0, 3, 5, 8, 10, 13, 15, 17, 20, 25, 30, 45)
 # noslip iterations for the converged variants: the second checks that the first converged.
 CONVERGED_NOSLIP = (CONVERGED_NOSLIP_ITERATIONS, 100)
 PHASE_SKEWS_DEG = (0, 5, 10, 20, 30, 45)  # each but 0 tried with both signs
 SIGHT_SCENES = 3  # scenes of `camera2` (main's --sight-scenes default)
+# The cell the variants depart from (point contacts), and the soft-finger pads' world (the
+# converged noslip while closing); both with camera 2 along the closing axis, which
+# `camera2` and `end_design` sweep.
+POINT_WORLD = "point_one_view"
+SOFT_WORLD = "soft_one_view"
 
 
 def held_by_skew(world: PickingWorld, scenes: int, seed: int) -> dict:
@@ -102,18 +109,6 @@ def held_by_skew(world: PickingWorld, scenes: int, seed: int) -> dict:
     return out
 
 
-def noslip_world(world: WorldConfig, iterations: int) -> WorldConfig:
-    """The cell with noslip also while the jaws close, at `iterations`."""
-    physics = dataclasses.replace(
-        world.physics, noslip_iterations=iterations, noslip_while_closing=True
-    )
-    return dataclasses.replace(world, physics=physics)
-
-
-def with_view(world: WorldConfig, view: str) -> WorldConfig:
-    return dataclasses.replace(world, scene=dataclasses.replace(world.scene, side_view=view))
-
-
 def rigid_jam_deg(radius: float, pad_half_width: float, mu: float) -> float:
     """The largest skew that two rigid Coulomb edge contacts hold (bisection; see above)."""
 
@@ -138,21 +133,6 @@ def contact_friction(world: PickingWorld) -> float:
         float(model.geom_friction[g][0]) for g in range(model.ngeom) if model.geom_bodyid[g] == body
     ]
     return max(pad, max(ours))
-
-
-def design_pose(world: PickingWorld, seed: int, skew_deg: float, offset_cm: float):
-    """Scene `seed` with one cylinder, and its design's grasp skewed and moved along it."""
-    world.reset(seed=seed, n_objects=1)
-    optimum = world.optimum_grasps()[0]
-    body = world.model.body(f"obj{world.object_indices_left[0]}").id
-    along = world.data.xmat[body].reshape(3, 3)[:2, 0]  # the object's +x in the table plane
-    x, y = np.array([optimum.x, optimum.y]) + along * offset_cm / 100
-    return float(x), float(y), wrap_half_turn(optimum.theta + math.radians(skew_deg))
-
-
-def grasp_at_design(world: PickingWorld, seed: int, skew_deg: float, offset_cm: float):
-    """One cylinder of scene `seed` grasped at its design, skewed and moved along it."""
-    return world.grasp(*design_pose(world, seed, skew_deg, offset_cm))
 
 
 def held_by_phase(world: PickingWorld, scenes: int, seed: int) -> dict:
@@ -255,12 +235,6 @@ def end_design_sight(world: PickingWorld, scenes: int, seed: int) -> dict:
     return out
 
 
-def soft_finger_world(converged: WorldConfig) -> WorldConfig:
-    """`converged` with soft-finger pads: the end designs' runs' world."""
-    gripper = dataclasses.replace(converged.gripper, pad_contact="soft_finger")
-    return dataclasses.replace(converged, gripper=gripper)
-
-
 def merge_into_record(out: Path, key: str, part: dict) -> None:
     """Write `part` as `key` of the existing record at `out`, and print it."""
     record = json.loads(out.read_text())
@@ -272,7 +246,7 @@ def merge_into_record(out: Path, key: str, part: dict) -> None:
 def write_phases(world: WorldConfig, scenes: int, seed: int, out: Path) -> None:
     """`phases` for each cylinder design in the converged world, into the record at `out`."""
     converged = noslip_world(world, CONVERGED_NOSLIP[0])
-    soft = soft_finger_world(converged)
+    soft = in_world(world, SOFT_WORLD)
     name = f"noslip_{CONVERGED_NOSLIP[0]}_closing"
     variants = {name: converged, f"{name}_soft_finger": soft}
     phases = {
@@ -303,7 +277,7 @@ def write_sight(world: WorldConfig, views: list[str], scenes: int, seed: int, ou
     """`sight_soft_finger` (`--views`): `camera2` at every cylinder design and `end_design` at
     END_DESIGN, in the converged world with soft-finger pads, for `views` only, side by side
     in one record, into the record at `out`."""
-    soft = soft_finger_world(noslip_world(world, CONVERGED_NOSLIP[0]))
+    soft = in_world(world, SOFT_WORLD)
     sight = {
         "machine": machine_record(),
         "settings": {"scenes": scenes, "seed": seed, "views": views, "pad_contact": "soft_finger"},
@@ -340,7 +314,7 @@ def main() -> None:
         "--views", nargs="+", choices=get_args(SideView), help="only `sight`, into --out"
     )
     args = parser.parse_args()
-    world = WorldConfig()  # the cylinder, centre design
+    world = in_world(WorldConfig(), POINT_WORLD)  # the cylinder, centre design
     if args.phases:
         write_phases(world, args.scenes, args.seed, args.out)
         return

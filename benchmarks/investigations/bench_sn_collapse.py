@@ -1,4 +1,4 @@
-"""Does the SN's embedding collapse: fp32, bf16, centred inputs?
+"""Whether a run's first SN collapses its embedding, in fp32, in bf16 and with centred inputs.
 
 For each run root given (a `siamgrasp run`): the S its own records hold (how many distinct
 values over the successful trials of its last trials version: 1 means the SN maps every
@@ -14,7 +14,8 @@ from the first initialisation, unguarded; with `--inits K`, `pretrain_distance_p
 the optimum / sub-optimum distance after pre-training alone from each of the guard's first K
 initialisations.
 
-    .venv/bin/python benchmarks/bench_sn_collapse.py NAME=ROOT [...] --out OUT.json [--inits K]
+    .venv/bin/python -m benchmarks.investigations.bench_sn_collapse NAME=ROOT [...] --out OUT.json
+        [--inits K]
 """
 
 import argparse
@@ -25,13 +26,9 @@ import shutil
 import tempfile
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-
 import numpy as np
-from machine import machine_record
 
+from benchmarks.common import machine_record
 from siamgrasp.artifacts import PRESAMPLES, SN
 from siamgrasp.datasets import RunStore, read_trial_table
 from siamgrasp.datasets.features import SCORE, SUCCESS

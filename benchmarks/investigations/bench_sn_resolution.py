@@ -1,4 +1,4 @@
-"""Does the SN's input size limit how well S resolves the optimum off centre?
+"""How well S resolves the optimum at each design, by the SN's input size or precision.
 
 For the cylinder's centre, left and right designs: pre-samples, then random-policy trials at
 the loop's own angle spread (RandomPolicyConfig's default), then the `score` stage from the
@@ -8,19 +8,23 @@ error and ROC AUC of "within 1 cm" over the successful trials, Spearman of S aga
 angle error among those within ANGLE_RANKED_WITHIN_CM, the mean S and the share the pixel
 teaching signal calls "same" as the optimum (y) per band of position error, and the score
 stage's wall time. The input size (or the precision) is the one setting that changes
-between rows; `--side-view` and `--converged-noslip` choose the world (camera 2's view, the
-noslip of bench_skew_hold.py's converged variant), recorded in the settings.
+between rows; `--world` (its SN's teaching rule included), `--side-view` and
+`--noslip-iterations` choose the cell, recorded in the settings.
 
-    .venv/bin/python benchmarks/bench_sn_resolution.py [--sizes 32,64] [--scenes 30]
+    .venv/bin/python -m benchmarks.investigations.bench_sn_resolution [--sizes 32,64]
+        [--scenes 30] [--world point_one_view]
         [--spread-deg 5 --out benchmarks/results/bench_sn_resolution_spread5.json]
         [--sizes 32 --precisions fp32,bf16 --out benchmarks/results/bench_sn_precision.json]
-        [--sizes 32 --side-view oblique --converged-noslip --out ...json]
+        [--sizes 32 --side-view oblique --noslip-iterations 30 --out ...json]
         [--suboptimal-min-cm 1.0]  (sub-optimal pre-samples nearer the optimum: the teaching
         signal's count threshold is the mid-gap between them and the optimum's)
         [--score-seed 1]  (another SN training on the same trials: the spread of S's figures)
         [--suboptimal-skew-share 0.5]  (half the sub-optimal pre-samples turned 10-30 deg at
         the design instead of moved along the object)
-        [--pad-contact soft_finger]  (the pads' contacts resist spin: GripperConfig's)
+
+The records made before the named worlds taught y by one count over camera 2's image in
+every cell: with pictures stacked (closing_axis_and_above, oblique_and_above) they are
+`--world soft_one_view` or `point_one_view` with `--side-view VIEW --noslip-iterations 30`.
 """
 
 import argparse
@@ -31,16 +35,16 @@ import os
 import tempfile
 import time
 from pathlib import Path
-from typing import get_args
 
 import numpy as np
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
-
-from machine import machine_record
-
+from benchmarks.common import (
+    ANGLE_BANDS_DEG,
+    add_world_options,
+    machine_record,
+    world_from_options,
+    world_settings,
+)
 from siamgrasp.datasets import RunStore, read_trial_table
 from siamgrasp.datasets.features import ANGLE_ERROR, LABEL, POSITION_ERROR, SCORE, SUCCESS
 from siamgrasp.datasets.records import LABEL_SAME
@@ -51,14 +55,12 @@ from siamgrasp.pipeline.presample import PresampleConfig, presample
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.score import score
 from siamgrasp.pipeline.threads import pin_process_threads
-from siamgrasp.sim import GripperConfig, PhysicsConfig, SceneConfig, WorldConfig
-from siamgrasp.sim.config import PadContact, SideView
-from siamgrasp.worlds import CONVERGED_NOSLIP_ITERATIONS
+from siamgrasp.sim import WorldConfig
+from siamgrasp.worlds import in_world
 
 BANDS_CM = ((0.0, 1.0), (1.0, 2.0), (2.0, 4.0), (4.0, 100.0))
 # S must rank the angle among grasps near the optimum (far ones it rejects on position).
 ANGLE_RANKED_WITHIN_CM = 2.0
-ANGLE_BANDS_DEG = ((0.0, 5.0), (5.0, 10.0), (10.0, 20.0), (20.0, 90.0))  # 5: condition (1)'s
 SEEDS = {"presample": 0, "collect": 1, "score": 0}
 PRESAMPLES = PresampleConfig()  # the pre-sample defaults the options start from
 
@@ -66,8 +68,7 @@ PRESAMPLES = PresampleConfig()  # the pre-sample defaults the options start from
 def design_figures(
     root: Path,
     design: str,
-    sizes: list[int],
-    precisions: list[str],
+    rows: dict[str, SiameseConfig],
     scenes: int,
     policy: RandomPolicyConfig,
     world: WorldConfig,
@@ -88,8 +89,7 @@ def design_figures(
         log=quiet,
     ).version
     out = {"trials": trials.ref, "trials_content_hash": trials.content_hash}
-    for size, precision in itertools.product(sizes, precisions):
-        config = SiameseConfig(input_size=size, train_precision=precision)
+    for row, config in rows.items():
         started = time.perf_counter()
         _, scored = score(
             store,
@@ -99,13 +99,16 @@ def design_figures(
             continue_latest=False,
             log=quiet,
         )
-        # fp32 rows keep the key of the records made before the SN had a precision
-        row = f"input_size_{size}" + ("" if precision == "fp32" else f"_{precision}")
         out[row] = {
             **s_figures(scored.version.path),
             "score_stage_s": round(time.perf_counter() - started, 1),
         }
     return out
+
+
+def sn_row(size: int, precision: str) -> str:
+    """A row's key; fp32 rows keep the key of the records made before the SN had a precision."""
+    return f"input_size_{size}" + ("" if precision == "fp32" else f"_{precision}")
 
 
 def s_figures(trials: Path) -> dict:
@@ -159,10 +162,7 @@ def main() -> None:
         default=RandomPolicyConfig().angle_spread_deg,
         help="the random policy's angle spread (default: the loop's own)",
     )
-    parser.add_argument("--side-view", default="closing_axis", choices=get_args(SideView))
-    parser.add_argument(
-        "--converged-noslip", action="store_true", help="noslip converged while closing"
-    )
+    add_world_options(parser, default="point_one_view")
     parser.add_argument(
         "--suboptimal-min-cm",
         type=float,
@@ -181,9 +181,6 @@ def main() -> None:
         help="min,max |skew| of a turned sub-optimal pre-sample (PresampleConfig's)",
     )
     parser.add_argument(
-        "--pad-contact", default="point", choices=get_args(PadContact), help="GripperConfig's"
-    )
-    parser.add_argument(
         "--score-seed",
         type=int,
         default=SEEDS["score"],
@@ -193,18 +190,15 @@ def main() -> None:
         "--out", type=Path, default=Path("benchmarks/results/bench_sn_resolution.json")
     )
     args = parser.parse_args()
-    world = WorldConfig(
-        scene=SceneConfig(side_view=args.side_view),
-        gripper=GripperConfig(pad_contact=args.pad_contact),
-    )
-    if args.converged_noslip:
-        physics = PhysicsConfig(
-            noslip_iterations=CONVERGED_NOSLIP_ITERATIONS, noslip_while_closing=True
-        )
-        world = dataclasses.replace(world, physics=physics)
+    world = world_from_options(parser, args)
+    sn = in_world(SiameseConfig(), args.world)  # the world's teaching rule
     pin_process_threads()
     sizes = [int(s) for s in args.sizes.split(",")]
     precisions = args.precisions.split(",")
+    rows = {
+        sn_row(size, precision): dataclasses.replace(sn, input_size=size, train_precision=precision)
+        for size, precision in itertools.product(sizes, precisions)
+    }
     policy = RandomPolicyConfig(angle_spread_deg=args.spread_deg)
     presamples = PresampleConfig(
         suboptimal_min_cm=args.suboptimal_min_cm,
@@ -219,11 +213,9 @@ def main() -> None:
             "scenes": args.scenes,
             "objects_per_scene": CollectConfig().n_obj,
             "policy_angle_spread_deg": args.spread_deg,
-            "side_view": args.side_view,
-            "converged_noslip": args.converged_noslip,
-            "pad_contact": args.pad_contact,
+            **world_settings(args.world, world),
             "presample": dataclasses.asdict(presamples),
-            "sn": SiameseConfig().to_dict(),  # train_precision: the rows
+            "sn": sn.to_dict(),  # input_size and train_precision: the rows
             "score_norm": DEFAULT_SCORING.norm,
             "sizes": sizes,
             "precisions": precisions,
@@ -236,8 +228,7 @@ def main() -> None:
             record["designs"][design] = design_figures(
                 Path(work) / design,
                 design,
-                sizes,
-                precisions,
+                rows,
                 args.scenes,
                 policy,
                 world,

@@ -1,13 +1,15 @@
-"""Where the teaching signal y calls a grasp "the same" as the optimum, by place and angle:
-one count over camera 2's whole image (Section III-D as written) against one count per
-camera picture, each with its own calibrated threshold ("different" when any picture is).
+"""Where y calls a grasp "the same" as the optimum, by place and angle, for each teaching rule.
+
+The rules: one count over camera 2's whole image (Section III-D as written) against one
+count per camera picture, each with its own calibrated threshold ("different" when any
+picture is).
 
 y is one count of changed pixels, so with two pictures stacked in camera 2's image the
 picture that changes most for a cue sets y: at an end design the closing-axis picture's
 place cue outweighs the above picture's angle cue. Each camera's pair compared on its own
 (the paper's test applied per camera) keeps each cue at its own scale. This measures both
-rules on the same images, in the end designs' runs' world (converged noslip, soft-finger
-pads) unless told otherwise: the pre-samples of the presample stage (made in memory, its
+rules on the same images, in world `soft_two_views` (soft-finger pads, converged noslip)
+unless told otherwise: the pre-samples of the presample stage (made in memory, its
 default config), each rule calibrated on them as the score stage calibrates, then fresh
 grasps at the design, moved along the cylinder and turned, each labelled against the
 optimum pre-samples as `TeachingSignal.label_against` labels a trial. Reported per
@@ -21,8 +23,12 @@ labels them by both rules, with the other objects drawn (the world before; the s
 with `PickingWorld._only_held_object_drawn` turned off here) and left out (the world now), and
 records the per-picture counts of the same grasp alone against among 4 more objects.
 
-    .venv/bin/python benchmarks/bench_teaching_pictures.py [--designs left,right,center]
-        [--side-view closing_axis_and_above] [--scenes 3] [--out ...json] [--clutter]
+    .venv/bin/python -m benchmarks.investigations.bench_teaching_pictures
+        [--designs left,right,center] [--world soft_two_views] [--side-view VIEW]
+        [--noslip-iterations N] [--scenes 3] [--out ...json] [--clutter]
+
+(bench_teaching_pictures_oblique_above_point.json: --world point_two_views
+--side-view oblique_and_above --noslip-iterations 30.)
 """
 
 import argparse
@@ -32,15 +38,16 @@ import itertools
 import json
 import os
 from pathlib import Path
-from typing import get_args
-
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
-from bench_skew_hold import grasp_at_design, noslip_world, soft_finger_world, with_view
-from machine import machine_record
 
+from benchmarks.common import (
+    add_world_options,
+    grasp_at_design,
+    machine_record,
+    world_from_options,
+    world_settings,
+)
 from siamgrasp.models.teaching import (
     DEFAULT_PIXEL_THRESHOLD,
     TEACHING_RULES,
@@ -50,8 +57,7 @@ from siamgrasp.models.teaching import (
 from siamgrasp.pipeline.presample import PresampleConfig, make_presamples
 from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 from siamgrasp.sim import PickingWorld, WorldConfig
-from siamgrasp.sim.config import SideView, side_view_pictures
-from siamgrasp.worlds import CONVERGED_NOSLIP_ITERATIONS
+from siamgrasp.sim.config import side_view_pictures
 
 OFFSETS_CM = (0.0, 0.5, -0.5, 1.0, -1.0, 1.5, -1.5, 2.0, -2.0)  # along the cylinder
 SKEWS_DEG = (0, 3, -3, 5, -5, 8, -8, 10, -10, 15, -15, 20, -20)
@@ -186,8 +192,7 @@ def clutter(world_config: WorldConfig, scenes: int, seed: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--designs", default="left,right,center")
-    parser.add_argument("--side-view", default="closing_axis_and_above", choices=get_args(SideView))
-    parser.add_argument("--pad-contact", default="soft_finger", choices=("point", "soft_finger"))
+    add_world_options(parser, default="soft_two_views")
     parser.add_argument("--scenes", type=int, default=3)
     parser.add_argument("--seed", type=int, default=7)
     parser.add_argument(
@@ -195,9 +200,7 @@ def main() -> None:
     )
     parser.add_argument("--clutter", action="store_true", help="only `clutter`, into --out")
     args = parser.parse_args()
-    world = with_view(noslip_world(WorldConfig(), CONVERGED_NOSLIP_ITERATIONS), args.side_view)
-    if args.pad_contact == "soft_finger":
-        world = soft_finger_world(world)
+    world = world_from_options(parser, args)
     designs = args.designs.split(",")
     if args.clutter:
         record = json.loads(args.out.read_text())
@@ -220,9 +223,7 @@ def main() -> None:
     record = {
         "machine": machine_record(),
         "settings": {
-            "side_view": args.side_view,
-            "pad_contact": args.pad_contact,
-            "noslip": f"{CONVERGED_NOSLIP_ITERATIONS} iterations, also while closing",
+            **world_settings(args.world, world),
             "scenes": args.scenes,
             "seed": args.seed,
             "offsets_cm": OFFSETS_CM,

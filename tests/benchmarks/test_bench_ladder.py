@@ -2,13 +2,12 @@
 reports the figures the README table needs."""
 
 import dataclasses
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 import pytest
 
+import benchmarks.bench_ladder as bench
+from benchmarks.gather_ladder import gather
 from siamgrasp.datasets import RunStore
 from siamgrasp.errors import ConfigError
 from siamgrasp.models.siamese import SiameseConfig
@@ -17,26 +16,8 @@ from siamgrasp.pipeline.presample import PresampleConfig
 from siamgrasp.pipeline.run_config import MEDIUM
 from siamgrasp.worlds import DEFAULT_WORLD, in_world
 
-LADDER_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_ladder.py"
-
-
-def _module(name: str):
-    # bench_ladder imports its sibling supervised_check.py, as when run as a script.
-    if str(LADDER_PATH.parent) not in sys.path:
-        sys.path.insert(0, str(LADDER_PATH.parent))
-    spec = importlib.util.spec_from_file_location(name, LADDER_PATH.parent / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # spawned workers import it by this name
-    spec.loader.exec_module(module)
-    return module
-
-
-def _ladder_module():
-    return _module("bench_ladder")
-
 
 def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
-    bench = _ladder_module()
     settings = bench.LadderSettings(
         scenes=2,
         online_scenes=2,
@@ -95,7 +76,7 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
     # gather_ladder groups records by rung and design, over their seeds.
     (tmp_path / "records").mkdir()
     (tmp_path / "records" / "seed0.json").write_text(json.dumps(record))
-    groups = _module("gather_ladder").gather([tmp_path / "records"])
+    groups = gather([tmp_path / "records"])
     assert sorted(groups) == sorted(f"{r} center" for r in bench.RUNGS)
     assert groups["R7 center"]["cond1"]["mean"] == rungs["R7"]["cond1"]
     assert groups["R7 center"]["runs"][0]["seed"] == 0
@@ -103,7 +84,6 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
 
 def test_online_rungs_r11_and_r5_are_compares_medium_runs() -> None:
     """So `--online-root` on a compare's root reuses its seed runs, and the other way round."""
-    bench = _ladder_module()
     medium = in_world(MEDIUM, DEFAULT_WORLD)  # compare's runs are in the default world
     for rung, method in (("R11", "proposed"), ("R5", "baseline")):
         compared = design_config(medium, "cylinder", "center", method, sequential=True)
@@ -117,7 +97,6 @@ def test_online_rungs_r11_and_r5_are_compares_medium_runs() -> None:
 
 
 def test_ladder_options_set_the_cell_and_the_sns_of_every_rung() -> None:
-    bench = _ladder_module()
     cell = bench.cell_options(
         ["--world.optimum", "left", "--sn.teaching_rule", "per_picture"], "center"
     )

@@ -1,0 +1,81 @@
+"""benchmarks/common.py: the cell options name the worlds the records were measured in, a
+bad value is one line and exit 2, and a recorded cell reads back as it was made."""
+
+import argparse
+import dataclasses
+
+import pytest
+
+from benchmarks.common import (
+    add_world_options,
+    from_tests,
+    noslip_world,
+    with_view,
+    world_from_options,
+    world_of_record,
+    world_settings,
+)
+from siamgrasp.pipeline.stage import config_dict
+from siamgrasp.sim import WorldConfig
+from siamgrasp.worlds import CONVERGED_NOSLIP_ITERATIONS, in_world
+
+
+def _world(*argv: str, default: str = "soft_two_views") -> WorldConfig:
+    parser = argparse.ArgumentParser(prog="bench")
+    add_world_options(parser, default)
+    return world_from_options(parser, parser.parse_args(argv))
+
+
+def test_the_default_options_are_the_named_world() -> None:
+    assert _world() == in_world(WorldConfig(), "soft_two_views")
+    assert _world(default="point_one_view") == WorldConfig()  # the config classes' defaults
+
+
+def test_view_and_noslip_lay_over_the_named_world() -> None:
+    """Point contacts with the converged noslip and an oblique-and-above camera 2: a cell the
+    teaching-rule investigation measured, which no named world is."""
+    world = _world(
+        "--world",
+        "point_two_views",
+        "--side-view",
+        "oblique_and_above",
+        "--noslip-iterations",
+        str(CONVERGED_NOSLIP_ITERATIONS),
+    )
+    assert world.gripper.pad_contact == "point"
+    assert world.scene.side_view == "oblique_and_above"
+    assert (world.physics.noslip_iterations, world.physics.noslip_while_closing) == (30, True)
+    assert world_settings("point_two_views", world) == {
+        "world": "point_two_views",
+        "side_view": "oblique_and_above",
+        "pad_contact": "point",
+        "noslip_iterations": 30,
+        "noslip_while_closing": True,
+    }
+    # Soft-finger pads with the converged noslip are soft_one_view (bench_skew_hold's).
+    point = WorldConfig()
+    soft = dataclasses.replace(point.gripper, pad_contact="soft_finger")
+    soft_world = noslip_world(dataclasses.replace(point, gripper=soft), CONVERGED_NOSLIP_ITERATIONS)
+    assert in_world(point, "soft_one_view") == soft_world
+    two_views = in_world(point, "soft_two_views")
+    assert _world("--side-view", "oblique") == with_view(two_views, "oblique")
+
+
+def test_a_bad_value_is_one_line_and_exit_2(capsys) -> None:
+    with pytest.raises(SystemExit) as stopped:
+        _world("--noslip-iterations", "-1")
+    assert stopped.value.code == 2
+    error = capsys.readouterr().err.strip().splitlines()[-1]
+    assert error == "bench: error: PhysicsConfig.noslip_iterations must be an int >= 0, got -1"
+
+
+def test_a_recorded_cell_reads_back_as_it_was_made() -> None:
+    world = _world("--world", "point_two_views", "--side-view", "above", "--noslip-iterations", "7")
+    world = dataclasses.replace(world, optimum="left", sizes="0.7,1")
+    assert world_of_record(config_dict(world)) == world
+
+
+def test_the_synthetic_images_of_the_tests_load_by_path() -> None:
+    synthetic = from_tests("models/synthetic_side")
+    assert synthetic.side_images.__module__ == "synthetic_side"
+    assert from_tests("models/synthetic_side") is synthetic  # loaded once
