@@ -20,12 +20,14 @@ visible. A version is never modified afterwards.
 
 import contextlib
 import errno
+import gc
 import hashlib
 import json
 import os
 import re
 import shutil
 import tempfile
+import traceback
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -146,6 +148,21 @@ def _pid_alive(pid: int) -> bool:
     except PermissionError:
         return True
     return True
+
+
+def _release_writers(error: BaseException) -> None:
+    """Collect what the failed build's frames still hold before its directory is removed.
+
+    A writer that flushes when it is collected (LeRobot's episode-metadata parquet writer)
+    would otherwise write into the staging directory after its removal, when the traceback
+    is dropped, and leave it behind (seen on a full disk)."""
+    seen: set[int] = set()
+    current: BaseException | None = error
+    while current is not None and id(current) not in seen:  # the chain it was raised in
+        seen.add(id(current))
+        traceback.clear_frames(current.__traceback__)
+        current = current.__context__
+    gc.collect()
 
 
 # The run's log of evaluation and training events, one JSON object per line (R/metrics.jsonl).
@@ -316,7 +333,8 @@ class RunStore:
         tmp = Path(tempfile.mkdtemp(prefix=f"{kind}-{name}-{os.getpid()}-", dir=staging))
         try:
             yield tmp
-        except BaseException:
+        except BaseException as error:
+            _release_writers(error)
             shutil.rmtree(tmp, ignore_errors=True)
             raise
 

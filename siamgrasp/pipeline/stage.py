@@ -13,6 +13,7 @@ so that the command resolves its inputs as they were then and reuses its version
 """
 
 import dataclasses
+import errno
 import json
 import time
 from collections.abc import Callable, Sequence
@@ -22,8 +23,11 @@ from typing import Any
 
 from siamgrasp.config_checks import as_recorded
 from siamgrasp.datasets import RunStore, VersionInfo
-from siamgrasp.datasets.layout import load_info
+from siamgrasp.datasets.layout import load_info, one_line
 from siamgrasp.datasets.store import provenance_key, provenance_record
+from siamgrasp.errors import DatasetError
+
+_FULL = (errno.ENOSPC, errno.EDQUOT)  # a full disk, a full quota: the errors that name no path
 
 
 @dataclass(frozen=True)
@@ -74,9 +78,17 @@ def run_stage(
         return StageResult(existing, reused=True)
     provenance = provenance_record(stage, inputs, config, seed) | {"provenance_key": key}
     started = time.perf_counter()
-    with store.stage_dir(kind, name) as tmp:
-        build(tmp)
-        version = store.publish(tmp, kind, name, provenance)
+    try:
+        with store.stage_dir(kind, name) as tmp:
+            build(tmp)
+            version = store.publish(tmp, kind, name, provenance)
+    except OSError as error:
+        if error.errno not in _FULL:
+            raise
+        raise DatasetError(
+            f"{stage}: no space left on the device of {store.root} while building {name} "
+            f"({one_line(error)}); nothing was published: free some and re-run the command"
+        ) from error
     short_hash = version.content_hash.removeprefix("sha256:")[:12]
     log(f"{stage}: wrote {name}@v{version.version} ({short_hash})")
     return StageResult(version, reused=False, seconds=time.perf_counter() - started)
