@@ -64,6 +64,22 @@ def positive(owner: str, name: str, value: float) -> None:
     require(_is_number(value) and value > 0, f"{owner}.{name} must be > 0, got {value!r}")
 
 
+def positive_fields(config: object, names: Iterable[str]) -> None:
+    """`positive` for each named field of `config`, whose class names the owner."""
+    for name in names:
+        positive(type(config).__name__, name, getattr(config, name))
+
+
+def int_fields_at_least(config: object, low: int, names: Iterable[str]) -> None:
+    """Each named field of `config` must be an int >= `low`."""
+    for name in names:
+        value = getattr(config, name)
+        require(
+            isinstance(value, int) and value >= low,
+            f"{type(config).__name__}.{name} must be an int >= {low}, got {value!r}",
+        )
+
+
 def non_negative(owner: str, name: str, value: float) -> None:
     require(_is_number(value) and value >= 0, f"{owner}.{name} must be >= 0, got {value!r}")
 

@@ -15,8 +15,7 @@ Camera 2 may be several cameras: their pictures are stacked top to bottom in one
 from dataclasses import dataclass
 
 from siamgrasp.config_checks import positive, require
-from siamgrasp.robot.geometry import wrap_half_turn
-from siamgrasp.robot.interface import GraspPose
+from siamgrasp.robot.geometry import GraspPose, wrap_half_turn
 
 
 def picture_rows(size: int, pictures: int) -> list[int]:

@@ -4,8 +4,17 @@ is the same grasp at theta + pi. A grasp box is `(cx, cy, w, h, theta)` in image
 right, y down, theta the angle of the w axis (the closing axis) from +x towards +y."""
 
 import math
+from typing import NamedTuple
 
 import numpy as np
+
+
+class GraspPose(NamedTuple):
+    """A top-down grasp: position on the table (m) and closing-axis yaw (rad)."""
+
+    x: float
+    y: float
+    theta: float
 
 
 def wrap_angle(theta: np.ndarray | float) -> np.ndarray:

@@ -6,25 +6,14 @@ radians. A parallel-jaw grasp is symmetric modulo pi, so theta and theta + pi ar
 grasp; poses returned here have theta in [-pi/2, pi/2).
 """
 
-from __future__ import annotations
-
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from siamgrasp.robot.camera import TopCamera
-    from siamgrasp.sim.config import WorldConfig
-
-
-class GraspPose(NamedTuple):
-    """A top-down grasp: position on the table (m) and closing-axis yaw (rad)."""
-
-    x: float
-    y: float
-    theta: float
+from siamgrasp.robot.camera import TopCamera
+from siamgrasp.robot.geometry import GraspPose
 
 
 @dataclass(frozen=True)
@@ -115,5 +104,6 @@ class OptimumOracle(Protocol):
 
 
 # What the stages are handed to build their cell from its config: the simulator's class by
-# default, or a factory of a real arm (picklable, so that worker processes can build one).
-RobotFactory = Callable[["WorldConfig"], GraspingRobot]
+# default (from a sim.WorldConfig), or a factory of a real arm from whatever config describes
+# it (picklable, so that worker processes can build one); `RobotFactory[C]` builds from a C.
+type RobotFactory[C] = Callable[[C], GraspingRobot]

@@ -8,8 +8,17 @@ Lengths are metres, forces newtons, angles radians, durations physics steps.
 from dataclasses import dataclass, field
 from typing import Literal, get_args
 
-from siamgrasp.config_checks import OMIT_IF_DEFAULT, in_range, one_of, positive, require
+from siamgrasp.config_checks import (
+    OMIT_IF_DEFAULT,
+    in_range,
+    int_fields_at_least,
+    one_of,
+    positive,
+    positive_fields,
+    require,
+)
 from siamgrasp.errors import ConfigError
+from siamgrasp.sim import objects  # the objects' geometry: their designs, what fits the cell
 
 # The kinds an object can be; `WorldConfig.object` names one, or a comma list of several
 # placed together (a mixed scene).
@@ -92,21 +101,9 @@ class GripperConfig:
 
     def __post_init__(self) -> None:
         owner = "GripperConfig"
-        for name in (
-            "opening",
-            "finger_width",
-            "finger_thickness",
-            "finger_length",
-            "max_force",
-            "max_push",
-            "lift_height",
-            "success_width",
-            "pad_friction",
-            "pad_stiffness",
-            "pad_damping",
-            "hand_mass",
-        ):
-            positive(owner, name, getattr(self, name))
+        lengths = ("opening", "finger_width", "finger_thickness", "finger_length", "lift_height")
+        dynamics = ("pad_friction", "pad_stiffness", "pad_damping", "hand_mass")
+        positive_fields(self, (*lengths, "success_width", "max_force", "max_push", *dynamics))
         in_range(owner, "approach_height", self.approach_height, 0.0, 0.05)
         one_of(owner, "pad_contact", self.pad_contact, get_args(PadContact))
         require(
@@ -146,15 +143,8 @@ class SceneConfig:
 
     def __post_init__(self) -> None:
         owner = "SceneConfig"
-        for name in (
-            "table_half",
-            "workspace_half",
-            "view_extent",
-            "spacing",
-            "top_camera_height",
-            "side_distance",
-        ):
-            positive(owner, name, getattr(self, name))
+        table = ("table_half", "workspace_half", "view_extent", "spacing")
+        positive_fields(self, (*table, "top_camera_height", "side_distance"))
         in_range(owner, "side_fovy_deg", self.side_fovy_deg, 5.0, 120.0)
         one_of(owner, "side_view", self.side_view, get_args(SideView))
         require(
@@ -162,9 +152,14 @@ class SceneConfig:
             f"{owner}.view_extent must fit on the table, got {self.view_extent!r}",
         )
         require(
-            self.workspace_half < self.view_extent / 2 - self.view_margin,
+            self.workspace_half < self.view_limit,
             f"{owner}.workspace_half must lie inside the view, got {self.workspace_half!r}",
         )
+
+    @property
+    def view_limit(self) -> float:
+        """How far from the table's centre objects and finger clearances may reach (m)."""
+        return self.view_extent / 2 - self.view_margin
 
 
 @dataclass(frozen=True)
@@ -193,25 +188,9 @@ class PhysicsConfig:
         owner = "PhysicsConfig"
         in_range(owner, "timestep", self.timestep, 1e-4, 0.01)
         positive(owner, "settle_speed", self.settle_speed)
-        for name in (
-            "settle_steps",
-            "descend_steps",
-            "close_steps",
-            "lift_steps",
-            "hold_steps",
-            "release_steps",
-        ):
-            value = getattr(self, name)
-            require(
-                isinstance(value, int) and value >= 1,
-                f"{owner}.{name} must be an int >= 1, got {value!r}",
-            )
-        for name in ("noslip_iterations", "settle_retries"):
-            value = getattr(self, name)
-            require(
-                isinstance(value, int) and value >= 0,
-                f"{owner}.{name} must be an int >= 0, got {value!r}",
-            )
+        phases = ("descend_steps", "close_steps", "lift_steps", "hold_steps", "release_steps")
+        int_fields_at_least(self, 1, ("settle_steps", *phases))
+        int_fields_at_least(self, 0, ("noslip_iterations", "settle_retries"))
         positive(owner, "impratio", self.impratio)
         require(
             isinstance(self.noslip_while_closing, bool),
@@ -246,8 +225,6 @@ class WorldConfig:
     max_objects: int = 5  # N_obj of Algorithm 1: most objects in one scene
 
     def __post_init__(self) -> None:
-        from siamgrasp.sim.objects import design_names  # objects.py imports this module
-
         owner = "WorldConfig"
         names = self.object.split(KIND_SEPARATOR) if isinstance(self.object, str) else [None]
         require(
@@ -256,7 +233,9 @@ class WorldConfig:
             f"ones, got {self.object!r}",
         )
         if len(names) == 1:
-            one_of(owner, "optimum", self.optimum, (DEFAULT_DESIGN, *design_names(self.object)))
+            one_of(
+                owner, "optimum", self.optimum, (DEFAULT_DESIGN, *objects.design_names(self.object))
+            )
         else:
             require(
                 self.optimum == DEFAULT_DESIGN,
@@ -290,12 +269,11 @@ class WorldConfig:
 
     def _require_graspable_sizes(self, owner: str) -> None:
         """Every kind at every size must be one the gripper can pick and camera 1 see whole."""
-        from siamgrasp.sim.objects import sized  # objects.py imports this module
-        from siamgrasp.sim.sampling import size_problem  # and so does sampling.py
-
         for kind in self.kinds:
             for scale in self.scales:
-                problem = size_problem(sized(kind, scale), self)
+                problem = objects.size_problem(
+                    objects.sized(kind, scale), self.optimum, self.gripper, self.scene.view_limit
+                )
                 require(problem is None, f"{owner}.sizes: the {kind} at {scale:g} {problem}")
 
     @property
@@ -378,3 +356,17 @@ def size_of_slot(world: WorldConfig, object_index: int) -> float | None:
     """The scale factor of object slot `object_index`'s size. None for -1 (no object)."""
     block = group_of_slot(world, object_index)
     return None if block is None else world.scales[block % len(world.scales)]
+
+
+def object_of_slot(world: WorldConfig, object_index: int) -> objects.ObjectKind | None:
+    """The object in slot `object_index` (a trial's `sim.object_index`): its slot's kind at its
+    slot's size; its designs are what that object is measured against. None for -1."""
+    kind = kind_of_slot(world, object_index)
+    return None if kind is None else objects.sized(kind, size_of_slot(world, object_index))
+
+
+def slot_objects(world: WorldConfig) -> list[objects.ObjectKind]:
+    """The object of every slot of the cell, in slot order."""
+    placed = [object_of_slot(world, i) for i in range(world.n_slots)]
+    assert None not in placed  # only -1 names no slot
+    return placed  # type: ignore[return-value]

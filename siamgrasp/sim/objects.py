@@ -10,11 +10,11 @@ the yaw of the grasp's closing axis in the object frame (rad; symmetric modulo p
 import functools
 import math
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 import numpy as np
 
 from siamgrasp.errors import ConfigError
-from siamgrasp.sim.config import WorldConfig, kind_of_slot, size_of_slot
 from siamgrasp.sim.ycb import SCANS, Scan, object_hulls
 
 # Colours (RGBA). The table colour lives here too so the scissors' loop holes can match it.
@@ -350,20 +350,55 @@ def sized(kind: str, scale: float) -> ObjectKind:
     return scaled(KINDS[kind], scale)
 
 
-def object_of_slot(world: WorldConfig, object_index: int) -> ObjectKind | None:
-    """The object in slot `object_index` (a trial's `sim.object_index`): its slot's kind at its
-    slot's size; its designs are what that object is measured against. None for -1."""
-    kind = kind_of_slot(world, object_index)
-    return None if kind is None else sized(kind, size_of_slot(world, object_index))
-
-
-def slot_objects(world: WorldConfig) -> list[ObjectKind]:
-    """The object of every slot of the cell, in slot order."""
-    objects = [object_of_slot(world, i) for i in range(world.n_slots)]
-    assert None not in objects  # only -1 names no slot
-    return objects  # type: ignore[return-value]
-
-
 def design_names(kind: str) -> tuple[str, ...]:
     """The design names of a kind (empty for an unknown kind)."""
     return tuple(KINDS[kind].designs) if kind in KINDS else ()
+
+
+class Jaws(Protocol):
+    """The gripper's sizes an object's geometry is measured against (m); config.py's
+    GripperConfig is one (this module imports no config: the config checks with it)."""
+
+    opening: float  # gap of the open pads
+    finger_width: float  # pad width, across the closing axis
+    finger_thickness: float  # pad thickness, along it
+    success_width: float  # a closed gap wider than this holds an object
+
+
+def rect_corners(rects: tuple[Rect, ...], grow: float) -> np.ndarray:
+    """Corners (R, 4, 2) of each rectangle grown by `grow`, in the object frame."""
+    signs = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+    return np.stack([signs * (r.hx + grow, r.hy + grow) + np.array([r.cx, r.cy]) for r in rects])
+
+
+def clearance_rect(kind: ObjectKind, design_name: str, jaws: Jaws) -> Rect:
+    """The object-frame area the open fingers sweep at the design's grasp (axis-aligned)."""
+    d = kind.design(design_name)
+    along = jaws.opening / 2 + jaws.finger_thickness
+    across = jaws.finger_width / 2
+    if d.closes_across:
+        return Rect(d.x, d.y, across, along)
+    return Rect(d.x, d.y, along, across)
+
+
+def size_problem(kind: ObjectKind, optimum: str, jaws: Jaws, view_limit: float) -> str | None:
+    """Why `jaws` cannot pick `kind` at its size at design `optimum`, or camera 1 see it whole
+    (the end of a sentence); None when nothing stands in the way.
+
+    The open pads must clear it at its grasp and, closed on it, stand wider apart than
+    `success_width` (a success is judged by that gap); and it must lie whole within
+    `view_limit` of the view's centre (m), with its finger clearance, at any yaw.
+    """
+    design_name = kind.design_name(optimum)
+    width = kind.grip_width(design_name, jaws.finger_width)
+    if width >= jaws.opening:
+        return f"is {width:.4g} m wide at its grasp: the gripper opens {jaws.opening:.4g} m"
+    if width <= jaws.success_width:
+        return (
+            f"is {width:.4g} m wide at its grasp: success needs a gap > {jaws.success_width:.4g} m"
+        )
+    outline = rect_corners((*kind.footprint, clearance_rect(kind, design_name, jaws)), 0.0)
+    reach = float(np.linalg.norm(outline, axis=2).max())
+    if reach > view_limit:
+        return f"reaches {reach:.4g} m from its centre: camera 1 sees {view_limit:.4g} m around it"
+    return None

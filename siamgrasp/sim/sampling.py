@@ -14,7 +14,7 @@ import numpy as np
 
 from siamgrasp.errors import ConfigError
 from siamgrasp.sim.config import WorldConfig
-from siamgrasp.sim.objects import ObjectKind, Rect
+from siamgrasp.sim.objects import ObjectKind, Rect, clearance_rect, rect_corners
 
 _TRIES_PER_OBJECT = 200
 _TRIES_PER_SCENE = 50
@@ -25,12 +25,6 @@ class Placement:
     x: float  # m
     y: float  # m
     yaw: float  # rad, object x axis from table +x
-
-
-def _local_corners(rects: tuple[Rect, ...], grow: float) -> np.ndarray:
-    """Corners (R, 4, 2) of each rectangle grown by `grow`, in the object frame."""
-    signs = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
-    return np.stack([signs * (r.hx + grow, r.hy + grow) + np.array([r.cx, r.cy]) for r in rects])
 
 
 def _to_table(local: np.ndarray, place: Placement) -> np.ndarray:
@@ -61,10 +55,10 @@ class _Shape:
 
 
 def _shape(kind: ObjectKind, clearance: Rect, spacing: float) -> _Shape:
-    body = _local_corners(kind.footprint, spacing / 2)
-    grown_clearance = _local_corners((clearance,), spacing / 2)
+    body = rect_corners(kind.footprint, spacing / 2)
+    grown_clearance = rect_corners((clearance,), spacing / 2)
     radius = float(np.linalg.norm(np.concatenate([body, grown_clearance]), axis=2).max())
-    exact = _local_corners((*kind.footprint, clearance), 0.0)
+    exact = rect_corners((*kind.footprint, clearance), 0.0)
     return _Shape(exact, body, grown_clearance, radius)
 
 
@@ -79,43 +73,10 @@ def _conflict(shape_a: _Shape, a: Placement, shape_b: _Shape, b: Placement) -> b
     return any(_overlap(p, q) for p, q in pairs)
 
 
-def clearance_rect(kind: ObjectKind, design_name: str, config: WorldConfig) -> Rect:
-    """The object-frame area the open fingers sweep at the design's grasp (axis-aligned)."""
-    d = kind.design(design_name)
-    g = config.gripper
-    along = g.opening / 2 + g.finger_thickness
-    across = g.finger_width / 2
-    if d.closes_across:
-        return Rect(d.x, d.y, across, along)
-    return Rect(d.x, d.y, along, across)
-
-
-def size_problem(kind: ObjectKind, config: WorldConfig) -> str | None:
-    """Why this cell cannot pick `kind` at its size (the end of a sentence), or None.
-
-    The open pads must clear it at its grasp and, closed on it, stand wider apart than
-    `success_width` (a success is judged by that gap); and it must lie whole in camera 1's
-    view, with its finger clearance, at any yaw about the table's centre.
-    """
-    design_name = kind.design_name(config.optimum)
-    g = config.gripper
-    width = kind.grip_width(design_name, g.finger_width)
-    if width >= g.opening:
-        return f"is {width:.4g} m wide at its grasp: the gripper opens {g.opening:.4g} m"
-    if width <= g.success_width:
-        return f"is {width:.4g} m wide at its grasp: success needs a gap > {g.success_width:.4g} m"
-    outline = _local_corners((*kind.footprint, clearance_rect(kind, design_name, config)), 0.0)
-    reach = float(np.linalg.norm(outline, axis=2).max())
-    limit = config.scene.view_extent / 2 - config.scene.view_margin
-    if reach > limit:
-        return f"reaches {reach:.4g} m from its centre: camera 1 sees {limit:.4g} m around it"
-    return None
-
-
 def _fits(
     shape: _Shape, place: Placement, placed: list[tuple[_Shape, Placement]], cfg: WorldConfig
 ) -> bool:
-    limit = cfg.scene.view_extent / 2 - cfg.scene.view_margin
+    limit = cfg.scene.view_limit
     if np.abs(_to_table(shape.exact, place)).max() > limit:
         return False
     return not any(_conflict(shape, place, other, there) for other, there in placed)
@@ -128,7 +89,7 @@ def sample_placements(
     (centres uniform in the workspace, yaw uniform)."""
     shapes = {
         (kind.name, kind.scale, design): _shape(
-            kind, clearance_rect(kind, design, config), config.scene.spacing
+            kind, clearance_rect(kind, design, config.gripper), config.scene.spacing
         )
         for kind, design in objects
     }

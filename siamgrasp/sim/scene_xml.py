@@ -19,8 +19,9 @@ from siamgrasp.sim.config import (
     SceneConfig,
     WorldConfig,
     side_view_pictures,
+    slot_objects,
 )
-from siamgrasp.sim.objects import TABLE_RGBA, ObjectKind, Part, slot_objects
+from siamgrasp.sim.objects import TABLE_RGBA, ObjectKind, Part
 
 # Contact bits: the table and objects collide with everything; the gripper's parts collide
 # with the table and objects but not with each other.

@@ -34,8 +34,9 @@ from siamgrasp.sim.config import (
     first_slot_of_group,
     kind_of_slot,
     size_of_slot,
+    slot_objects,
 )
-from siamgrasp.sim.objects import GraspDesign, slot_objects
+from siamgrasp.sim.objects import GraspDesign
 from siamgrasp.sim.sampling import Placement, sample_placements
 from siamgrasp.sim.scene_xml import (
     HIDDEN_GROUP,

@@ -15,8 +15,8 @@ from siamgrasp.errors import ConfigError
 from siamgrasp.pipeline.collect import CollectOptions
 from siamgrasp.sim import OBJECT_KINDS, PickingWorld, WorldConfig
 from siamgrasp.sim.config import kind_of_slot
-from siamgrasp.sim.objects import KINDS
-from siamgrasp.sim.sampling import _conflict, _fits, _shape, clearance_rect, sample_placements
+from siamgrasp.sim.objects import KINDS, clearance_rect
+from siamgrasp.sim.sampling import _conflict, _fits, _shape, sample_placements
 
 MIX = "ladle,rice_paddle"
 MIX_SEEDS = (0, 1, 2, 3)
@@ -104,7 +104,9 @@ def test_placements_keep_each_kind_outline() -> None:
     kind's footprint and finger clearance (not the first object's)."""
     config = WorldConfig(object="pen,ladle")
     objects = [(KINDS["pen"], "default")] + [(KINDS["ladle"], "default")] * 4
-    shapes = [_shape(k, clearance_rect(k, d, config), config.scene.spacing) for k, d in objects]
+    shapes = [
+        _shape(k, clearance_rect(k, d, config.gripper), config.scene.spacing) for k, d in objects
+    ]
     for seed in range(20):
         places = sample_placements(np.random.default_rng(seed), objects, config)
         assert len(places) == len(objects)
