@@ -44,6 +44,13 @@ PNG_COMPRESSION = 1
 # libraries are missing. Our datasets hold no video, so naming PyAV skips that probe, and
 # nothing is ever decoded with it.
 VIDEO_BACKEND = "pyav"
+# How every trials dataset is created: its frame rate, the cell that made it, no videos.
+_FORMAT = {
+    "fps": FPS,
+    "robot_type": ROBOT_TYPE,
+    "use_videos": False,
+    "video_backend": VIDEO_BACKEND,
+}
 
 
 def lerobot_dataset_class() -> Any:
@@ -192,15 +199,7 @@ def _open_for_writing(
     the files it hard-links, which must stay untouched)."""
     dataset_class = lerobot_dataset_class()
     if base is None:
-        dataset = dataset_class.create(
-            repo_id,
-            fps=FPS,
-            features=features,
-            root=out_dir,
-            robot_type=ROBOT_TYPE,
-            use_videos=False,
-            video_backend=VIDEO_BACKEND,
-        )
+        dataset = dataset_class.create(repo_id, features=features, root=out_dir, **_FORMAT)
         return dataset, {}
     linked = clone_for_append(Path(base), out_dir)
     resumed = dataset_class.resume(repo_id, root=out_dir, video_backend=VIDEO_BACKEND)

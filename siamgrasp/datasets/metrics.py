@@ -86,12 +86,8 @@ def append_events(root: Path, events: list[dict]) -> None:
         text = text[: text.rfind("\n") + 1]
         path.write_text(text)
     present = set(text.splitlines())
-    new = []
-    for event in events:
-        line = event_line(event)
-        if line not in present:
-            new.append(line)
-            present.add(line)
+    lines = dict.fromkeys(event_line(event) for event in events)  # each once, in order
+    new = [line for line in lines if line not in present]
     if not new:
         return
     with path.open("a") as handle:

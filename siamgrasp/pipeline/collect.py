@@ -10,6 +10,7 @@ the world and the policy are deterministic, so the replay reproduces the journal
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -172,24 +173,12 @@ def rerun_of(
     )
 
 
-def earlier_collect(
-    store: RunStore,
-    latest: VersionInfo | None,
-    *,
-    episodes: int,
-    seed: int,
-    config: CollectConfig,
-    world: WorldConfig,
-    policy: RandomPolicyConfig,
-    ssd: VersionInfo | None = None,
-    device: str = "cpu",
-) -> VersionInfo | None:
-    """This very collect call's earlier output (`rerun_of`) where the latest trials version
-    is it or was made from it (scored, rescored, appended to by another command), else None.
-    A call that appends to the latest trials is then a re-run: it has nothing to do, however
-    many stages ran after it (`--redo` rebuilds that output from its own base)."""
-    call = {"episodes": episodes, "seed": seed, "config": config, "world": world}
-    call |= {"policy": policy, "ssd": ssd, "device": device}
+def earlier_collect(store: RunStore, latest: VersionInfo | None, **call: Any) -> VersionInfo | None:
+    """This very collect call's earlier output (`rerun_of`, given the same keyword arguments
+    `call`) where the latest trials version is it or was made from it (scored, rescored,
+    appended to by another command), else None. A call that appends to the latest trials is
+    then a re-run: it has nothing to do, however many stages ran after it (`--redo` rebuilds
+    that output from its own base)."""
     return earlier_run(store, latest, lambda version: rerun_of(version, **call))
 
 
