@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from siamgrasp.config_checks import one_of
 
 # noslip iterations at which a held skew stops changing (100 give the same;
-# benchmarks/bench_skew_hold.py).
+# benchmarks/investigations/bench_skew_hold.py).
 CONVERGED_NOSLIP_ITERATIONS = 30
 
 

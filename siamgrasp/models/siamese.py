@@ -88,7 +88,7 @@ class SiameseConfig:
     score_batch_size: int = 256  # images per forward pass when scoring (memory only)
     # Training arithmetic (models/device.py). fp32 by default, the reference arithmetic.
     # "auto" / "bf16" stay choices (faster). Uncentred, both collapsed the embedding at alike
-    # rates (benchmarks/bench_sn_collapse.py): the cure is `centre_inputs`, not the
+    # rates (benchmarks/investigations/bench_sn_collapse.py): the cure is `centre_inputs`, not the
     # arithmetic. Scoring stays fp32. Resolved before training (`resolved`) and recorded so;
     # fp32 is left out of records (earlier keys stay).
     train_precision: Precision = field(
@@ -101,7 +101,8 @@ class SiameseConfig:
     # images differ in few pixels) pre-training often falls into that point for good, S is
     # then 1 for every trial and the method is the baseline. Centred, the camera's fixed
     # background cancels and only the hand and object remain
-    # (benchmarks/bench_sn_collapse.py). Records before it lack the field: read as False.
+    # (benchmarks/investigations/bench_sn_collapse.py). Records before it lack the field:
+    # read as False.
     centre_inputs: bool = field(default=True, metadata=omit_if(False))
 
     def __post_init__(self) -> None:
@@ -273,7 +274,7 @@ def augment(
     With `centre` (the net's input centring, (1, 3, S, S)) the same draws act on the
     deviation from it, unclamped, and the centre is added back: the factor then scales the
     hand and object, not the fixed background, whose +-10 % alone would be several times a
-    small object's signal and drowns it (benchmarks/bench_sn_collapse.py).
+    small object's signal and drowns it (benchmarks/investigations/bench_sn_collapse.py).
     """
     if not cfg.augment:
         return x

@@ -138,7 +138,7 @@ class SceneConfig:
     # the first), so the droop and the yaw show apart; "oblique_and_above": the oblique
     # picture over the one from above, so the yaw shows in both halves. Looking down, the
     # table is left out of the picture.
-    # benchmarks/bench_skew_hold.py measures what each shows of a skewed grasp.
+    # benchmarks/investigations/bench_skew_hold.py measures what each shows of a skewed grasp.
     side_view: SideView = field(default=DEFAULT_SIDE_VIEW, metadata=OMIT_IF_DEFAULT)
 
     def __post_init__(self) -> None:
@@ -172,7 +172,8 @@ class PhysicsConfig:
     # under a tangential load below mu * N, which Coulomb friction would hold: closing on a
     # skewed cylinder, that creep turns it into line. Without it (the default) the table-bound
     # closing runs faster; with it and a noslip that converges (tens of iterations) the pads
-    # keep most of a skew, as two rigid Coulomb contacts would (benchmarks/bench_skew_hold.py).
+    # keep most of a skew, as two rigid Coulomb contacts would
+    # (benchmarks/investigations/bench_skew_hold.py).
     noslip_while_closing: bool = field(default=False, metadata=OMIT_IF_DEFAULT)
     impratio: float = 10.0  # elliptic-cone impedance ratio; stiffens friction on thin objects
     settle_steps: int = 150  # steps for a new scene to come to rest
