@@ -4,7 +4,7 @@ every other module of the package imports.
 
 One fresh interpreter answers for all of them, each script run as `python -m NAME --help`
 runs it (`runpy`, as `__main__`, sys.argv[0] its file): torch, MuJoCo and LeRobot are then
-imported once, not once per script (about 7 CPU-seconds in all instead of about 90)."""
+imported once, not once per script (7 CPU-seconds in all instead of 90, on 2 cores)."""
 
 import ast
 import json
