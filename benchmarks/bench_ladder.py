@@ -38,8 +38,8 @@ Every rung orders the candidates by p(grasp) (SSDConfig's default). `--world.<fi
 runs (D1 with the pre-samples is compare's default), so each reuses the other's stages; a rung
 that departs from compare's run is named so (R4: proposed-no-d1, R7: proposed-oracle-no-d1).
 
-    .venv/bin/python benchmarks/bench_ladder.py [--scenes 50] [--iterations 2000] [--workers 2]
-        [--rungs R9,R10,R11] [--world.gripper.pad_contact soft_finger ...]
+    .venv/bin/python -m benchmarks.bench_ladder [--scenes 50] [--iterations 2000] [--workers 2]
+        [--rungs R5,R11,R12,R13,R14] [--world NAME] [--world.gripper.pad_contact point ...]
 """
 
 import argparse
@@ -51,10 +51,6 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
-
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 import torch
 
