@@ -13,6 +13,8 @@ with status 2, leaving no half-written version behind (stages publish atomically
 
 import argparse
 import contextlib
+import io
+import os
 import sys
 from collections.abc import Callable, Sequence
 
@@ -35,8 +37,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SiamgraspError as error:
         print(f"siamgrasp {args.command}: error: {error}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader has gone (`versions | head -1`): nothing is lost
+        _stdout_to_devnull()
+        return 0
     except OSError as error:  # not a directory, read-only, no space, file too large, ...
-        where = f": {error.filename}" if error.filename else ""
+        # A failed write() names no file (a full disk): the run root is where it was writing.
+        root = getattr(args, "root", None)
+        where = f": {error.filename}" if error.filename else (f" (in {root})" if root else "")
         print(f"siamgrasp {args.command}: error: {error.strerror or error}{where}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (signals.py): the same clean-up
@@ -64,6 +71,8 @@ def _run(args: argparse.Namespace, rest: list[str]) -> int:
             config_bridge.print_config(args.config)  # the result: stdout
             return 0
     require_options(args, "root")
+    if getattr(args, "check", None):  # refused before the root (and its lock file) exists
+        args.check(args)
     # The result (JSON, a listing, a path) is stdout; every log line goes to stderr, so
     # `siamgrasp evaluate ... | python -c 'import json, sys; json.load(sys.stdin)'` works.
     args.result = _printer(sys.stdout)
@@ -74,6 +83,12 @@ def _run(args: argparse.Namespace, rest: list[str]) -> int:
             with writer_lock(args.root, wait=not args.no_wait, log=_stderr):
                 return int(args.handler(args))
         return int(args.handler(args))
+
+
+def _stdout_to_devnull() -> None:
+    """Point stdout at /dev/null, so that the interpreter's last flush finds no broken pipe."""
+    with contextlib.suppress(OSError, ValueError, io.UnsupportedOperation):  # not a file
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
 
 
 def _printer(stream) -> Callable[[str], None]:

@@ -43,9 +43,9 @@ def parse_config[T](config_class: type[T], args: Sequence[str], *, base: T | Non
     import draccus  # here, not at the top: building the parser needs none of draccus
     from draccus.utils import DraccusException
 
+    args, config_path = _config_file(args)  # a whole config: it takes the base's place
     with tempfile.TemporaryDirectory() as folder:
-        config_path = None
-        if base is not None:
+        if config_path is None and base is not None:
             config_path = Path(folder) / "base.yaml"
             with config_path.open("w") as stream:
                 draccus.dump(base, stream)
@@ -55,6 +55,34 @@ def parse_config[T](config_class: type[T], args: Sequence[str], *, base: T | Non
             )
         except (DraccusException, argparse.ArgumentError) as error:
             raise ConfigError(_first_cause(error)) from error
+
+
+def _config_file(args: Sequence[str]) -> tuple[list[str], Path | None]:
+    """`args` without `--config_path FILE`, and FILE once it reads as a YAML mapping: checked
+    here, as draccus would report a bad file as the repr of its stream."""
+    import yaml
+
+    rest, path = list(args), None
+    for i, arg in enumerate(rest):
+        if arg == "--config_path" and i + 1 < len(rest):
+            path, rest = Path(rest[i + 1]), rest[:i] + rest[i + 2 :]
+            break
+        if arg.startswith("--config_path="):
+            path, rest = Path(arg.partition("=")[2]), rest[:i] + rest[i + 1 :]
+            break
+    if path is None:
+        return rest, None
+    try:
+        loaded = yaml.safe_load(path.read_text())
+    except OSError as error:
+        raise ConfigError(f"--config_path {path}: {error.strerror or error}") from None
+    except (yaml.YAMLError, UnicodeDecodeError) as error:
+        where = getattr(error, "problem_mark", None)
+        line = f" (line {where.line + 1})" if where is not None else ""
+        raise ConfigError(f"--config_path {path}: not YAML{line}") from None
+    if not isinstance(loaded, dict):
+        raise ConfigError(f"--config_path {path}: not a config (a YAML mapping of its fields)")
+    return rest, path
 
 
 def config_help(config: object, prog: str) -> str:

@@ -88,12 +88,19 @@ def run_presample(args: argparse.Namespace) -> int:
     return 0
 
 
+def check_collect(args: argparse.Namespace) -> None:
+    """collect's options that are wrong whatever the run directory holds."""
+    from siamgrasp.config_checks import positive
+
+    require_options(args, "episodes")
+    positive("collect", "episodes", args.episodes)
+
+
 def run_collect(args: argparse.Namespace) -> int:
     from siamgrasp.datasets import RunStore
     from siamgrasp.pipeline.collect import TRIALS, CollectConfig, collect, earlier_collect
     from siamgrasp.pipeline.stage import settings_of
 
-    require_options(args, "episodes")
     store = RunStore(args.root)
     ssd = _named(store, args.ssd, kind="checkpoint")
     call = {"episodes": args.episodes, "seed": args.seed, "ssd": ssd, "device": _device(args)}
@@ -158,7 +165,21 @@ def run_train_ssd(args: argparse.Namespace) -> int:
 
 def _named(store, ref: str | None, kind: str = "dataset"):
     """The version `ref` (NAME@N) names in `store`; None when the option was not given."""
-    return store.resolve(ref, kind) if ref else None
+    if not ref:
+        return None
+    try:
+        return store.resolve(ref, kind)
+    except DatasetError:
+        other = "checkpoint" if kind == "dataset" else "dataset"
+        try:
+            found = store.resolve(ref, other)
+        except DatasetError:
+            found = None
+        if found is None:
+            raise
+        raise DatasetError(
+            f"{ref} names a {found.name} version (a {other}), where a {kind} is expected"
+        ) from None
 
 
 def _stage_call(args: argparse.Namespace) -> dict:
@@ -194,17 +215,42 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
 
 def run_versions(args: argparse.Namespace) -> int:
-    for version in _existing_store(args).versions():
-        if args.json:
-            args.result(json.dumps(version.to_json(), sort_keys=True))
-        else:
-            inputs = ", ".join(f"{i['name']}@v{i['version']}" for i in version.inputs) or "-"
-            short_hash = version.content_hash.removeprefix("sha256:")[:12]
-            args.result(
-                f"{version.name}@v{version.version}  {version.stage:<10} {short_hash}  "
-                f"inputs: {inputs}  {version.path}"
-            )
+    from siamgrasp.datasets.listing import listed_versions
+
+    _existing_store(args)
+    for row in listed_versions(args.root):
+        args.result(json.dumps(row, sort_keys=True) if args.json else _version_line(row))
     return 0
+
+
+def _version_line(row: dict) -> str:
+    ref = f"{row['name']}@v{row['version']}"
+    if "content_hash" not in row:  # its record is unreadable
+        return f"{ref}  {row['kind']}  changed: {', '.join(row['problems'])}  {row['path']}"
+    inputs = ", ".join(f"{i['name']}@v{i['version']}" for i in row["inputs"]) or "-"
+    short_hash = row["content_hash"].removeprefix("sha256:")[:12]
+    rows = f"{row['rows']} rows  " if row["rows"] is not None else ""
+    changed = f"CHANGED: {', '.join(row['problems'])}  " if row["problems"] else ""
+    return f"{ref}  {row['stage']:<10} {short_hash}  {rows}inputs: {inputs}  {changed}{row['path']}"
+
+
+def run_verify(args: argparse.Namespace) -> int:
+    import sys
+
+    from siamgrasp.datasets.verify import check_versions, select, stored_versions
+
+    _existing_store(args)
+    chosen = select(stored_versions(args.root), args.version or [], args.root)
+    changed = 0
+    for checked in check_versions(chosen, values=not args.bytes_only):
+        if checked.ok:
+            args.result(checked.line())
+        else:
+            print(f"siamgrasp verify: error: {checked.line()}", file=sys.stderr)
+            changed += 1
+    if not chosen:
+        print(f"verify: no versions in {args.root}")
+    return 2 if changed else 0
 
 
 def run_compare(args: argparse.Namespace) -> int:

@@ -33,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_train_ssd(commands)
     _add_evaluate(commands)
     _add_versions(commands)
+    _add_verify(commands)
     _add_push(commands)
     _add_pull(commands)
     _add_compare(commands)
@@ -146,7 +147,7 @@ def _remote_option(sub: argparse.ArgumentParser) -> None:
         "--remote",
         type=Path,
         default=None,
-        help="a directory standing in for the Hub (DIR/OWNER/NAME/vNNNN); default: the Hub",
+        help="a directory standing in for the Hub (DIR/OWNER/NAME/NAME-vNNNN); default: the Hub",
     )
 
 
@@ -171,6 +172,7 @@ def _add_collect(commands: Commands) -> None:
     help = "run scenes of Algorithm 1 and append a trials version"
     sub = _stage_command(commands, "collect", help, bases.collect_base, handlers.run_collect)
     sub.add_argument("--episodes", type=int, help="scenes to collect (required)")
+    sub.set_defaults(check=handlers.check_collect)
     _version_option(
         sub, "--input", "trials version to append to, e.g. trials@3 (default: the latest)"
     )
@@ -216,14 +218,34 @@ def _add_evaluate(commands: Commands) -> None:
 
 
 def _add_versions(commands: Commands) -> None:
-    sub = commands.add_parser("versions", help="list every version in a run directory")
+    help = "list every version in a run directory, flagging an edited record or a file "
+    help += "missing or added (`verify` reads every byte)"
+    sub = commands.add_parser("versions", help=help)
     _read_root(sub)
     sub.add_argument("--json", action="store_true", help="one JSON object per line")
     sub.set_defaults(handler=handlers.run_versions)
 
 
+def _add_verify(commands: Commands) -> None:
+    help = "check versions against every digest stored with them; exit 2 naming each change"
+    sub = commands.add_parser("verify", help=help)
+    _read_root(sub)
+    sub.add_argument(
+        "--version",
+        action="append",
+        metavar="NAME@N",
+        help="a version to check (repeatable; default: every version)",
+    )
+    sub.add_argument(
+        "--bytes-only",
+        action="store_true",
+        help="check records and files only, not the content hash of the decoded values",
+    )
+    sub.set_defaults(handler=handlers.run_verify)
+
+
 def _add_push(commands: Commands) -> None:
-    sub = commands.add_parser("push", help="share dataset versions, each as its Hub revision vNNNN")
+    sub = commands.add_parser("push", help="share dataset versions, each as its Hub tag NAME-vNNNN")
     _read_root(sub)
     _remote_option(sub)
     _version_option(sub, "--version", "one version, e.g. trials@8 (default: all)")
@@ -236,7 +258,9 @@ def _add_pull(commands: Commands) -> None:
     sub = commands.add_parser("pull", help="bring one shared revision back as a new version")
     _common(sub, seed=False)
     _remote_option(sub)
-    sub.add_argument("--revision", required=True, help="the revision, vNNNN")
+    sub.add_argument(
+        "--revision", required=True, help="a version's tag (e.g. trials-v0008), or v3.0: the latest"
+    )
     sub.set_defaults(handler=handlers.run_pull)
 
 

@@ -10,7 +10,7 @@ A problem is one short phrase ("data/chunk-000/file-000.parquet changed").
 
 import json
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -181,12 +181,12 @@ def select(stored: list[Stored], refs: list[str], root: Path) -> list[Stored]:
     return chosen if refs else stored
 
 
-def check_versions(versions: Iterable[Stored], values: bool = True) -> list[Checked]:
-    """Each version checked against every digest stored with it (files read once each)."""
+def check_versions(versions: Iterable[Stored], values: bool = True) -> Iterator[Checked]:
+    """Each version checked against every digest stored with it, one after the other (a file
+    shared by several is read once)."""
     cache = DigestCache()
-    return [
-        Checked(v.ref, v.kind, version_problems(v.path, v.kind, cache, values)) for v in versions
-    ]
+    for v in versions:
+        yield Checked(v.ref, v.kind, version_problems(v.path, v.kind, cache, values))
 
 
 def _canonical_ref(ref: str) -> str:

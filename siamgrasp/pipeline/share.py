@@ -14,6 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from siamgrasp.datasets import RunStore, VersionInfo, content_hash
+from siamgrasp.datasets._fs import tree_files
 from siamgrasp.datasets.remotes import Remote, check_repo_id, check_revision, read_provenance
 from siamgrasp.datasets.revisions import parse_revision, revision_name
 from siamgrasp.datasets.store import PROVENANCE
@@ -99,8 +100,7 @@ def pull(
         source = _checked_source(pulled, where)
 
         def build(out_dir: Path) -> None:
-            shutil.copytree(pulled, out_dir, dirs_exist_ok=True)
-            (out_dir / PROVENANCE).unlink()  # the new version gets its own, naming its source
+            _copy_files(pulled, out_dir)
 
         config = {"repo": repo, "revision": revision, "source": source}
         result = run_stage(
@@ -116,6 +116,20 @@ def pull(
             log=log,
         )
     return result.version
+
+
+def _copy_files(pulled: Path, out_dir: Path) -> None:
+    """The pulled files into `out_dir`, but its provenance.json (the new version gets its own,
+    naming its source); an error names the file being written, not the temporary copy."""
+    for source in tree_files(pulled):
+        target = out_dir / source.relative_to(pulled)
+        if target == out_dir / PROVENANCE:
+            continue
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(source, target)
+        except OSError as error:  # a full disk, a read-only root
+            raise OSError(error.errno, error.strerror, str(target)) from None
 
 
 def _drop_transport_files(folder: Path) -> None:

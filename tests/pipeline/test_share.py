@@ -104,6 +104,8 @@ def test_a_pulled_revision_is_a_version_with_the_source_hash(shared, tmp_path: P
         assert pulled.stage == "pull" and pulled.content_hash == source.content_hash
         assert pulled.config["source"]["version"] == 2 and pulled.config["revision"] == revision
         assert not list(pulled.path.glob(".*"))
+        card = (pulled.path / "README.md").read_text()  # its own: stage pull, no seed
+        assert "`pull` stage" in card and "no random draws" in card and "seed None" not in card
         RunStore(into).verify(pulled)
     assert _lerobot_episodes(RunStore(tmp_path / LATEST).latest("trials").path) == "2"
 
