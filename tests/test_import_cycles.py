@@ -24,13 +24,17 @@ def imported_modules(tree: ast.AST, name: str, is_package: bool, known: set[str]
     """The modules in `known` that module `name` imports anywhere in its source `tree`.
 
     `from P import x` names the module P.x when there is one, else P (x is P's attribute).
-    A package's parents are not counted: importing a.b.c runs a and a.b first, but Python
-    completes a package that is importing its own submodule, so that is no cycle.
+    A module's full name passed to a call (`importlib.import_module("siamgrasp.sim")`, or a
+    helper that imports it later) counts too. A package's parents are not counted: importing
+    a.b.c runs a and a.b first, but Python completes a package that is importing its own
+    submodule, so that is no cycle.
     """
     found = set()
     here = name if is_package else name.rpartition(".")[0]
     for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
+        if isinstance(node, ast.Call):
+            found |= {arg.value for arg in node.args if isinstance(arg, ast.Constant)} & known
+        elif isinstance(node, ast.Import):
             found |= {alias.name for alias in node.names}
         elif isinstance(node, ast.ImportFrom):
             base = node.module or ""
@@ -113,8 +117,10 @@ def test_a_function_level_import_is_an_edge(tmp_path: Path):
     (package / "sub" / "__init__.py").write_text("from pkg.sub import two\n")
     (package / "one.py").write_text("from pkg.sub import two\n")
     (package / "sub" / "two.py").write_text("def late():\n    from .. import one\n")
+    (package / "three.py").write_text("import importlib\nimportlib.import_module('pkg.one')\n")
     graph = import_graph(tmp_path, "pkg")
     assert graph["pkg.one"] == {"pkg.sub.two"} and graph["pkg.sub.two"] == {"pkg.one"}
+    assert graph["pkg.three"] == {"pkg.one"} and graph["pkg.sub"] == {"pkg.sub.two"}
     assert cycles(graph) == [["pkg.one", "pkg.sub.two"]]
 
 

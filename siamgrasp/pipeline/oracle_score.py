@@ -15,16 +15,15 @@ it sees (the jaws turn a skewed cylinder into line). Needs simulator truth: a tr
 """
 
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 
-from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table, with_scores
+from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table
 from siamgrasp.datasets.features import ANGLE_ERROR, POSITION_ERROR, SIM_KNOWN, STRICT, SUCCESS
 from siamgrasp.datasets.records import LABEL_DIFFERENT, LABEL_SAME, LABEL_UNSCORED
 from siamgrasp.errors import DatasetError
-from siamgrasp.pipeline.collect import TRIALS
-from siamgrasp.pipeline.stage import StageResult, run_stage
+from siamgrasp.pipeline.score import scored_trials
+from siamgrasp.pipeline.stage import StageResult
 from siamgrasp.robot import STRICT_ANGLE_DEG, STRICT_POSITION_CM
 
 ORACLE_STAGE = "oracle-score"
@@ -56,21 +55,9 @@ def oracle_score(
 ) -> StageResult:
     """A new trials version whose S and y are the oracle's (a stage: reused when published)."""
 
-    def build(out_dir: Path) -> None:
-        score, label = true_scores(read_trial_table(trials.path), margin, with_angle)
-        with_scores(trials.path, out_dir, score, label)
+    def scores() -> tuple[np.ndarray, np.ndarray]:
+        return true_scores(read_trial_table(trials.path), margin, with_angle)
 
-    return run_stage(
-        store,
-        stage=ORACLE_STAGE,
-        kind="dataset",
-        name=TRIALS,
-        inputs=[trials],
-        config={
-            "margin": margin,
-            "d": "position/1.0cm, angle/5deg" if with_angle else "position/1.0cm",
-        },
-        seed=None,
-        build=build,
-        log=log,
-    )
+    d = "position/1.0cm, angle/5deg" if with_angle else "position/1.0cm"
+    config = {"margin": margin, "d": d}
+    return scored_trials(store, trials, [], scores, stage=ORACLE_STAGE, config=config, log=log)

@@ -9,6 +9,7 @@ line 20), as a new version, without re-encoding images.
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -411,7 +412,7 @@ def write_scores(
     """A trials version with S (Eq. 6) and y of the successful trials; failures keep S=0, y=-1."""
 
     @torch_threads()
-    def build(out_dir: Path) -> None:
+    def scores() -> tuple[np.ndarray, np.ndarray]:
         net, config, teaching = load_siamese(sn.path, device)
         pre = load_presample_set(presamples)
         table = read_trial_table(trials.path)
@@ -432,17 +433,29 @@ def write_scores(
                 for image in sides
             ]
         log(f"{stage}: S and y of {len(rows)} trials (norm '{scoring.norm}')")
+        return S, y
+
+    config = scores_config(only_unscored, scoring, device)
+    call = {"stage": stage, "config": config, "redo": redo, "log": log}
+    return scored_trials(store, trials, [presamples, sn], scores, **call)
+
+
+def scored_trials(
+    store: RunStore,
+    trials: VersionInfo,
+    teachers: list[VersionInfo],
+    scores: Callable[[], tuple[np.ndarray, np.ndarray]],
+    **stage: Any,
+) -> StageResult:
+    """A stage publishing `trials` again with the S and y `scores()` gives them, made from
+    `trials` and the `teachers` (the versions S and y come from). `stage`: run_stage's
+    stage, config, redo and log."""
+
+    def build(out_dir: Path) -> None:
+        S, y = scores()
         with_scores(trials.path, out_dir, S, y)
 
+    inputs = [trials, *teachers]
     return run_stage(
-        store,
-        stage=stage,
-        kind="dataset",
-        name=TRIALS,
-        inputs=[trials, presamples, sn],
-        config=scores_config(only_unscored, scoring, device),
-        seed=None,
-        build=build,
-        redo=redo,
-        log=log,
+        store, kind="dataset", name=TRIALS, inputs=inputs, seed=None, build=build, **stage
     )
