@@ -88,3 +88,14 @@ def prepare_empty_dir(path: Path) -> None:
 
         raise DatasetError(f"output directory {path} already exists and is not empty")
     path.parent.mkdir(parents=True, exist_ok=True)
+
+
+def pid_alive(pid: int) -> bool:
+    """Whether process `pid` still runs (a staging folder named by it is then not abandoned)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it runs, as another user
+        return True
+    return True

@@ -21,6 +21,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Protocol
 
+from siamgrasp.datasets._fs import pid_alive
 from siamgrasp.datasets.revisions import LATEST, is_revision, parse_revision
 from siamgrasp.datasets.store import PROVENANCE
 from siamgrasp.errors import DatasetError
@@ -129,18 +130,8 @@ def _remove_dead_partials(parent: Path, revision: str) -> None:
     """Temporary copies of `revision` left by uploads whose process no longer runs."""
     for child in parent.glob(f".{revision}-*-*"):
         pid = child.name[len(revision) + 2 :].split("-")[0]
-        if pid.isdigit() and not _pid_alive(int(pid)):
+        if pid.isdigit() and not pid_alive(int(pid)):
             shutil.rmtree(child, ignore_errors=True)
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 class HubRemote:

@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from siamgrasp import __version__
-from siamgrasp.datasets._fs import fsync_dir, fsync_tree, make_read_only
+from siamgrasp.datasets._fs import fsync_dir, fsync_tree, make_read_only, pid_alive
 from siamgrasp.datasets.card import write_card
 from siamgrasp.datasets.hashing import content_hash, digest_files, files_hash
 from siamgrasp.datasets.layout import one_line
@@ -138,16 +138,6 @@ def _check_name(name: str) -> str:
     if not _NAME.match(name):
         raise DatasetError(f"bad artifact name {name!r} (letters, digits, '_', '-', '.')")
     return name
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def _release_writers(error: BaseException) -> None:
@@ -316,7 +306,7 @@ class RunStore:
         """Staging dirs of processes that no longer run are crash leftovers: remove them."""
         for child in staging.iterdir():
             parts = child.name.split("-")
-            if len(parts) >= 3 and parts[-2].isdigit() and not _pid_alive(int(parts[-2])):
+            if len(parts) >= 3 and parts[-2].isdigit() and not pid_alive(int(parts[-2])):
                 shutil.rmtree(child, ignore_errors=True)
 
     @contextlib.contextmanager
