@@ -7,7 +7,13 @@ import torch
 
 from siamgrasp.models.ssd.box_coder import encode_loc, match_anchors
 from siamgrasp.models.ssd.config import SSDConfig
-from siamgrasp.models.ssd.loss import SSDTargets, hard_negative_mask, potential_alpha, ssd_loss
+from siamgrasp.models.ssd.loss import (
+    SSDTargets,
+    _descending_rank,
+    hard_negative_mask,
+    potential_alpha,
+    ssd_loss,
+)
 from siamgrasp.models.ssd.network import SSDOutput
 
 CFG = SSDConfig()
@@ -183,3 +189,13 @@ def _random_batch(seed: int) -> tuple[SSDOutput, SSDTargets]:
     )
     targets = SSDTargets(boxes=boxes, score=torch.ones(n), n_objects=torch.tensor([1, 2, 3, 5]))
     return output, targets
+
+
+def test_descending_rank_is_the_inverse_of_a_stable_descending_sort() -> None:
+    """The ranks by one sort and a scatter are argsort(argsort(-x, stable)), ties by index."""
+    generator = torch.Generator().manual_seed(0)
+    values = torch.randint(0, 5, (6, 40), generator=generator).float()  # many ties
+    values[0, :4] = float("-inf")
+    order = torch.sort(values, dim=1, descending=True, stable=True).indices
+    assert torch.equal(_descending_rank(values), torch.argsort(order, dim=1))
+    assert _descending_rank(torch.tensor([[1.0, 3.0, 3.0, 2.0]])).tolist() == [[3, 0, 1, 2]]

@@ -26,11 +26,12 @@ class PredictionHead(nn.Module):
         )
 
     def forward(self, features: list[torch.Tensor]) -> torch.Tensor:
-        outputs = []
-        for conv, feature in zip(self.convs, features, strict=True):
-            out = conv(feature)  # (N, A_loc * K, H, W)
-            n, _, height, width = out.shape
-            out = out.view(n, -1, self.columns, height, width)  # (N, A_loc, K, H, W)
-            out = out.permute(0, 3, 4, 1, 2)  # (N, H, W, A_loc, K)
-            outputs.append(out.reshape(n, -1, self.columns))  # (N, H*W*A_loc, K)
+        outputs = [self.flatten(conv(f)) for conv, f in zip(self.convs, features, strict=True)]
         return torch.cat(outputs, dim=1)
+
+    def flatten(self, out: torch.Tensor) -> torch.Tensor:
+        """One map's conv output (N, A_loc * K, H, W) -> (N, H*W*A_loc, K)."""
+        n, _, height, width = out.shape
+        out = out.view(n, -1, self.columns, height, width)  # (N, A_loc, K, H, W)
+        out = out.permute(0, 3, 4, 1, 2)  # (N, H, W, A_loc, K)
+        return out.reshape(n, -1, self.columns)

@@ -84,7 +84,8 @@ def ssd_loss(
     """
     n_images, n_anchors = output.conf_logits.shape[:2]
     positive = match_anchors(targets.boxes, anchors, cfg.loss.match_iou)  # (N, A)
-    n_pos_total = max(1, int(positive.sum()))
+    # A tensor, not a host int: a GPU step then never waits for the matching mid-way.
+    n_pos_total = positive.sum().clamp(min=1).float()
     pos = positive.float()
     score = (
         targets.score.to(pos)
@@ -123,12 +124,15 @@ def ssd_loss(
         + cfg.loss.s_loss_weight * terms["L_s"]
         + terms["L_neg"]
     )
-    figures = {name: float(value.detach()) for name, value in terms.items()}
-    figures["loss"] = float(total.detach())
+    # One copy to the host for all six figures (on a GPU each float() would wait for it).
+    values = torch.stack([*terms.values(), total]).detach().tolist()
+    figures = dict(zip([*terms, "loss"], values, strict=True))
     return total, figures
 
 
 def _descending_rank(values: torch.Tensor) -> torch.Tensor:
     """Rank (0 = largest) of each entry along dim 1; ties broken by index (stable)."""
     order = torch.sort(values, dim=1, descending=True, stable=True).indices
-    return torch.argsort(order, dim=1)
+    # The inverse permutation of `order` (what argsort(order) gives), without a second sort.
+    positions = torch.arange(values.shape[1], device=values.device).expand_as(order)
+    return torch.empty_like(order).scatter_(1, order, positions)

@@ -71,12 +71,81 @@ class GraspSSD(nn.Module):
             raise AssertionError(
                 f"feature maps {sizes} != config {self.cfg.arch.feature_map_sizes}"
             )
-        return SSDOutput(
-            loc=self.loc_head(features),
-            conf_logits=self.conf_head(features),
-            theta=self.theta_head(features),
-            s_logit=self.s_head(features).squeeze(-1),
+        heads = (self.loc_head, self.conf_head, self.theta_head, self.s_head)
+        if self.training and self.cfg.arch.backbone in _FUSED_HEADS_BACKBONES:
+            loc, conf, theta, s = _fused_heads(heads, features)
+        else:
+            loc, conf, theta, s = (head(features) for head in heads)
+        return SSDOutput(loc=loc, conf_logits=conf, theta=theta, s_logit=s.squeeze(-1))
+
+
+# Training runs the heads fused (`_FusedHeads`) where that gives the separate convs' numbers
+# (a test): the small backbone's maps. VGG16's wider maps make oneDNN pick other forward
+# kernels for the stacked filters, so its heads stay separate.
+_FUSED_HEADS_BACKBONES = ("small",)
+_HEAD_CONV = ((1, 1), (1, 1), (1, 1), False, (0, 0), 1)  # stride, padding, dilation, ..., groups
+
+
+class _FusedHeads(torch.autograd.Function):
+    """The four heads' 3x3 convs on one feature map as one conv of their stacked filters.
+
+    Narrow convs (4-24 output channels) run far below oneDNN's rate, so the forward and the
+    weights' gradient run as one conv of all the heads' channels: each output channel is
+    still its own sum over the same inputs, bit-identical to the separate convs (a test).
+    The input's gradient is not fused: it sums over output channels, and the heads' four
+    parts are added in the order autograd adds the separate convs' (s, theta, conf, loc), so
+    the training step's numbers are those of the separate heads.
+    """
+
+    @staticmethod
+    def forward(ctx, feature, weight, bias, splits):
+        ctx.save_for_backward(feature, weight)
+        ctx.splits = splits
+        return torch.ops.aten.convolution(feature, weight, bias, *_HEAD_CONV)
+
+    @staticmethod
+    def backward(ctx, grad):
+        feature, weight = ctx.saved_tensors
+        grad = grad.contiguous(memory_format=_LAYOUT)
+        _, grad_weight, grad_bias = torch.ops.aten.convolution_backward(
+            grad, feature, weight, [weight.shape[0]], *_HEAD_CONV, [False, True, True]
         )
+        grad_feature = None
+        if ctx.needs_input_grad[0]:
+            grads, weights = torch.split(grad, ctx.splits, 1), torch.split(weight, ctx.splits, 0)
+            for part_grad, part_weight in reversed(list(zip(grads, weights, strict=True))):
+                part = torch.ops.aten.convolution_backward(
+                    part_grad.contiguous(memory_format=_LAYOUT),
+                    feature,
+                    part_weight.contiguous(memory_format=_LAYOUT),
+                    None,
+                    *_HEAD_CONV,
+                    [True, False, False],
+                )[0]
+                grad_feature = part if grad_feature is None else grad_feature + part
+        return grad_feature, grad_weight, grad_bias, None
+
+
+def _fused_heads(
+    heads: tuple[PredictionHead, ...], features: list[torch.Tensor]
+) -> list[torch.Tensor]:
+    """Each head's (N, A, columns) output, its convs run through `_FusedHeads` per map."""
+    outputs: list[list[torch.Tensor]] = [[] for _ in heads]
+    device = features[0].device.type
+    # Under autocast the separate convs would run in its dtype: cast as it would.
+    dtype = torch.get_autocast_dtype(device) if torch.is_autocast_enabled(device) else None
+    for level, feature in enumerate(features):
+        convs = [head.convs[level] for head in heads]
+        weight = torch.cat([conv.weight for conv in convs])
+        bias = torch.cat([conv.bias for conv in convs])
+        if dtype is not None:
+            weight, bias, feature = weight.to(dtype), bias.to(dtype), feature.to(dtype)
+        splits = [conv.out_channels for conv in convs]
+        with torch.autocast(device, enabled=False):
+            out = _FusedHeads.apply(feature, weight.contiguous(memory_format=_LAYOUT), bias, splits)
+        for columns, head, part in zip(outputs, heads, torch.split(out, splits, 1), strict=True):
+            columns.append(head.flatten(part))
+    return [torch.cat(columns, dim=1) for columns in outputs]
 
 
 def init_weights(model: nn.Module, seed: int) -> None:

@@ -119,13 +119,14 @@ class SSDTrainer:
         """One Adam step on a prepared batch (images (N, 3, S, S) in [0, 1], targets)."""
         images, targets = batch
         device = self.model.anchors.device
-        targets = SSDTargets(*(t.to(device) for t in targets))
+        # Pinned batches (`draw_batch` on a GPU trainer) are copied while the host goes on.
+        targets = SSDTargets(*(t.to(device, non_blocking=True) for t in targets))
         self.model.train()
         with torch.autocast(device.type, dtype=torch.bfloat16, enabled=self.bf16):
-            output = self.model(images.to(device))
+            output = self.model(images.to(device, non_blocking=True))
         output = SSDOutput(*(t.float() for t in output))  # the loss in fp32
         total, figures = ssd_loss(output, targets, self.model.anchors, self.cfg)
-        if not torch.isfinite(total):
+        if not math.isfinite(figures["loss"]):  # the figures are on the host already
             raise TrainingDiverged(
                 f"SSD loss is {figures['loss']} at iteration {self.iteration + 1}; "
                 "the weights were not updated"
@@ -164,7 +165,11 @@ class SSDTrainer:
             score=torch.tensor([s.score for s in chosen], dtype=torch.float32),
             n_objects=torch.tensor([s.n_objects for s in chosen], dtype=torch.int64),
         )
-        return images_to_tensor(images, side), targets
+        batch = images_to_tensor(images, side), targets
+        if self.model.anchors.device.type != "cuda":
+            return batch
+        # Page-locked, in the drawing thread: the step's copies to the card then run async.
+        return batch[0].pin_memory(), SSDTargets(*(t.pin_memory() for t in targets))
 
 
 def _in_layout_of(value: torch.Tensor, param: torch.Tensor) -> torch.Tensor:
