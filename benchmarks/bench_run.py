@@ -293,7 +293,7 @@ PARTS = ("roofline", "side_by_side", "run")  # "run": one side of side_by_side
 
 def part_record(name: str, args) -> dict:
     torch.set_num_threads(STAGE_THREADS)
-    record = {"machine": machine_record()}
+    record = {"machine": machine_record(), "code": _code_revision()}
     if name == "roofline":
         cfg = detector_config(PAPER.ssd, PAPER.method)
         record |= roofline_record(cfg, rounds=args.rounds)
@@ -308,6 +308,17 @@ def part_record(name: str, args) -> dict:
     return record
 
 
+def _code_revision() -> str:
+    """The commit measured, "+changes" when the tree differs from it, and where siamgrasp was
+    imported from (side_by_side's baseline side imports a copy)."""
+    head = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True
+    ).stdout.strip()
+    dirty = subprocess.run(["git", "diff", "--quiet", "HEAD"], cwd=REPO).returncode != 0
+    package = Path(sys.modules["siamgrasp"].__file__).parent
+    return f"{head}{'+changes' if dirty else ''} ({package})"
+
+
 def side_by_side(preset_name: str, baseline: str, seed: int) -> dict:
     """The preset run by this tree and, at the same time, by the baseline's SPEED_PATHS."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -318,14 +329,15 @@ def side_by_side(preset_name: str, baseline: str, seed: int) -> dict:
                 ["git", "show", f"{baseline}:{path}"], cwd=REPO, capture_output=True, check=True
             )
             (old_tree / path).write_bytes(shown.stdout)
-        sides = {"this_code": None, "baseline_code": old_tree}
+        # `python -m` puts its working directory first on the path: the baseline side runs
+        # in the copy's, where these benchmarks are a link back to this tree's.
+        (old_tree / "benchmarks").symlink_to(REPO / "benchmarks")
         procs = {}
-        for label, tree in sides.items():
-            env = os.environ | ({"PYTHONPATH": f"{tree}:{REPO}"} if tree else {})
+        for label, tree in {"this_code": REPO, "baseline_code": old_tree}.items():
             out = Path(tmp) / f"{label}.json"
             command = [sys.executable, "-m", "benchmarks.bench_run", "--part", "run"]
             command += ["--preset", preset_name, "--seed", str(seed), "--out", str(out)]
-            procs[label] = (subprocess.Popen(command, cwd=REPO, env=env), out)
+            procs[label] = (subprocess.Popen(command, cwd=tree), out)
         results = {}
         for label, (proc, out) in procs.items():
             if proc.wait() != 0:
@@ -351,15 +363,17 @@ def main() -> None:
     parser.add_argument("--preset", default="paper", help="side_by_side's preset")
     parser.add_argument("--baseline", default="HEAD", help="side_by_side's baseline revision")
     parser.add_argument("--rounds", type=int, default=12, help="roofline's timing rounds")
+    parser.add_argument("--key", help="the key --part is stored under (default: its name)")
     args = parser.parse_args()
     results = json.loads(args.out.read_text()) if args.out.exists() else {}
+    key = args.key or args.part
     if args.part is not None:
-        results[args.part] = part_record(args.part, args)
+        results[key] = part_record(args.part, args)
     else:
         results |= full_record(args)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
-    print(json.dumps(results.get(args.part, results), indent=2, sort_keys=True))
+    print(json.dumps(results.get(key, results), indent=2, sort_keys=True))
 
 
 def full_record(args) -> dict:
