@@ -20,6 +20,8 @@ from siamgrasp.datasets.metrics import (
     PER_KIND,
     SN_REFUSED,
     events_of,
+    run_events,
+    sample_efficiency,
 )
 from siamgrasp.errors import DatasetError
 from siamgrasp.pipeline.executors import run_jobs
@@ -30,7 +32,7 @@ from siamgrasp.sim.config import KIND_SEPARATOR
 from siamgrasp.statistics import t_interval, wilson_interval
 from siamgrasp.viz.figures import figure4, save_figure
 from siamgrasp.viz.report import table2_markdown
-from siamgrasp.viz.run_data import load_event_log, load_metrics
+from siamgrasp.viz.run_data import load_event_log, own_events
 
 # Final figures summarised over seeds: the two conditions, then condition (1)'s two halves.
 FIGURES = (
@@ -116,6 +118,7 @@ def run_name(obj: str, optimum: str, method: str, seed: int) -> str:
 
 
 def write_comparison(root: Path, events: list[dict]) -> dict:
+    events = run_events(events)  # the runs' own: a standalone evaluation is no seed
     root.mkdir(parents=True, exist_ok=True)
     (root / EVENTS_FILE).write_text("".join(json.dumps(e, sort_keys=True) + "\n" for e in events))
     save_figure(figure4(events, "cylinder"), root / "fig4_compare.png")
@@ -135,7 +138,8 @@ def gather(root: Path) -> dict:
     are not shared with the figures), so a new seed is added beside them.
     """
     logs = sorted(p.parent for p in root.glob("*/*/seed*/metrics.jsonl"))
-    logged = {str(run.relative_to(root)): load_metrics(run) for run in logs}
+    # Each run's own events, each once (a standalone evaluate or a --redo adds no seed).
+    logged = {str(run.relative_to(root)): own_events(run) for run in logs}
     runs = _split_by_run(root / EVENTS_FILE) | logged  # the gathered order, new runs after
     if not runs:  # a mistyped root: write no empty figures there
         raise DatasetError(f"no run under {root}: no */*/seed*/metrics.jsonl, no {EVENTS_FILE}")
@@ -159,14 +163,16 @@ def _split_by_run(path: Path) -> dict[str, list[dict]]:
 
 def summarise(events: list[dict]) -> dict:
     """Final figures per design and method: mean and 95% t interval over seeds, and each
-    run's Wilson interval of condition (1)."""
+    run's Wilson interval of condition (1) and sample efficiency (`metrics.sample_efficiency`)."""
+    events = run_events(events)
     final: dict[tuple, dict] = {}
     for event in events_of(events, EVAL_EVENT):
-        key = (event["object"], event["optimum"], event["method"], event["seed"])
+        key = _run_key(event)
         if key not in final or event["ssd_iterations"] >= final[key]["ssd_iterations"]:
             final[key] = event
     summary: dict = {}
-    for (obj, optimum, method, _), event in sorted(final.items()):
+    for key, event in sorted(final.items()):
+        obj, optimum, method, _ = key
         entry = summary.setdefault(f"{obj}-{optimum}", {}).setdefault(method, {"runs": []})
         run_figures = {
             k: event.get(k) for k in ("seed", "ssd_iterations", "trials", PER_KIND, *FIGURES)
@@ -175,6 +181,7 @@ def summarise(events: list[dict]) -> dict:
         run_figures["cond1_wilson95"] = wilson_interval(
             round(event["cond1"] * event["trials"]), event["trials"]
         )
+        run_figures |= sample_efficiency(e for e in events if _run_key(e) == key)
         entry["runs"].append(run_figures)
     for (obj, optimum, method, seed), scenes in _collect_events(events).items():
         entry = summary.get(f"{obj}-{optimum}", {}).get(method)
@@ -256,6 +263,11 @@ def _over_seeds(runs: list[dict]) -> dict:
     a run lacks (a kind its evaluation never met) is missing there, not 0."""
     values = {c: [r[c] for r in runs if r.get(c) is not None] for c in FIGURES}
     return {c: t_interval(v) for c, v in values.items() if v}
+
+
+def _run_key(event: dict) -> tuple:
+    """(object, optimum, method, seed): the run an event of a sweep names."""
+    return tuple(event.get(k) for k in ("object", "optimum", "method", "seed"))
 
 
 def _collect_events(events: list[dict]) -> dict[tuple, list[dict]]:

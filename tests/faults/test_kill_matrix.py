@@ -118,6 +118,9 @@ def test_a_standalone_evaluate_is_shown_apart_not_as_a_seed(evaluated_by_hand: P
         f"{100 * alone['cond2']:.1f} | 5 |"
     ]
     assert f"seeds {SEED}." in text.split("## Fig. 4")[1].split("##")[0]
+    efficiency = sample_efficiency(run.own_events)
+    cells = [str(v) if v is not None else "never" for v in efficiency.values()]
+    assert f"| proposed | {SEED} | {cells[0]} | {cells[1]} |" in text.split("## Sample")[1]
 
 
 def test_run_redo_rebuilds_every_version_and_counts_each_once(
