@@ -30,7 +30,7 @@ import rerun.blueprint as rrb
 from siamgrasp.datasets import RunStore, read_side_images, read_top_images
 from siamgrasp.datasets.features import BOX, EPISODE_INDEX, LABEL, SCORE
 from siamgrasp.datasets.features import SUCCESS as SUCCESS_COLUMN
-from siamgrasp.datasets.metrics import COLLECT_EVENT, EVAL_EVENT, TRAIN_EVENT
+from siamgrasp.datasets.metrics import COLLECT_EVENT, EVAL_EVENT, TRAIN_EVENT, standalone
 from siamgrasp.models.grasp_score import optimum_centres
 from siamgrasp.viz.candidates import CandidatePredictor, Candidates
 from siamgrasp.viz.colors import CANDIDATE, FAILURE, OPTIMUM, SUBOPTIMUM, SUCCESS, score_colors
@@ -282,9 +282,11 @@ def _log_eval(rec: rr.RecordingStream, event: dict, history: TrialHistory) -> No
     if isinstance(event.get("scene"), int):
         _set_scene_time(rec, event["scene"], history)
     method = str(event.get("method", "proposed"))
+    # A standalone `evaluate`'s rates are plotted apart from the run's own evaluations.
+    metrics = "metrics/standalone" if standalone(event) else "metrics"
     for condition in ("cond1", "cond2", "held_cond1"):  # held_cond1: condition (1) as held
         if isinstance(event.get(condition), int | float):
-            rec.log(f"metrics/{condition}/{method}", rr.Scalars(float(event[condition])))
+            rec.log(f"{metrics}/{condition}/{method}", rr.Scalars(float(event[condition])))
 
 
 def _log_train(rec: rr.RecordingStream, event: dict) -> None:

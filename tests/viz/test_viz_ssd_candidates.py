@@ -37,7 +37,7 @@ def test_candidates_are_the_ssd_predictions_ranked_by_conf(run):
 def test_eval_event_of_the_evaluate_stage_is_placed_by_provenance(run):
     root, _ = run
     rrd = write_recording(root, root / "run2.rrd")
-    (row,) = entity_rows(rrd, "/metrics/cond1/proposed")
+    (row,) = entity_rows(rrd, "/metrics/standalone/cond1/proposed")  # not the run's own
     # ssd@v2: 50 + 30 iterations, trained on trials@v1 (scene 0, whose last trial is 2).
     assert (row["ssd_iteration"], row["scene"], row["trial"]) == (80, 0, 2)
     assert row["Scalars:scalars"] == [0.6]
