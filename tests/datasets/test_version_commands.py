@@ -128,6 +128,7 @@ def test_a_full_disk_names_the_root(root, small_disk, tmp_path, capsys) -> None:
     argv = ["pull", "--root", target, "--repo", "me/trials", "--remote", remote]
     assert cli(*argv, "--revision", "trials-v0002") == 2
     (line,) = capsys.readouterr().err.splitlines()
-    assert line.startswith(f"siamgrasp pull: error: No space left on device: {target}/.staging/")
+    assert line.startswith(f"siamgrasp pull: error: pull: no space left on the device of {target}")
+    assert f"{target}/.staging/" in line  # the file being written
     assert "siamgrasp-pull-" not in line  # the temporary download is no concern of the user's
     assert RunStore(target).versions() == []
