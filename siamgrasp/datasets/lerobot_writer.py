@@ -28,7 +28,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from siamgrasp.datasets._fs import copy_fresh, link_or_copy, prepare_empty_dir, tree_files
-from siamgrasp.datasets.card import ROBOT_TYPE
+from siamgrasp.datasets.card import ROBOT_TYPE, VIDEO_BACKEND
 from siamgrasp.datasets.layout import DATA_DIR, EPISODES_DIR
 from siamgrasp.errors import DatasetError
 
@@ -39,11 +39,6 @@ _NOT_LEROBOT = ("provenance.json",)  # the store's record, not part of the LeRob
 # camera-like images: level 1 encodes in ~8 ms at 130 KB, PIL's level 6 (add_frame's) in ~80 ms
 # at 114 KB. Two images per trial make this the main cost of adding a trial.
 PNG_COMPRESSION = 1
-# LeRobotDataset picks a video decoder whenever it opens or creates a dataset, videos or not:
-# left to choose, it imports torchcodec, which logs a ~100-line traceback where FFmpeg's
-# libraries are missing. Our datasets hold no video, so naming PyAV skips that probe, and
-# nothing is ever decoded with it.
-VIDEO_BACKEND = "pyav"
 # How every trials dataset is created: its frame rate, the cell that made it, no videos.
 _FORMAT = {
     "fps": FPS,
