@@ -114,23 +114,10 @@ def score(
     Without `trials` the latest trials are scored, unless they are this very call's output
     (or were only rescored since, `earlier_score`): then the call takes the inputs that
     output was made from and reuses its versions, instead of training the SN again on them."""
-    rerun = None
-    if trials is None:
-        rerun = earlier_score(
-            store,
-            seed=seed,
-            config=config,
-            scoring=scoring,
-            presamples=presamples,
-            continue_latest=continue_latest,
-            device=device,
-        )
-    if rerun is not None:
-        trials, presamples, previous = rerun_inputs(store, rerun)
-    else:
-        trials = trials or require_latest(store, TRIALS, "collect")
-        presamples = presamples or require_latest(store, PRESAMPLES, "presample")
-        previous = _continued_sn(store, config, device) if continue_latest else None
+    call = {"seed": seed, "config": config, "scoring": scoring, "device": device}
+    trials, presamples, previous = _score_inputs(
+        store, trials, presamples, continue_latest=continue_latest, **call
+    )
     require_finite_scores(trials)
     sn = train_sn(
         store,
@@ -156,6 +143,24 @@ def score(
         log=log,
     )
     return sn, scored
+
+
+def _score_inputs(
+    store: RunStore,
+    trials: VersionInfo | None,
+    presamples: VersionInfo | None,
+    **call,
+) -> tuple[VersionInfo, VersionInfo, VersionInfo | None]:
+    """(trials, presamples, previous SN) of a score call: those given, else those its earlier
+    output was made from (`earlier_score`), else the latest."""
+    rerun = earlier_score(store, presamples=presamples, **call) if trials is None else None
+    if rerun is not None:
+        return rerun_inputs(store, rerun)
+    trials = trials or require_latest(store, TRIALS, "collect")
+    presamples = presamples or require_latest(store, PRESAMPLES, "presample")
+    continued = call["continue_latest"]
+    previous = _continued_sn(store, call["config"], call["device"]) if continued else None
+    return trials, presamples, previous
 
 
 def _continued_sn(store: RunStore, config: SiameseConfig, device: str) -> VersionInfo | None:

@@ -78,20 +78,28 @@ def run_stage(
         return StageResult(existing, reused=True)
     provenance = provenance_record(stage, inputs, config, seed) | {"provenance_key": key}
     started = time.perf_counter()
+    version = _build_and_publish(store, kind, name, build, provenance)
+    short_hash = version.content_hash.removeprefix("sha256:")[:12]
+    log(f"{stage}: wrote {name}@v{version.version} ({short_hash})")
+    return StageResult(version, reused=False, seconds=time.perf_counter() - started)
+
+
+def _build_and_publish(
+    store: RunStore, kind: str, name: str, build: Callable[[Path], None], provenance: dict
+) -> VersionInfo:
+    """`build` in a staging directory, published as the next version of `name`."""
     try:
         with store.stage_dir(kind, name) as tmp:
             build(tmp)
-            version = store.publish(tmp, kind, name, provenance)
+            return store.publish(tmp, kind, name, provenance)
     except OSError as error:
         if error.errno not in _FULL:
             raise
         raise DatasetError(
-            f"{stage}: no space left on the device of {store.root} while building {name} "
-            f"({one_line(error)}); nothing was published: free some and re-run the command"
+            f"{provenance['stage']}: no space left on the device of {store.root} while "
+            f"building {name} ({one_line(error)}); nothing was published: free some and run "
+            "the same command again"
         ) from error
-    short_hash = version.content_hash.removeprefix("sha256:")[:12]
-    log(f"{stage}: wrote {name}@v{version.version} ({short_hash})")
-    return StageResult(version, reused=False, seconds=time.perf_counter() - started)
 
 
 def earlier_run(
