@@ -22,7 +22,8 @@ from siamgrasp.pipeline.train_ssd import TrainSSDConfig, train_ssd
 from siamgrasp.sim import PickingWorld, WorldConfig
 
 COLLECT = ["collect", "--episodes", "2", "--n_obj", "2", "--max_attempts", "10"]
-TRAIN = ["train-ssd", "--method", "baseline", "--iterations", "3"]
+# D1 the trials alone (this root has no pre-samples): the ablation both methods take.
+TRAIN = ["train-ssd", "--method", "baseline", "--with_presamples", "false", "--iterations", "3"]
 
 
 def cli(*args: str | Path) -> int:
@@ -207,7 +208,7 @@ def test_collect_with_an_ssd_tries_its_candidates_first(trained: Path, tmp_path:
     # Any box passes (conf_threshold 0), so the SSD proposes whatever its training made of it.
     detector = {"method": "baseline", "ssd": SSDConfig.of(conf_threshold=0.0)}
     trials = store.resolve("trials@1")
-    config = TrainSSDConfig(iterations=2)
+    config = TrainSSDConfig(iterations=2, with_presamples=False)
     ssd = train_ssd(store, seed=5, config=config, **detector, trials=trials, log=print)
     ref = ssd.version.ref.replace("@v", "@")
     assert cli("collect", "--episodes", "1", "--n_obj", "2", "--n_trial", "2", "--max_attempts",
@@ -248,7 +249,7 @@ def test_a_diverging_loss_is_a_one_line_error_and_no_version(trained: Path, tmp_
     assert version_refs(root) == before
     # An absurd learning rate through the stage's config: NaN within a few steps.
     store = RunStore(root)
-    config = TrainSSDConfig(iterations=5)
+    config = TrainSSDConfig(iterations=5, with_presamples=False)
     detector = {"method": "baseline", "ssd": SSDConfig.of(lr=1e30)}
     with pytest.raises(TrainingDiverged, match="loss"):
         train_ssd(store, seed=5, config=config, **detector, trials=store.resolve("trials@1"))
