@@ -125,7 +125,7 @@ def write_comparison(root: Path, events: list[dict]) -> dict:
     summary = summarise(events)
     table = table2_markdown(events, default_object="cylinder")
     paired = paired_markdown(summary)
-    (root / "table2.md").write_text(f"{table}\n\n{paired}\n")
+    (root / "table2.md").write_text(f"{table}\n\n{paired}\n" if paired else f"{table}\n")
     (root / "compare.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
     return summary
 
@@ -246,7 +246,7 @@ def paired_markdown(summary: dict) -> str:
         lines.append(
             f"| {design} | {len(paired['seeds'])} | {interval} | {per_seed} | {verdict} | {cond2} |"
         )
-    return "\n".join(lines)
+    return "\n".join(lines) if len(lines) > 2 else ""
 
 
 def _verdict(interval: dict) -> str:
