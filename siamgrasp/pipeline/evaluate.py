@@ -258,7 +258,7 @@ def _trials_of(
     ssd: VersionInfo, protocol: Protocol, keys: list[tuple[int, int]]
 ) -> list[TrialRecord]:
     """The trials `keys` ((n_objects, i) pairs) in this process: its kept cell and detector."""
-    pin_process_threads()
+    pin_process_threads(protocol.device)
     cell = _cell(protocol.world, protocol.make_robot)
     propose = _proposer(ssd, protocol, cell)
     return [_evaluation_trial(cell, propose, protocol, n, i) for n, i in keys]

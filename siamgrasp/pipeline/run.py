@@ -96,7 +96,7 @@ def run(
     due = None  # the newest checkpoint, when its evaluation is due
     # The evaluations' worker processes start here, kept for the run.
     with (
-        _Trainer(config.schedule == "pipelined") as trainer,
+        _Trainer(config.schedule == "pipelined", config.device) as trainer,
         EvaluationWorkers(config.eval_workers, config.world) as evaluators,
     ):
         for n in scenes:
@@ -231,7 +231,7 @@ class _SSDJob:
     redo: bool = False
 
     def __call__(self) -> StageResult:
-        pin_process_threads()
+        pin_process_threads(self.config.device)
         return train_ssd(
             RunStore(self.root),
             seed=self.seed,
@@ -331,12 +331,20 @@ def _write_metrics(store: RunStore, state: RunState) -> None:
     append_events(store.root, state.events)
 
 
+def _warm_trainer(device: str) -> None:
+    pin_process_threads(device)
+
+
 class _Trainer:
     """One extra process for SSD training (pipelined), or inline calls (sequential)."""
 
-    def __init__(self, parallel: bool) -> None:
+    def __init__(self, parallel: bool, device: str = "cpu") -> None:
         context = multiprocessing.get_context("spawn")
         self.pool = ProcessPoolExecutor(1, mp_context=context) if parallel else None
+        if self.pool is not None:
+            # Started now: its imports (this module's, by unpickling) overlap scene 0 instead
+            # of delaying the first training, which the loop waits for.
+            self.pool.submit(_warm_trainer, device)
 
     def submit(self, job: Callable[[], StageResult]) -> Future:
         if self.pool is not None:

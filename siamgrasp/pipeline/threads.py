@@ -5,6 +5,8 @@ from collections.abc import Iterator
 
 import torch
 
+from siamgrasp.models.device import resolve_device
+
 STAGE_THREADS = 1  # torch threads inside every stage that trains or scores (same hash anywhere)
 
 
@@ -19,6 +21,10 @@ def torch_threads(count: int = STAGE_THREADS) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
-def pin_process_threads() -> None:
-    """At the start of a process that trains or scores (a run, a spawned worker)."""
+def pin_process_threads(device: str = "cpu") -> None:
+    """At the start of a process that trains or scores (a run, a spawned worker): its torch
+    threads and, on a CUDA device, torch's deterministic algorithms, which a spawned process
+    does not inherit from the one that set them (`resolve_device`)."""
     torch.set_num_threads(STAGE_THREADS)
+    if device == "cuda":
+        resolve_device(device)

@@ -8,6 +8,7 @@ from siamgrasp.models.device import device_facts, resolve_device
 from siamgrasp.models.siamese import SiameseConfig, SiameseNet, load_siamese, save_siamese
 from siamgrasp.models.ssd import SSDConfig, build_ssd, load_ssd, save_ssd
 from siamgrasp.models.teaching import TeachingSignal
+from siamgrasp.pipeline.threads import STAGE_THREADS, pin_process_threads
 
 HAS_CUDA = torch.cuda.is_available()
 
@@ -50,3 +51,23 @@ def test_checkpoints_load_onto_the_device_asked_for(tmp_path, device):
     save_siamese(tmp_path / "sn", SiameseNet(sn_cfg, seed=1), sn_cfg, teaching)
     net, _, _ = load_siamese(tmp_path / "sn", device)
     assert {p.device.type for p in net.parameters()} == {device}
+
+
+@pytest.mark.skipif(not HAS_CUDA, reason="torch sees no CUDA device on this machine")
+def test_a_process_pinned_for_cuda_takes_deterministic_algorithms():
+    """A spawned trainer or evaluation worker does not inherit them: pinning sets them."""
+    before = torch.are_deterministic_algorithms_enabled()
+    try:
+        pin_process_threads("cuda")
+        assert torch.are_deterministic_algorithms_enabled()
+        assert torch.get_num_threads() == STAGE_THREADS
+    finally:
+        torch.use_deterministic_algorithms(before)
+
+
+@pytest.mark.skipif(HAS_CUDA, reason="this machine has a CUDA device")
+def test_pinning_a_process_for_cuda_without_one_is_the_one_line_error():
+    with pytest.raises(ConfigError, match="no CUDA device"):
+        pin_process_threads("cuda")
+    pin_process_threads("cpu")  # the CPU asks for nothing more
+    assert not torch.are_deterministic_algorithms_enabled()
