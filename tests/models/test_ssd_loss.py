@@ -9,7 +9,7 @@ from siamgrasp.models.ssd.box_coder import encode_loc, match_anchors
 from siamgrasp.models.ssd.config import SSDConfig
 from siamgrasp.models.ssd.loss import (
     SSDTargets,
-    _descending_rank,
+    _top_n,
     hard_negative_mask,
     potential_alpha,
     ssd_loss,
@@ -191,11 +191,20 @@ def _random_batch(seed: int) -> tuple[SSDOutput, SSDTargets]:
     return output, targets
 
 
-def test_descending_rank_is_the_inverse_of_a_stable_descending_sort() -> None:
-    """The ranks by one sort and a scatter are argsort(argsort(-x, stable)), ties by index."""
+def test_top_n_is_rank_below_n_under_a_stable_descending_sort() -> None:
+    """The mask without a sort equals the ranks of a stable sort (ties by index) below n,
+    with ties at the cut, -inf entries, n = 0 and n beyond the row."""
     generator = torch.Generator().manual_seed(0)
-    values = torch.randint(0, 5, (6, 40), generator=generator).float()  # many ties
-    values[0, :4] = float("-inf")
+    values = torch.randint(0, 5, (8, 40), generator=generator).float()  # many ties
+    values[0, :30] = float("-inf")
+    values[1] = 2.0  # one value throughout
+    n = torch.tensor([[3], [7], [0], [1], [12], [40], [55], [25]])
     order = torch.sort(values, dim=1, descending=True, stable=True).indices
-    assert torch.equal(_descending_rank(values), torch.argsort(order, dim=1))
-    assert _descending_rank(torch.tensor([[1.0, 3.0, 3.0, 2.0]])).tolist() == [[3, 0, 1, 2]]
+    rank = torch.argsort(order, dim=1)
+    assert torch.equal(_top_n(values, n), rank < n)
+    assert _top_n(torch.tensor([[1.0, 3.0, 3.0, 2.0]]), torch.tensor([[2]])).tolist() == [
+        [False, True, True, False]
+    ]
+    assert _top_n(torch.tensor([[1.0, 3.0, 3.0, 2.0]]), torch.tensor([[1]])).tolist() == [
+        [False, True, False, False]
+    ]

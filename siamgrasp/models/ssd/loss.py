@@ -58,9 +58,8 @@ def potential_alpha(
         return ones
     conf_k = p_grasp.detach()
     ranked = conf_k.masked_fill(~negative, float("-inf"))
-    rank = _descending_rank(ranked)
-    n_potential = (n_objects.to(rank.device) - 1).clamp(min=0)[:, None]
-    potential = negative & (rank < n_potential)
+    n_potential = (n_objects.to(ranked.device) - 1).clamp(min=0)[:, None]
+    potential = negative & _top_n(ranked, n_potential)
     return torch.where(potential, 0.5 * (1.0 - conf_k) ** 2, ones)
 
 
@@ -70,9 +69,8 @@ def hard_negative_mask(
     """SSD hard-negative mining: `(N, A)` bool of the neg_pos_ratio * n_pos negatives per
     image with the highest background loss (fewer if the image has fewer negatives)."""
     ranked = background_loss.detach().masked_fill(positive, float("-inf"))
-    rank = _descending_rank(ranked)
     n_negative = neg_pos_ratio * positive.sum(dim=1, keepdim=True)
-    return ~positive & (rank < n_negative)
+    return ~positive & _top_n(ranked, n_negative)
 
 
 def ssd_loss(
@@ -130,9 +128,24 @@ def ssd_loss(
     return total, figures
 
 
-def _descending_rank(values: torch.Tensor) -> torch.Tensor:
-    """Rank (0 = largest) of each entry along dim 1; ties broken by index (stable)."""
-    order = torch.sort(values, dim=1, descending=True, stable=True).indices
-    # The inverse permutation of `order` (what argsort(order) gives), without a second sort.
-    positions = torch.arange(values.shape[1], device=values.device).expand_as(order)
-    return torch.empty_like(order).scatter_(1, order, positions)
+def _top_n(values: torch.Tensor, n: torch.Tensor) -> torch.Tensor:
+    """`(N, A)` bool: the n[i] largest entries of each row i, ties broken by index, i.e. rank
+    < n under a stable descending sort (a test compares), found without sorting the rows.
+
+    The n-th largest value v of a row (from topk) splits it: every entry above v is in, and
+    of the entries equal to v the first ones by index, as many as are still wanted. (A NaN
+    entry, which a sort would rank first, is left out; its loss term is NaN either way, so
+    the step is refused as diverged all the same.)
+    """
+    n_anchors = values.shape[1]
+    n = n.clamp(max=n_anchors)
+    k = int(n.max())  # topk's size: one wait for a GPU, where a sort would take none
+    if k == 0:
+        return torch.zeros_like(values, dtype=torch.bool)
+    top = torch.topk(values, k, dim=1).values  # (N, k), descending
+    cut = top.gather(1, (n - 1).clamp(min=0))  # (N, 1): the n-th largest value
+    above = values > cut
+    tied = values == cut
+    wanted = n - above.sum(dim=1, keepdim=True)
+    chosen = above | (tied & (tied.cumsum(dim=1) <= wanted))
+    return chosen & (n > 0)
