@@ -194,8 +194,6 @@ def summarise(events: list[dict]) -> dict:
     for methods in summary.values():
         for entry in methods.values():
             entry.update(_over_seeds(entry["runs"]))
-        if set(METHODS) <= set(methods):
-            methods[PAIRED] = paired_difference(methods["proposed"], methods["baseline"])
             kinds = {name for r in entry["runs"] for name in r.get(PER_KIND) or {}} - {NO_KIND}
             if kinds:  # a mixed cell: each kind's figures over the seeds, as for the cell
                 entry[PER_KIND] = {
@@ -204,6 +202,8 @@ def summarise(events: list[dict]) -> dict:
                     )
                     for name in sorted(kinds)
                 }
+        if set(METHODS) <= set(methods):
+            methods[PAIRED] = paired_difference(methods["proposed"], methods["baseline"])
     return summary
 
 

@@ -152,8 +152,8 @@ def test_table2_names_the_mix() -> None:
 
 
 def mixed_eval_events() -> list[dict]:
-    """Two seeds' final evaluations of the mix with their per-kind figures; seed 1 never met
-    a rice paddle, and one trial of seed 0 was measured against no object."""
+    """Two runs' final evaluations of the mix with their per-kind figures (a run's own name
+    their scene); seed 1 never met a rice paddle, one trial of seed 0 was against no object."""
     per_kind = [
         {"ladle": {"cond1": 0.5, "cond2": 1.0, "held_cond1": 0.5, "trials": 60},
          "rice_paddle": {"cond1": 0.1, "cond2": 0.9, "held_cond1": 0.2, "trials": 39},
@@ -162,7 +162,7 @@ def mixed_eval_events() -> list[dict]:
     ]  # fmt: skip
     return [
         {"event": EVAL_EVENT, "object": "ladle,rice_paddle", "optimum": "center",
-         "method": "proposed", "seed": seed, "ssd_iterations": 10, "trials": 100,
+         "method": "proposed", "seed": seed, "scene": 0, "ssd_iterations": 10, "trials": 100,
          "cond1": 0.3 + 0.1 * seed, "cond2": 0.95, "held_cond1": 0.35, PER_KIND: kinds}
         for seed, kinds in enumerate(per_kind)
     ]  # fmt: skip
