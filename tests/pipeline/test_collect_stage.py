@@ -234,11 +234,13 @@ def test_collect_runs_on_any_grasping_robot(collected: Path, tmp_path: Path) -> 
     from siamgrasp.pipeline.random_policy import RandomPolicyConfig
     from siamgrasp.robot import GraspingRobot
     from siamgrasp.sim import WorldConfig
+    from siamgrasp.worlds import DEFAULT_WORLD, in_world
 
     config = CollectConfig(n_obj=2, max_attempts=12)
-    robot = ProtocolOnlyRobot(WorldConfig())
+    world = in_world(WorldConfig(), DEFAULT_WORLD)  # the world the command collected in
+    robot = ProtocolOnlyRobot(world)
     assert isinstance(robot, GraspingRobot)
-    cell = {"world": WorldConfig(), "policy": RandomPolicyConfig()}
+    cell = {"world": world, "policy": RandomPolicyConfig()}
     result = collect(
         RunStore(tmp_path), episodes=2, seed=3, config=config, **cell, make_robot=ProtocolOnlyRobot
     )

@@ -49,7 +49,9 @@ def cli(*args: str | Path) -> int:
 
 
 def presample_and_collect(root: Path, optimum: str) -> None:
-    assert cli("presample", "--root", root, "--seed", 0, "--world.optimum", optimum) == 0
+    # The world whose settings are the config classes' defaults: WorldConfig(), as collected.
+    world = ("--world", "point_one_view", "--world.optimum", optimum)
+    assert cli("presample", "--root", root, "--seed", 0, *world) == 0
     cell = {
         "world": WorldConfig(optimum=optimum),
         "policy": RandomPolicyConfig(angle_spread_deg=ANGLE_SPREAD_DEG),
@@ -66,8 +68,9 @@ def presample_and_collect(root: Path, optimum: str) -> None:
 
 
 def score_cli(root: Path) -> int:
-    """`siamgrasp score` with SiameseConfig's defaults (the CLI's options are its fields)."""
-    return cli("score", "--root", root, "--seed", SCORE_SEED)
+    """`siamgrasp score` with SiameseConfig's defaults (the CLI's options are its fields), in
+    the world whose settings are those defaults, the one `presample_and_collect` builds."""
+    return cli("score", "--root", root, "--seed", SCORE_SEED, "--world", "point_one_view")
 
 
 def scored_run(root: Path, optimum: str) -> Path:
