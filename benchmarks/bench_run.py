@@ -287,6 +287,7 @@ SPEED_PATHS = (
     "siamgrasp/models/ssd/augment.py",
     "siamgrasp/pipeline/run.py",
     "siamgrasp/pipeline/threads.py",
+    "siamgrasp/pipeline/evaluate.py",  # its workers' pin_process_threads call
 )
 PARTS = ("roofline", "side_by_side", "run")  # "run": one side of side_by_side
 
@@ -365,12 +366,11 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=12, help="roofline's timing rounds")
     parser.add_argument("--key", help="the key --part is stored under (default: its name)")
     args = parser.parse_args()
-    results = json.loads(args.out.read_text()) if args.out.exists() else {}
     key = args.key or args.part
-    if args.part is not None:
-        results[key] = part_record(args.part, args)
-    else:
-        results |= full_record(args)
+    new = {key: part_record(args.part, args)} if args.part is not None else full_record(args)
+    # Merged into the file as it is now: another part may have been written meanwhile.
+    results = json.loads(args.out.read_text()) if args.out.exists() else {}
+    results |= new
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
     print(json.dumps(results.get(key, results), indent=2, sort_keys=True))
