@@ -49,7 +49,7 @@ import numpy as np
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
-from benchmarks.common import REPO, machine_record
+from benchmarks.common import REPO, machine_record, synthetic_grasp_samples
 from benchmarks.roofline import roofline_record
 from siamgrasp import __version__
 from siamgrasp.artifacts import SSD
@@ -59,7 +59,7 @@ from siamgrasp.models.device import resolve_precision
 from siamgrasp.models.siamese import SiameseNet
 from siamgrasp.models.sn_training import pretrain
 from siamgrasp.models.ssd import build_ssd
-from siamgrasp.models.ssd.training import GraspSample, SSDTrainer, prepare_samples
+from siamgrasp.models.ssd.training import SSDTrainer, prepare_samples
 from siamgrasp.pipeline.evaluate import (
     EvaluateConfig,
     EvaluationWorkers,
@@ -140,17 +140,7 @@ def ssd_step_s(config, steps: int = 30, precision: str | None = None) -> float:
     if precision is not None:
         cfg = cfg.replace(train_precision=precision)
     model = build_ssd(cfg, seed=0)
-    rng = np.random.default_rng(0)
-    side = config.world.image_size
-    samples = [
-        GraspSample(
-            rng.integers(0, 255, (side, side, 3), dtype=np.uint8),
-            np.array([side / 2, side / 2, 40.0, 12.0, 0.3]),
-            0.5,
-            5,
-        )
-        for _ in range(cfg.train.batch_size)
-    ]
+    samples = synthetic_grasp_samples(config.world.image_size, cfg.train.batch_size)
     trainer = SSDTrainer(model, cfg, seed=0)
     batch = trainer.draw_batch(prepare_samples(samples, cfg.arch.input_size))
     times = []

@@ -89,22 +89,13 @@ def bare_step_ms(config) -> float:
     import numpy as np
     import torch
 
-    from siamgrasp.models.ssd import GraspSample, SSDTrainer, build_ssd
+    from benchmarks.common import synthetic_grasp_samples
+    from siamgrasp.models.ssd import SSDTrainer, build_ssd
     from siamgrasp.models.ssd.training import prepare_samples
     from siamgrasp.pipeline.train_ssd import detector_config as with_method
 
     cfg = with_method(config.ssd, config.method)
-    rng = np.random.default_rng(0)
-    side = config.world.image_size
-    samples = [
-        GraspSample(
-            rng.integers(0, 255, (side, side, 3), dtype=np.uint8),
-            np.array([side / 2, side / 2, 40.0, 12.0, 0.3]),
-            0.5,
-            5,
-        )
-        for _ in range(cfg.train.batch_size)
-    ]
+    samples = synthetic_grasp_samples(config.world.image_size, cfg.train.batch_size)
     trainer = SSDTrainer(build_ssd(cfg, seed=0).to("cuda"), cfg, seed=0)
     batch = trainer.draw_batch(prepare_samples(samples, cfg.arch.input_size))
     times = []

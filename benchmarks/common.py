@@ -163,3 +163,16 @@ def from_tests(name: str) -> ModuleType:
         sys.modules[module_name] = module  # its dataclasses look their module up by name
         spec.loader.exec_module(module)
     return sys.modules[module_name]
+
+
+def synthetic_grasp_samples(side: int, count: int) -> list:
+    """`count` seeded noise images of `side` px, each with one grasp box at the centre: the
+    SSD step's input where only its time is measured (bench_run, bench_run_gpu)."""
+    from siamgrasp.models.ssd import GraspSample  # here: common.py itself loads no torch
+
+    rng = np.random.default_rng(0)
+    box = np.array([side / 2, side / 2, 40.0, 12.0, 0.3])
+    return [
+        GraspSample(rng.integers(0, 255, (side, side, 3), dtype=np.uint8), box, 0.5, 5)
+        for _ in range(count)
+    ]

@@ -114,10 +114,3 @@ def _overlay(config, world: NamedWorld):
     }
     return dataclasses.replace(config, **parts) if parts else config
 
-
-def world_of(config) -> str | None:
-    """The name of the world `config` (with `world` and `sn` parts) is in, None for none."""
-    for name in WORLDS:
-        if in_world(config, name) == config:
-            return name
-    return None
