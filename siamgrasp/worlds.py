@@ -113,4 +113,3 @@ def _overlay(config, world: NamedWorld):
         if dataclasses.is_dataclass(getattr(config, name, None))
     }
     return dataclasses.replace(config, **parts) if parts else config
-
