@@ -30,6 +30,10 @@ random-policy trial set (the same `collect` stage in every rung's root: the same
   alone). R13 / R14 split Eq. 1-2's feedback, both with d' in D1: R13 S's weighting of the
   positives alone (alpha_k = 1), R14 alpha_k alone (S = 1). So R11 - R5 is the method's
   effect, R11 - R14 S's share, R11 - R13 alpha_k's, R5 - R12 and R11 - R4 d''s.
+- R15 / R16: the other reading of line 1, D1 beginning as the optimum pre-samples alone
+  (`--train_ssd.presamples_in_d1 optimum`): R15 the baseline (no sub-optimal pre-sample shown
+  it as a success), R16 the proposed method. R16 - R15 is the method's effect in that reading,
+  R15 - R5 what the sub-optimal pre-samples cost the baseline.
 
 Every rung orders the candidates by p(grasp) (SSDConfig's default). `--world.<field>` and
 `--sn.<field>` options set the cell and the SNs of every rung (as `siamgrasp run` does).
@@ -79,7 +83,7 @@ from siamgrasp.statistics import wilson_interval
 from siamgrasp.worlds import DEFAULT_WORLD, WORLD_NAMES, in_world
 
 # R6 needs --from-run, so it runs only when asked for by name.
-RUNGS = ("R0", "R1", "R2", "R3", "R4", "R5", "R7", "R8", "R9", "R10", "R11", "R12", "R13", "R14")
+RUNGS = tuple(f"R{k}" for k in (0, 1, 2, 3, 4, 5, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16))
 RUNG_NAMES = {
     "R0": "oracle grasps, S = 1",
     "R1": "random trials, true S (Eq. 6 norm of the true error)",
@@ -96,9 +100,13 @@ RUNG_NAMES = {
     "R12": "online loop, baseline without d' (D1 the trials alone)",
     "R13": "online loop, S weights the positives alone (alpha_k = 1), d' in D1",
     "R14": "online loop, alpha_k alone (S = 1), d' in D1",
+    "R15": "online loop, baseline, the optimum pre-samples alone in D1",
+    "R16": "online loop, proposed, the optimum pre-samples alone in D1",
 }
 # The rungs whose D1 holds the pre-samples (Algorithm 1, line 1).
-D1_RUNGS = ("R5", "R9", "R10", "R11", "R13", "R14")
+D1_RUNGS = ("R5", "R9", "R10", "R11", "R13", "R14", "R15", "R16")
+# The rungs whose D1 begins as the optimum pre-samples alone.
+OPTIMUM_D1_RUNGS = ("R15", "R16")
 
 
 ONLINE_RUNGS = {
@@ -110,6 +118,8 @@ ONLINE_RUNGS = {
     "R12": ("baseline", "sn"),
     "R13": ("score_only", "sn"),
     "R14": ("alpha_only", "sn"),
+    "R15": ("baseline", "sn"),
+    "R16": ("proposed", "sn"),
 }
 
 
@@ -253,6 +263,7 @@ def online_config(rung: str, s: LadderSettings) -> RunConfig:
         train_ssd=TrainSSDConfig(
             iterations=max(1, s.iterations // s.online_scenes),
             with_presamples=_with_presamples(rung, method),
+            presamples_in_d1="optimum" if rung in OPTIMUM_D1_RUNGS else "all",
         ),
         presample=s.presample,
         evaluate=EvaluateConfig(trials_per_setup=s.eval_trials_per_setup),
@@ -278,6 +289,8 @@ def _online_path(rung: str, root: Path, s: LadderSettings, online_root: Path | N
     method = config.method if config.teacher == "sn" else f"{config.method}-{config.teacher}"
     if not config.train_ssd.with_presamples:
         method += "-no-d1"
+    elif config.train_ssd.presamples_in_d1 == "optimum":
+        method += "-optimum-d1"
     return online_root / run_name(s.world.object, s.world.optimum, method, s.seed)
 
 

@@ -48,6 +48,8 @@ FEEDBACKS = {
     "alpha_only": (False, True),
 }
 assert set(FEEDBACKS) == set(get_args(Method))
+PresamplesInD1 = Literal["all", "optimum"]
+PRESAMPLES_IN_D1 = get_args(PresamplesInD1)
 
 
 def uses_score(method: Method) -> bool:
@@ -71,10 +73,16 @@ class TrainSSDConfig:
     # ablation for both methods alike): D1 is the trials alone; records without the field
     # mean off.
     with_presamples: bool = field(default=True, metadata=omit_if(False))
+    # Which of them join D1: "all", or "optimum", only those at the designed optimum. The
+    # second is the other reading of line 1 for the baseline: the person's sub-optimal grasps
+    # are shown it as successes under "all" (binary teaching knows no other label), while the
+    # proposed method's S = 0 keeps them out of its positive terms either way.
+    presamples_in_d1: PresamplesInD1 = field(default="all", metadata=omit_if("all"))
 
     def __post_init__(self) -> None:
         positive("TrainSSDConfig", "iterations", self.iterations)
         positive("TrainSSDConfig", "torch_threads", self.torch_threads)
+        one_of("TrainSSDConfig", "presamples_in_d1", self.presamples_in_d1, PRESAMPLES_IN_D1)
 
 
 @dataclass(frozen=True)
@@ -131,10 +139,12 @@ def training_samples(trials: VersionInfo, baseline: bool) -> list[GraspSample]:
     ]
 
 
-def presample_samples(presamples: VersionInfo, baseline: bool) -> list[GraspSample]:
-    """The pre-samples as SSD samples (Algorithm 1, line 1): S = 1 at the optimum, 0 for a
-    sub-optimal one, or 1 for each in the baseline (binary teaching: each is a success); K = 1,
-    the one object a person showed each on."""
+def presample_samples(
+    presamples: VersionInfo, baseline: bool, kept: PresamplesInD1 = "all"
+) -> list[GraspSample]:
+    """The pre-samples `kept` as SSD samples (Algorithm 1, line 1): S = 1 at the optimum, 0 for
+    a sub-optimal one, or 1 for each in the baseline (binary teaching: each is a success);
+    K = 1, the one object a person showed each on."""
     records = read_presamples(presamples.path)
     if records[0].image_top is None:
         raise DatasetError(
@@ -149,6 +159,7 @@ def presample_samples(presamples: VersionInfo, baseline: bool) -> list[GraspSamp
             1,
         )
         for r in records
+        if kept == "all" or r.optimal
     ]
 
 
@@ -206,7 +217,9 @@ def train_ssd(
             training_samples(trials, baseline=not uses_score(method)) if trials is not None else []
         )
         shown = (
-            presample_samples(presamples, baseline=not uses_score(method))
+            presample_samples(
+                presamples, baseline=not uses_score(method), kept=config.presamples_in_d1
+            )
             if presamples is not None
             else []
         )

@@ -35,9 +35,11 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
         "alpha_only",
         "baseline",
         "baseline-no-d1",
+        "baseline-optimum-d1",
         "proposed",
         "proposed-no-d1",
         "proposed-oracle-no-d1",
+        "proposed-optimum-d1",
         "proposed-oracle-position-no-d1",
         "score_only",
     ]
@@ -94,6 +96,13 @@ def test_online_rungs_r11_and_r5_are_compares_medium_runs() -> None:
     for rung, method in (("R13", "score_only"), ("R14", "alpha_only")):
         config = bench.online_config(rung, bench.LadderSettings())
         assert (config.method, config.train_ssd.with_presamples) == (method, True)
+    # R15 / R16: D1 begins as the optimum pre-samples alone, the one change from R5 / R11.
+    for rung, like in (("R15", "R5"), ("R16", "R11")):
+        config = bench.online_config(rung, bench.LadderSettings())
+        assert config.train_ssd.presamples_in_d1 == "optimum"
+        assert dataclasses.replace(
+            config, train_ssd=dataclasses.replace(config.train_ssd, presamples_in_d1="all")
+        ) == bench.online_config(like, bench.LadderSettings())
 
 
 def test_ladder_options_set_the_cell_and_the_sns_of_every_rung() -> None:

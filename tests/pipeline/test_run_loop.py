@@ -211,6 +211,26 @@ def test_presamples_alone_are_d1_before_any_trial(tmp_path: Path, capsys) -> Non
     assert [i["name"] for i in checkpoint.inputs] == ["presamples"]
 
 
+def test_d1_can_begin_as_the_optimum_presamples_alone(tmp_path: Path, capsys) -> None:
+    """The other reading of line 1 (`presamples_in_d1 optimum`): D1 holds only the pre-samples
+    at the optimum, for either method; the key is recorded only when it is set."""
+    root = ["--root", str(tmp_path)]
+    assert main(["presample", *root, "--n_presamples", "6"]) == 0
+    optimum = sum(r.optimal for r in read_presamples(RunStore(tmp_path).latest("presamples").path))
+    assert 0 < optimum < 6
+    train = ["train-ssd", *root, "--iterations", "1", "--ssd.train.batch_size", "4"]
+    capsys.readouterr()
+    assert main([*train, "--method", "baseline", "--presamples_in_d1", "optimum"]) == 0
+    assert f"on 0 trials and {optimum} pre-samples" in capsys.readouterr().err
+    assert main([*train, "--method", "baseline"]) == 0
+    assert "on 0 trials and 6 pre-samples" in capsys.readouterr().err
+    kept, every = RunStore(tmp_path).versions("ssd", kind="checkpoint")
+    assert kept.config["presamples_in_d1"] == "optimum"
+    assert "presamples_in_d1" not in every.config
+    assert main([*train, "--presamples_in_d1", "some"]) == 2
+    assert "presamples_in_d1" in capsys.readouterr().err
+
+
 def test_both_methods_begin_d1_with_the_presamples_unless_switched_off() -> None:
     for method in ("proposed", "baseline"):
         config = preset("tiny", method=method)
