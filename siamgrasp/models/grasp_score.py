@@ -18,6 +18,8 @@ from siamgrasp.errors import DatasetError
 
 Norm = Literal["minmax", "exp", "clip"]
 NORMS = get_args(Norm)
+Centres = Literal["nearest_group", "one"]
+CENTRES = get_args(Centres)
 
 
 @dataclass(frozen=True)
@@ -31,9 +33,19 @@ class ScoreConfig:
     # that held the paper-size loop off the optimum; clip gives those trials S = 0 (docs/method.md,
     # "Eq. 6's norm").
     norm: Norm = "clip"
+    # d-bar' in a cell of several designed optima (design groups, a mixed scene):
+    # "nearest_group", D to the nearest group's centre; or "one", one centre of every optimum
+    # pre-sample, the paper's single d-bar', which in a mixed cell lies between the kinds'
+    # optima (the ablation that measures the extension). One group: the two are the same.
+    centres: Centres = "nearest_group"
 
     def __post_init__(self) -> None:
         one_of("ScoreConfig", "norm", self.norm, NORMS)
+        one_of("ScoreConfig", "centres", self.centres, CENTRES)
+
+    def groups(self, optimum_groups: np.ndarray | None) -> np.ndarray | None:
+        """The design groups Eq. 6 measures against (None: one centre)."""
+        return optimum_groups if self.centres == "nearest_group" else None
 
 
 DEFAULT_SCORING = ScoreConfig()

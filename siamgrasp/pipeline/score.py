@@ -226,8 +226,10 @@ def _has_input(version: VersionInfo, wanted: VersionInfo) -> bool:
 
 
 def scores_config(only_unscored: bool, scoring: ScoreConfig, device: str) -> dict:
-    """The config a scores version (score, rescore) records."""
-    return {"only_unscored": only_unscored, "norm": scoring.norm} | device_facts(device)
+    """The config a scores version (score, rescore) records (`centres` only when it is not
+    the nearest group, which every version made before it means)."""
+    centres = {} if scoring.centres == "nearest_group" else {"centres": scoring.centres}
+    return {"only_unscored": only_unscored, "norm": scoring.norm} | centres | device_facts(device)
 
 
 def rescore(

@@ -17,14 +17,14 @@ from siamgrasp.datasets.features import SCORE, SUCCESS, presample_frame, presamp
 from siamgrasp.datasets.presamples import open_presamples
 from siamgrasp.datasets.records import PresampleRecord
 from siamgrasp.errors import ConfigError, DatasetError
-from siamgrasp.models.grasp_score import DEFAULT_SCORING, grasp_scores
+from siamgrasp.models.grasp_score import DEFAULT_SCORING, ScoreConfig, grasp_scores
 from siamgrasp.models.siamese import SiameseConfig, load_siamese
 from siamgrasp.models.sn_training import embed_images
 from siamgrasp.pipeline.collect import CollectConfig, collect
 from siamgrasp.pipeline.presample import PresampleConfig, presample, presample_plan
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.pipeline.run_config import preset
-from siamgrasp.pipeline.score import load_presample_set, score
+from siamgrasp.pipeline.score import load_presample_set, rescore, score
 from siamgrasp.sim import PickingWorld, WorldConfig
 from siamgrasp.sim.config import group_label, group_of_slot, kind_of_slot, size_of_slot
 
@@ -135,10 +135,15 @@ def test_the_score_stage_measures_s_against_the_nearest_groups_centre(tmp_path: 
     points = embed_images(net, read_side_images(scored.version.path, rows), sn_config)
     norm, margin = DEFAULT_SCORING.norm, sn_config.margin  # the score stage's own
     nearest, nearest_D = grasp_scores(points, optimum, norm, margin, pre.optimum_groups)
-    _, one_centre_D = grasp_scores(points, optimum, norm, margin)
+    one_centre, one_centre_D = grasp_scores(points, optimum, norm, margin)
     assert np.allclose(table[SCORE][rows], nearest, atol=1e-6)
     # the distances, not S: the clip norm can map both to 0
     assert not np.allclose(nearest_D, one_centre_D, atol=1e-3)
+    assert "centres" not in scored.version.config  # the nearest group: what versions mean
+    # The ablation: one centre of every optimum pre-sample, recorded as such.
+    one = rescore(store, trials=scored.version, scoring=ScoreConfig(centres="one"), log=quiet)
+    assert one.version.config["centres"] == "one"
+    assert np.allclose(read_trial_table(one.version.path)[SCORE][rows], one_centre, atol=1e-6)
 
 
 def test_a_group_that_is_not_an_index_is_refused() -> None:
