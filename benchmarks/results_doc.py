@@ -8,8 +8,10 @@ A Table II folder is any folder under the results holding `table2.md`; its `sett
 optionally `what` and `presamples_in_d1` (the methods whose D1 began as d'). Folders under
 `table2/` are the like-for-like tables (both methods' D1 begins as d', unless their settings
 say otherwise) and come first; every other one was made with the baseline without d', and its
-columns are relabelled so. The other JSON records are listed with what they measure and their
-machine. Reads JSON and Markdown only: no simulator, no torch.
+columns are relabelled so. A folder with `paired.md` (benchmarks/paired_switch.py: one switch,
+runs paired by seed) is shown with its settings.json after the tables. The other JSON records
+are listed with what they measure and their machine. Reads JSON and Markdown only: no
+simulator, no torch.
 """
 
 import argparse
@@ -196,6 +198,38 @@ code than the current default.
 """
 
 
+SWITCHES_INTRO = """## Switches, like for like
+
+Each measures one switch with everything else held: two sides' runs, one per seed, paired by
+seed (benchmarks/paired_switch.py); the difference per seed (first side minus second) and its
+95 % t interval. The sides' means are over the paired seeds.
+"""
+
+
+def switch_sections(results: Path) -> list[str]:
+    """Every paired.md under `results`, with its folder's settings (command, commit) and the
+    machine its paired.json recorded."""
+    lines = []
+    for path in sorted(results.rglob(PAIRED_TABLE)):
+        folder = path.parent
+        s = settings_of(results, folder)
+        record = json.loads(path.with_suffix(".json").read_text())
+        lines += [
+            f"### `{folder.relative_to(results).as_posix()}/`",
+            "",
+            path.read_text().strip(),
+            "",
+            f"- command: `{s['command']}`",
+            f"- commit: {s['commit']}",
+            f"- machine: {machine_line(record.get('machine') or s['machine'])}",
+            "",
+        ]
+    return [SWITCHES_INTRO, *lines] if lines else []
+
+
+PAIRED_TABLE = "paired.md"  # benchmarks/paired_switch.py's table, paired.json beside it
+
+
 def records_section(results: Path, tables: list[Table]) -> list[str]:
     """The JSON records outside the Table II folders: file, what it measures, machine."""
     inside = {results / t.folder for t in tables}
@@ -209,7 +243,7 @@ def records_section(results: Path, tables: list[Table]) -> list[str]:
         "|---|---|---|",
     ]
     for path in sorted(results.rglob("*.json")):
-        if path.name == "settings.json" or any(
+        if path.name in ("settings.json", Path(PAIRED_TABLE).with_suffix(".json").name) or any(
             folder == path.parent or folder in path.parents for folder in inside
         ):
             continue
@@ -242,6 +276,7 @@ def render(results: Path = RESULTS, page: Path = OUT) -> str:
         lines.append(NO_LIKE_FOR_LIKE)
     for table in fair:
         lines += table_section(table, results, page)
+    lines += switch_sections(results)
     lines.append(SUPERSEDED_INTRO)
     for table in tables:
         if not table.like_for_like:

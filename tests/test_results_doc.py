@@ -62,6 +62,23 @@ def test_a_like_for_like_folder_comes_first_with_its_command_commit_and_machine(
     assert "measures d' in D1, not Eq. 1-2's feedback" in superseded
 
 
+def test_a_paired_switch_is_shown_after_the_tables_with_its_settings(tmp_path):
+    results = tmp_path / "results"
+    _folder(results, "table2/medium_soft_two_views", FAIR)
+    switch = results / "table2" / "switches" / "precision"
+    switch.mkdir(parents=True)
+    (switch / "paired.md").write_text("bf16 against fp32\n\n| seed | bf16 |\n|---|---|\n")
+    (switch / "paired.json").write_text(json.dumps({"machine": {"cpus": 2}}))
+    (switch / "settings.json").write_text(json.dumps(FAIR | {"commit": "0123abc"}))
+    text = results_doc.render(results, tmp_path / "docs" / "results.md")
+    fair, superseded = text.split("## Earlier tables")
+    tables, switches = fair.split("## Switches, like for like")
+    assert "`table2/medium_soft_two_views/`" in tables
+    assert "### `table2/switches/precision/`" in switches and "bf16 against fp32" in switches
+    assert "commit: 0123abc" in switches and "machine: 2 cores" in switches
+    assert "paired.json" not in text  # shown as its table, not listed as a record
+
+
 def test_without_a_like_for_like_folder_the_page_says_so(tmp_path):
     results = tmp_path / "results"
     _folder(results, "compare_medium/old", OLD)
