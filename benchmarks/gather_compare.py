@@ -14,19 +14,21 @@ import argparse
 from pathlib import Path
 
 from siamgrasp.errors import SiamgraspError
-from siamgrasp.pipeline.compare import gather
+from siamgrasp.pipeline.compare import PAIRED, gather
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("root", type=Path)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     try:
         summary = gather(args.root)
     except SiamgraspError as error:  # a malformed events file, no run there: one line, exit 2
         parser.error(str(error))
     for design, methods in summary.items():
         for method, entry in methods.items():
+            if method == PAIRED:  # the paired difference, not a method's runs
+                continue
             finals = [(r["run"], r["ssd_iterations"], r["cond1"]) for r in entry["runs"]]
             print(design, method, finals)
 

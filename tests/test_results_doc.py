@@ -73,6 +73,7 @@ def test_a_paired_switch_is_shown_after_the_tables_with_its_settings(tmp_path):
     text = results_doc.render(results, tmp_path / "docs" / "results.md")
     fair, superseded = text.split("## Earlier tables")
     tables, switches = fair.split("## Switches, like for like")
+    assert "precision" not in superseded  # after the like-for-like tables, before the rest
     assert "`table2/medium_soft_two_views/`" in tables
     assert "### `table2/switches/precision/`" in switches and "bf16 against fp32" in switches
     assert "commit: 0123abc" in switches and "machine: 2 cores" in switches

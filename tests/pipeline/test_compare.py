@@ -1,10 +1,13 @@
 """`compare`: runs in worker processes give the figures of one process; intervals and n."""
 
+import contextlib
+import io
 import json
 import shutil
 
 import pytest
 
+from benchmarks import gather_compare
 from siamgrasp.errors import DatasetError
 from siamgrasp.pipeline.compare import EVENTS_FILE, PAIRED, compare, gather, paired_difference
 from siamgrasp.pipeline.run_config import preset
@@ -55,6 +58,14 @@ def _gathering_again_gives_the_same_figures(swept, fresh, summary) -> None:
     shutil.copytree(swept / new_run, fresh / new_run)
     assert gather(fresh) == summary
     assert (fresh / EVENTS_FILE).read_bytes() == (swept / EVENTS_FILE).read_bytes()
+    # The script prints each method's runs (the paired difference is none of them).
+    with contextlib.redirect_stdout(io.StringIO()) as printed:
+        gather_compare.main([str(fresh)])
+    lines = printed.getvalue().splitlines()
+    assert [line.split()[:2] for line in lines] == [
+        ["cylinder-center", "baseline"],
+        ["cylinder-center", "proposed"],
+    ]
     lines = (fresh / EVENTS_FILE).read_text().splitlines()
     unnamed_first = [line for line in lines if '"method"' not in line][:1] + lines
     (fresh / EVENTS_FILE).write_text("\n".join(unnamed_first) + "\n")
