@@ -13,11 +13,12 @@ condition (1)'s tolerance. Ground truth (`sim.` columns) is read here for evalua
 
 import argparse
 import json
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
-from siamgrasp.datasets import RunStore, read_trial_table
+from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table
 from siamgrasp.datasets.features import (
     ANGLE_ERROR,
     EPISODE_INDEX,
@@ -75,22 +76,23 @@ def settled(rows: list[dict]) -> dict:
     }
 
 
-def drift(root: Path) -> dict:
-    """Per run under `root`, its scenes and where its trials settled."""
+def latest_trials(root: Path) -> Iterator[tuple[str, VersionInfo]]:
+    """(run name, latest trials version) of every run under a compare root that has one."""
     runs = sorted(p.parent for p in root.glob("*/*/seed*/metrics.jsonl"))
     if not runs:
         raise SiamgraspError(f"no run under {root}: no */*/seed*/metrics.jsonl")
-    record = {}
     for run in runs:
         latest = RunStore(run).latest(TRIALS)
-        if latest is None:
-            continue
+        if latest is not None:
+            yield str(run.relative_to(root)), latest
+
+
+def drift(root: Path) -> dict:
+    """Per run under `root`, its scenes and where its trials settled."""
+    record = {}
+    for run, latest in latest_trials(root):
         rows = scene_rows(read_trial_table(latest.path))
-        record[str(run.relative_to(root))] = {
-            "trials": latest.ref,
-            "scenes": rows,
-            "settled": settled(rows),
-        }
+        record[run] = {"trials": latest.ref, "scenes": rows, "settled": settled(rows)}
     return record
 
 
