@@ -38,8 +38,8 @@ def test_ladder_runs_every_rung_on_one_trial_set(tmp_path) -> None:
         "baseline-optimum-d1",
         "proposed",
         "proposed-no-d1",
-        "proposed-oracle-no-d1",
         "proposed-optimum-d1",
+        "proposed-oracle-no-d1",
         "proposed-oracle-position-no-d1",
         "score_only",
     ]
