@@ -18,7 +18,7 @@ from siamgrasp.errors import DatasetError
 
 Norm = Literal["minmax", "exp", "clip"]
 NORMS = get_args(Norm)
-Centres = Literal["nearest_group", "one"]
+Centres = Literal["per_size", "nearest_group", "one"]
 CENTRES = get_args(Centres)
 
 
@@ -33,19 +33,32 @@ class ScoreConfig:
     # that held the paper-size loop off the optimum; clip gives those trials S = 0 (docs/method.md,
     # "Eq. 6's norm").
     norm: Norm = "clip"
-    # d-bar' in a cell of several designed optima (design groups, a mixed scene):
-    # "nearest_group", D to the nearest group's centre; or "one", one centre of every optimum
-    # pre-sample, the paper's single d-bar', which in a mixed cell lies between the kinds'
-    # optima (the ablation that measures the extension). One group: the two are the same.
-    centres: Centres = "nearest_group"
+    # d-bar' in a cell of several designed optima (design groups, one per kind and size):
+    # "per_size", one centre per size over every kind (a mixed cell's kinds share one, sizes
+    # keep their own: what the seeds kept, docs/method.md, "Several designed optima");
+    # "nearest_group", D to the nearest group's centre; "one", one centre of every optimum
+    # pre-sample, the paper's single d-bar'. One group: the three are the same.
+    centres: Centres = "per_size"
 
     def __post_init__(self) -> None:
         one_of("ScoreConfig", "norm", self.norm, NORMS)
         one_of("ScoreConfig", "centres", self.centres, CENTRES)
 
-    def groups(self, optimum_groups: np.ndarray | None) -> np.ndarray | None:
-        """The design groups Eq. 6 measures against (None: one centre)."""
-        return optimum_groups if self.centres == "nearest_group" else None
+    def groups(self, optimum_groups: np.ndarray | None, n_sizes: int = 1) -> np.ndarray | None:
+        """The groups Eq. 6 measures against (None: one centre). A group's index is its
+        kind's times `n_sizes` plus its size's (`sim.config.group_of_slot`)."""
+        if optimum_groups is None or self.centres == "one":
+            return None
+        return optimum_groups % n_sizes if self.centres == "per_size" else optimum_groups
+
+    def in_effect(self, n_kinds: int, n_sizes: int) -> Centres:
+        """What the rule computes in a cell of `n_kinds` kinds at `n_sizes` sizes, by the
+        name that computes it there: a record names the arithmetic, not the setting, so a
+        cell whose groups the rule leaves apart records what every run before it did."""
+        merged = 1 if self.centres == "one" else n_sizes if self.centres == "per_size" else 0
+        if merged == 0 or merged == n_kinds * n_sizes:
+            return "nearest_group"
+        return "one" if merged == 1 else "per_size"
 
 
 DEFAULT_SCORING = ScoreConfig()

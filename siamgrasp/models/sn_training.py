@@ -179,16 +179,15 @@ def score_images(
     """Eq. 6 for each image: `(S, D)`, both (N,) float64, against the optimum pre-samples.
 
     images: (N, H, W, 3) uint8; optimum_images: (M, H, W, 3) uint8, M >= 1; optimum_groups:
-    (M,) design groups, D then to the nearest group's centre (`grasp_scores`) unless
-    `scoring.centres` asks for one. S uses `scoring.norm`; with "minmax" the scored set is
+    (M,) the groups Eq. 6 measures against (`ScoreConfig.groups`), D then to the nearest
+    group's centre (`grasp_scores`). S uses `scoring.norm`; with "minmax" the scored set is
     `images`.
     """
     if len(optimum_images) == 0:
         raise DatasetError("score_images needs at least one optimum pre-sample")
     optimum = embed_images(net, optimum_images, cfg)
     embeddings = embed_images(net, images, cfg)
-    groups = scoring.groups(optimum_groups)
-    return grasp_scores(embeddings, optimum, scoring.norm, cfg.margin, groups)
+    return grasp_scores(embeddings, optimum, scoring.norm, cfg.margin, optimum_groups)
 
 
 def _fit(

@@ -43,7 +43,7 @@ from siamgrasp.pipeline.presample import PRESAMPLES
 from siamgrasp.pipeline.seeding import derive_seed
 from siamgrasp.pipeline.stage import StageResult, config_dict, earlier_run, run_stage
 from siamgrasp.pipeline.threads import torch_threads
-from siamgrasp.sim.config import recorded_pictures
+from siamgrasp.sim.config import WorldConfig, recorded_pictures
 
 # Initialisations pre-training may try before it gives up on keeping the pre-samples apart:
 # the paper trained "on random seeds with five values of initial weighting schemes" (IV-A).
@@ -184,7 +184,8 @@ def earlier_score(
 ) -> VersionInfo | None:
     """This very score call's earlier output where the latest trials are it, or it rescored
     since (no trial added after it: `earlier_run`'s same_rows), else None."""
-    wanted = config_dict(scores_config(True, scoring, device))
+    shown = presamples or store.latest(PRESAMPLES)
+    wanted = config_dict(scores_config(True, scoring, device, shown))
     sn_wanted = config_dict(sn_provenance_config(config, device))
 
     def made_by_this_call(version: VersionInfo) -> bool:
@@ -225,11 +226,22 @@ def _has_input(version: VersionInfo, wanted: VersionInfo) -> bool:
     )
 
 
-def scores_config(only_unscored: bool, scoring: ScoreConfig, device: str) -> dict:
-    """The config a scores version (score, rescore) records (`centres` only when it is not
-    the nearest group, which every version made before it means)."""
-    centres = {} if scoring.centres == "nearest_group" else {"centres": scoring.centres}
-    return {"only_unscored": only_unscored, "norm": scoring.norm} | centres | device_facts(device)
+def scores_config(
+    only_unscored: bool, scoring: ScoreConfig, device: str, presamples: VersionInfo | None
+) -> dict:
+    """The config a scores version (score, rescore) records: `centres` as it works in the
+    pre-samples' cell, and only where that is not the nearest group, which every version made
+    before it means."""
+    centres = scoring.in_effect(*cell_shape(presamples))
+    chosen = {} if centres == "nearest_group" else {"centres": centres}
+    return {"only_unscored": only_unscored, "norm": scoring.norm} | chosen | device_facts(device)
+
+
+def cell_shape(presamples: VersionInfo | None) -> tuple[int, int]:
+    """(kinds, sizes) of the cell the pre-samples were made in, from their record."""
+    world = presamples.config.get("world", {}) if presamples is not None else {}
+    cell = WorldConfig(object=world.get("object", "cylinder"), sizes=world.get("sizes", "1"))
+    return len(cell.kinds), len(cell.scales)
 
 
 def rescore(
@@ -253,7 +265,7 @@ def rescore(
     sn = sn or require_latest(store, SN, "score", kind="checkpoint")
     if trials is None:
         rerun = earlier_rescore(
-            store, latest, sn, presamples, scores_config(False, scoring, device)
+            store, latest, sn, presamples, scores_config(False, scoring, device, presamples)
         )
         trials = store.input_of(rerun, TRIALS) if rerun is not None else latest
     return write_scores(
@@ -432,9 +444,8 @@ def write_scores(
         if len(rows):
             sides = read_side_images(trials.path, rows)
             with torch.no_grad():
-                S[rows], _ = score_images(
-                    net, sides, pre.optimum_images, config, scoring, pre.optimum_groups
-                )
+                groups = scoring.groups(pre.optimum_groups, cell_shape(presamples)[1])
+                S[rows], _ = score_images(net, sides, pre.optimum_images, config, scoring, groups)
             y[rows] = [
                 teaching.label_against(image, pre.optimum_images, pre.optimum_groups)
                 for image in sides
@@ -442,7 +453,7 @@ def write_scores(
         log(f"{stage}: S and y of {len(rows)} trials (norm '{scoring.norm}')")
         return S, y
 
-    config = scores_config(only_unscored, scoring, device)
+    config = scores_config(only_unscored, scoring, device, presamples)
     call = {"stage": stage, "config": config, "redo": redo, "log": log}
     return scored_trials(store, trials, [presamples, sn], scores, **call)
 

@@ -108,9 +108,13 @@ def test_too_few_presamples_for_the_groups_is_exit_2(tmp_path: Path, capsys) -> 
     assert RunStore(tmp_path).latest("presamples") is None
 
 
-def test_the_score_stage_measures_s_against_the_nearest_groups_centre(tmp_path: Path) -> None:
-    """A mixed cell through presample, collect and score: each trial's stored S is Eq. 6
-    against the nearest of the two kinds' optimum centres, which is not the one-centre S."""
+def test_a_mixed_cells_kinds_share_one_centre_unless_asked_for_the_nearest_group(
+    tmp_path: Path,
+) -> None:
+    """A mixed cell through presample, collect and score: by default (one centre per size)
+    each trial's stored S is Eq. 6 against one centre of both kinds' optimum pre-samples,
+    recorded as "one"; `centres nearest_group` measures it against the nearest kind's centre
+    instead, recorded as every version before the rule (no key)."""
     store, world = RunStore(tmp_path), WorldConfig(object="ladle,rice_paddle")
     quiet = lambda _line: None  # noqa: E731
     presample(store, seed=0, config=PresampleConfig(n_presamples=8), world=world, log=quiet)
@@ -136,14 +140,39 @@ def test_the_score_stage_measures_s_against_the_nearest_groups_centre(tmp_path: 
     norm, margin = DEFAULT_SCORING.norm, sn_config.margin  # the score stage's own
     nearest, nearest_D = grasp_scores(points, optimum, norm, margin, pre.optimum_groups)
     one_centre, one_centre_D = grasp_scores(points, optimum, norm, margin)
-    assert np.allclose(table[SCORE][rows], nearest, atol=1e-6)
+    assert np.allclose(table[SCORE][rows], one_centre, atol=1e-6)
+    assert scored.version.config["centres"] == "one"  # what the default computes here
     # the distances, not S: the clip norm can map both to 0
     assert not np.allclose(nearest_D, one_centre_D, atol=1e-3)
-    assert "centres" not in scored.version.config  # the nearest group: what versions mean
-    # The ablation: one centre of every optimum pre-sample, recorded as such.
-    one = rescore(store, trials=scored.version, scoring=ScoreConfig(centres="one"), log=quiet)
-    assert one.version.config["centres"] == "one"
-    assert np.allclose(read_trial_table(one.version.path)[SCORE][rows], one_centre, atol=1e-6)
+    apart = ScoreConfig(centres="nearest_group")
+    kinds = rescore(store, trials=scored.version, scoring=apart, log=quiet)
+    assert "centres" not in kinds.version.config
+    assert np.allclose(read_trial_table(kinds.version.path)[SCORE][rows], nearest, atol=1e-6)
+
+
+def test_the_centres_rule_merges_kinds_and_keeps_sizes_apart() -> None:
+    """Group index = kind x sizes + size (`group_of_slot`): one centre per size by default."""
+    groups = np.array([0, 1, 2, 3, 4, 5])  # 2 kinds x 3 sizes
+    assert ScoreConfig().groups(groups, n_sizes=3).tolist() == [0, 1, 2, 0, 1, 2]
+    assert ScoreConfig(centres="nearest_group").groups(groups, 3).tolist() == groups.tolist()
+    assert ScoreConfig(centres="one").groups(groups, 3) is None
+    # Recorded by what it computes in the cell: kinds merged only where there are several.
+    shapes = [(1, 1), (2, 1), (1, 3), (2, 3)]
+    assert [ScoreConfig().in_effect(*c) for c in shapes] == [
+        "nearest_group",
+        "one",
+        "nearest_group",
+        "per_size",
+    ]
+    assert [ScoreConfig(centres="one").in_effect(*c) for c in shapes] == [
+        "nearest_group",
+        "one",
+        "one",
+        "one",
+    ]
+    assert {ScoreConfig(centres="nearest_group").in_effect(*c) for c in shapes} == {"nearest_group"}
+    with pytest.raises(ConfigError):
+        ScoreConfig(centres="own_kind")
 
 
 def test_a_group_that_is_not_an_index_is_refused() -> None:
