@@ -198,6 +198,8 @@ code than the current default.
 """
 
 
+PAIRED_TABLE = "paired.md"  # benchmarks/paired_switch.py's table
+PAIRED_RECORD = "paired.json"  # and its record beside it (the machine), shown as the table
 SWITCHES_INTRO = """## Switches, like for like
 
 Each measures one switch with everything else held: two sides' runs, one per seed, paired by
@@ -213,7 +215,7 @@ def switch_sections(results: Path) -> list[str]:
     for path in sorted(results.rglob(PAIRED_TABLE)):
         folder = path.parent
         s = settings_of(results, folder)
-        record = json.loads(path.with_suffix(".json").read_text())
+        record = json.loads((folder / PAIRED_RECORD).read_text())
         lines += [
             f"### `{folder.relative_to(results).as_posix()}/`",
             "",
@@ -225,9 +227,6 @@ def switch_sections(results: Path) -> list[str]:
             "",
         ]
     return [SWITCHES_INTRO, *lines] if lines else []
-
-
-PAIRED_TABLE = "paired.md"  # benchmarks/paired_switch.py's table, paired.json beside it
 
 
 def records_section(results: Path, tables: list[Table]) -> list[str]:
@@ -243,7 +242,7 @@ def records_section(results: Path, tables: list[Table]) -> list[str]:
         "|---|---|---|",
     ]
     for path in sorted(results.rglob("*.json")):
-        if path.name in ("settings.json", Path(PAIRED_TABLE).with_suffix(".json").name) or any(
+        if path.name in ("settings.json", PAIRED_RECORD) or any(
             folder == path.parent or folder in path.parents for folder in inside
         ):
             continue

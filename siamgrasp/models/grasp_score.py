@@ -55,10 +55,11 @@ class ScoreConfig:
         """What the rule computes in a cell of `n_kinds` kinds at `n_sizes` sizes, by the
         name that computes it there: a record names the arithmetic, not the setting, so a
         cell whose groups the rule leaves apart records what every run before it did."""
-        merged = 1 if self.centres == "one" else n_sizes if self.centres == "per_size" else 0
-        if merged == 0 or merged == n_kinds * n_sizes:
+        groups = n_kinds * n_sizes
+        centres = {"nearest_group": groups, "per_size": n_sizes, "one": 1}[self.centres]
+        if centres == groups:
             return "nearest_group"
-        return "one" if merged == 1 else "per_size"
+        return "one" if centres == 1 else "per_size"
 
 
 DEFAULT_SCORING = ScoreConfig()

@@ -43,7 +43,7 @@ from siamgrasp.pipeline.presample import PRESAMPLES
 from siamgrasp.pipeline.seeding import derive_seed
 from siamgrasp.pipeline.stage import StageResult, config_dict, earlier_run, run_stage
 from siamgrasp.pipeline.threads import torch_threads
-from siamgrasp.sim.config import WorldConfig, recorded_pictures
+from siamgrasp.sim.config import recorded_cell_shape, recorded_pictures
 
 # Initialisations pre-training may try before it gives up on keeping the pre-samples apart:
 # the paper trained "on random seeds with five values of initial weighting schemes" (IV-A).
@@ -184,8 +184,8 @@ def earlier_score(
 ) -> VersionInfo | None:
     """This very score call's earlier output where the latest trials are it, or it rescored
     since (no trial added after it: `earlier_run`'s same_rows), else None."""
-    shown = presamples or store.latest(PRESAMPLES)
-    wanted = config_dict(scores_config(True, scoring, device, shown))
+    cell = cell_shape(presamples or store.latest(PRESAMPLES))
+    wanted = config_dict(scores_config(True, scoring, device, cell))
     sn_wanted = config_dict(sn_provenance_config(config, device))
 
     def made_by_this_call(version: VersionInfo) -> bool:
@@ -227,21 +227,19 @@ def _has_input(version: VersionInfo, wanted: VersionInfo) -> bool:
 
 
 def scores_config(
-    only_unscored: bool, scoring: ScoreConfig, device: str, presamples: VersionInfo | None
+    only_unscored: bool, scoring: ScoreConfig, device: str, cell: tuple[int, int]
 ) -> dict:
     """The config a scores version (score, rescore) records: `centres` as it works in the
-    pre-samples' cell, and only where that is not the nearest group, which every version made
-    before it means."""
-    centres = scoring.in_effect(*cell_shape(presamples))
+    cell (`cell_shape`), and only where that is not the nearest group, which every version
+    made before it means."""
+    centres = scoring.in_effect(*cell)
     chosen = {} if centres == "nearest_group" else {"centres": centres}
     return {"only_unscored": only_unscored, "norm": scoring.norm} | chosen | device_facts(device)
 
 
 def cell_shape(presamples: VersionInfo | None) -> tuple[int, int]:
     """(kinds, sizes) of the cell the pre-samples were made in, from their record."""
-    world = presamples.config.get("world", {}) if presamples is not None else {}
-    cell = WorldConfig(object=world.get("object", "cylinder"), sizes=world.get("sizes", "1"))
-    return len(cell.kinds), len(cell.scales)
+    return recorded_cell_shape(presamples.config.get("world", {}) if presamples else {})
 
 
 def rescore(
@@ -264,9 +262,8 @@ def rescore(
     presamples = presamples or require_latest(store, PRESAMPLES, "presample")
     sn = sn or require_latest(store, SN, "score", kind="checkpoint")
     if trials is None:
-        rerun = earlier_rescore(
-            store, latest, sn, presamples, scores_config(False, scoring, device, presamples)
-        )
+        wanted = scores_config(False, scoring, device, cell_shape(presamples))
+        rerun = earlier_rescore(store, latest, sn, presamples, wanted)
         trials = store.input_of(rerun, TRIALS) if rerun is not None else latest
     return write_scores(
         store,
@@ -429,6 +426,7 @@ def write_scores(
     device: str = "cpu",
 ) -> StageResult:
     """A trials version with S (Eq. 6) and y of the successful trials; failures keep S=0, y=-1."""
+    cell = cell_shape(presamples)
 
     @torch_threads()
     def scores() -> tuple[np.ndarray, np.ndarray]:
@@ -444,7 +442,7 @@ def write_scores(
         if len(rows):
             sides = read_side_images(trials.path, rows)
             with torch.no_grad():
-                groups = scoring.groups(pre.optimum_groups, cell_shape(presamples)[1])
+                groups = scoring.groups(pre.optimum_groups, n_sizes=cell[1])
                 S[rows], _ = score_images(net, sides, pre.optimum_images, config, scoring, groups)
             y[rows] = [
                 teaching.label_against(image, pre.optimum_images, pre.optimum_groups)
@@ -453,7 +451,7 @@ def write_scores(
         log(f"{stage}: S and y of {len(rows)} trials (norm '{scoring.norm}')")
         return S, y
 
-    config = scores_config(only_unscored, scoring, device, presamples)
+    config = scores_config(only_unscored, scoring, device, cell)
     call = {"stage": stage, "config": config, "redo": redo, "log": log}
     return scored_trials(store, trials, [presamples, sn], scores, **call)
 

@@ -64,6 +64,14 @@ def side_view_pictures(view: str) -> int:
     return len(SIDE_VIEW_ELEVATIONS_DEG[view])
 
 
+def recorded_cell_shape(world: dict) -> tuple[int, int]:
+    """(kinds, sizes) of a world as a stage's record holds it (`config_dict`, which leaves the
+    default sizes out); counted, not re-validated: the record was valid with its own gripper."""
+    kinds = world.get("object", WorldConfig.object).split(KIND_SEPARATOR)
+    sizes = world.get("sizes", WorldConfig.sizes).split(SIZE_SEPARATOR)
+    return len(kinds), len(sizes)
+
+
 def recorded_pictures(world: dict) -> int:
     """`side_view_pictures` of a world as a stage's record holds it (`config_dict`, which
     leaves a default side view out)."""
