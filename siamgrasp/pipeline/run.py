@@ -230,9 +230,12 @@ class _SSDJob:
     seed: int
     redo: bool = False
 
-    def __call__(self) -> StageResult:
+    def __call__(self) -> tuple[StageResult, list[str]]:
+        """The checkpoint and the stage's log lines: the trainer process has no stdout of the
+        command's to write to (stdout is the command's result), so the run logs them."""
         pin_process_threads(self.config.device)
-        return train_ssd(
+        lines: list[str] = []
+        result = train_ssd(
             RunStore(self.root),
             seed=self.seed,
             config=self.config.train_ssd,
@@ -243,15 +246,19 @@ class _SSDJob:
             presamples=self.presamples,
             device=self.config.device,
             redo=self.redo,
-            log=print,
+            log=lines.append,
         )
+        return result, lines
 
 
 def _finish_training(
     store: RunStore, config: RunConfig, state: RunState, pending: Future, log
 ) -> VersionInfo | None:
     """Record the trained checkpoint; returns it when an evaluation of it is due."""
-    checkpoint = state.timed(pending.result())
+    result, lines = pending.result()
+    for line in lines:
+        log(line)
+    checkpoint = state.timed(result)
     state.checkpoints.append(checkpoint)
     m = len(state.checkpoints) - 1
     state.events.append(
@@ -346,7 +353,7 @@ class _Trainer:
             # of delaying the first training, which the loop waits for.
             self.pool.submit(_warm_trainer, device)
 
-    def submit(self, job: Callable[[], StageResult]) -> Future:
+    def submit(self, job: Callable[[], tuple[StageResult, list[str]]]) -> Future:
         if self.pool is not None:
             return self.pool.submit(job)
         done: Future = Future()

@@ -13,7 +13,7 @@ from siamgrasp.pipeline.compare import EVENTS_FILE, PAIRED, compare, gather, pai
 from siamgrasp.pipeline.run_config import preset
 
 
-def test_compare_with_two_workers_matches_one(tmp_path) -> None:
+def test_compare_with_two_workers_matches_one(tmp_path, capfd) -> None:
     base = preset("tiny", n_env=2)
     designs = [("cylinder", "center")]
     one = compare(tmp_path / "one", base, designs=designs, seeds=[0, 1], log=lambda _: None)
@@ -21,6 +21,8 @@ def test_compare_with_two_workers_matches_one(tmp_path) -> None:
         tmp_path / "two", base, designs=designs, seeds=[0, 1], workers=2, log=lambda _: None
     )
     assert one == two
+    # Silenced runs write nothing to stdout (`compare`'s result), in this process or a worker's.
+    assert capfd.readouterr().out == ""
     entry = one["cylinder-center"]["proposed"]
     assert entry["cond1"]["n"] == 2 and entry["cond1"]["t"] > 12.0  # t(0.975, 1) = 12.7
     for run in entry["runs"]:

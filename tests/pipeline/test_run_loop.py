@@ -78,18 +78,21 @@ def test_run_metrics_have_both_conditions(finished: Path) -> None:
     assert sorted(p.name for p in (finished / "images").glob("*.png"))
 
 
-def test_pipelined_schedule_gives_the_same_versions(finished: Path, tmp_path: Path, capsys) -> None:
+def test_pipelined_schedule_gives_the_same_versions(finished: Path, tmp_path: Path, capfd) -> None:
     """The pipelined schedule with 2 evaluation workers kept for the run (every evaluation
     after the first on workers that ran one before) against the sequential run in one
     process: the same versions and events."""
-    capsys.readouterr()
+    capfd.readouterr()
     pipelined = ["--schedule", "pipelined", "--eval_workers", "2"]
     assert main([*RUN, "--root", str(tmp_path), *pipelined]) == 0
     assert final_hashes(tmp_path) == final_hashes(finished)
     # Each evaluation runs beside the next training there, yet the metrics read the same.
     assert _events(tmp_path) == _events(finished)
-    # stdout holds the result alone: the final evaluation, as metrics.jsonl logged it.
-    result = json.loads(capsys.readouterr().out)
+    # stdout holds the result alone: the final evaluation, as metrics.jsonl logged it. The
+    # trainer process's log lines (file descriptor 1 there too) reach the command's stderr.
+    written = capfd.readouterr()
+    result = json.loads(written.out)
+    assert "train-ssd: wrote ssd@v1" in written.err
     last_eval = [e for e in _events(finished) if e["event"] == "eval"][-1]
     assert result["eval"] == RunStore(tmp_path).latest("eval").ref
     assert (result["cond1"], result["cond2"]) == (last_eval["cond1"], last_eval["cond2"])
