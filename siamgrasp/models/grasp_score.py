@@ -44,9 +44,10 @@ class ScoreConfig:
         one_of("ScoreConfig", "norm", self.norm, NORMS)
         one_of("ScoreConfig", "centres", self.centres, CENTRES)
 
-    def groups(self, optimum_groups: np.ndarray | None, n_sizes: int = 1) -> np.ndarray | None:
+    def groups(self, optimum_groups: np.ndarray | None, n_sizes: int) -> np.ndarray | None:
         """The groups Eq. 6 measures against (None: one centre). A group's index is its
-        kind's times `n_sizes` plus its size's (`sim.config.group_of_slot`)."""
+        kind's times `n_sizes` plus its size's (`sim.config.group_of_slot`); no default, as a
+        wrong count would merge or split the sizes without a word."""
         if optimum_groups is None or self.centres == "one":
             return None
         return optimum_groups % n_sizes if self.centres == "per_size" else optimum_groups
