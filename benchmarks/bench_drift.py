@@ -9,15 +9,18 @@ SSD's trials keep succeeding: the success rate stays high while the median error
 condition (1)'s tolerance. Ground truth (`sim.` columns) is read here for evaluation only.
 
     .venv/bin/python -m benchmarks.bench_drift ROOT [--out FILE.json]
+
+With --out, the runs FILE.json already holds that are not under ROOT are kept beside the new
+ones (run directories are not committed; `benchmarks.common.write_run_record`).
 """
 
 import argparse
-import json
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
+from benchmarks.common import write_run_record
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table
 from siamgrasp.datasets.features import (
     ANGLE_ERROR,
@@ -120,11 +123,10 @@ def main() -> None:
     args = parser.parse_args()
     try:
         record = drift(args.root)
+        if args.out is not None:
+            record = write_run_record(args.out, record)
     except SiamgraspError as error:
         parser.error(str(error))
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
     print(markdown(record))
 
 

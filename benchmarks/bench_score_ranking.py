@@ -10,16 +10,19 @@ read here for evaluation only. Runs of a method without S (the baseline) store S
 every success and are left out.
 
     .venv/bin/python -m benchmarks.bench_score_ranking ROOT [--out FILE.json]
+
+With --out, the runs FILE.json already holds that are not under ROOT are kept beside the new
+ones (run directories are not committed; `benchmarks.common.write_run_record`).
 """
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 from scipy.stats import spearmanr
 
 from benchmarks.bench_drift import latest_trials
+from benchmarks.common import write_run_record
 from siamgrasp.datasets import read_trial_table
 from siamgrasp.datasets.features import ANGLE_ERROR, POSITION_ERROR, SCORE, SUCCESS
 from siamgrasp.errors import SiamgraspError
@@ -83,10 +86,10 @@ def main() -> None:
     args = parser.parse_args()
     try:
         record = score_ranking(args.root)
+        if args.out is not None:
+            record = write_run_record(args.out, record)
     except SiamgraspError as error:
         parser.error(str(error))
-    if args.out:
-        args.out.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
     print(markdown(record), end="")
 
 

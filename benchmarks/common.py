@@ -5,6 +5,7 @@ object's design, angle bands, and the helper modules the tests keep (synthetic i
 import argparse
 import dataclasses
 import importlib.util
+import json
 import math
 import os
 import platform
@@ -111,6 +112,27 @@ def world_settings(name: str, world: WorldConfig) -> dict:
         "noslip_iterations": world.physics.noslip_iterations,
         "noslip_while_closing": world.physics.noslip_while_closing,
     }
+
+
+def write_run_record(out: Path, record: dict) -> dict:
+    """Write a per-run record (run name -> figures) as JSON and return it, keeping the runs an
+    earlier record in `out` holds that this one does not: run directories are not committed,
+    so a new run is added beside the ones gathered before (as `gather_compare` keeps their
+    events); a run in both is the new one."""
+    if out.exists():
+        try:
+            kept = json.loads(out.read_text())
+        except json.JSONDecodeError as error:
+            raise SiamgraspError(f"{out} is not a JSON record: {error}") from None
+        if not isinstance(kept, dict):
+            raise SiamgraspError(f"{out} is not a per-run record (a JSON object)")
+        record = {**kept, **record}
+    record = dict(sorted(record.items()))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.with_name(out.name + ".partial")
+    partial.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
+    partial.replace(out)  # whole or not at all
+    return record
 
 
 def world_of_record(record: dict) -> WorldConfig:

@@ -1,8 +1,10 @@
 """benchmarks/common.py: the cell options name the worlds the records were measured in, a
-bad value is one line and exit 2, and a recorded cell reads back as it was made."""
+bad value is one line and exit 2, a recorded cell reads back as it was made, and a per-run
+record keeps the runs gathered before."""
 
 import argparse
 import dataclasses
+import json
 
 import pytest
 
@@ -14,7 +16,9 @@ from benchmarks.common import (
     world_from_options,
     world_of_record,
     world_settings,
+    write_run_record,
 )
+from siamgrasp.errors import SiamgraspError
 from siamgrasp.pipeline.stage import config_dict
 from siamgrasp.sim import WorldConfig
 from siamgrasp.worlds import CONVERGED_NOSLIP_ITERATIONS, in_world
@@ -79,3 +83,31 @@ def test_the_synthetic_images_of_the_tests_load_by_path() -> None:
     synthetic = from_tests("models/synthetic_side")
     assert synthetic.side_images.__module__ == "synthetic_side"
     assert from_tests("models/synthetic_side") is synthetic  # loaded once
+
+
+def test_a_run_record_keeps_the_runs_gathered_before(tmp_path) -> None:
+    out = tmp_path / "drift.json"
+    write_run_record(out, {"cylinder-center/baseline/seed0": {"a": 1}, "cylinder-left/x": 2})
+    merged = write_run_record(
+        out, {"cylinder-right/baseline/seed0": {"a": 3}, "cylinder-left/x": 4}
+    )
+    on_disk = json.loads(out.read_text())
+    assert on_disk == merged
+    assert list(merged) == [
+        "cylinder-center/baseline/seed0",
+        "cylinder-left/x",
+        "cylinder-right/baseline/seed0",
+    ]
+    assert merged["cylinder-left/x"] == 4  # a run in both is the new one
+    assert not list(tmp_path.glob("*.partial"))
+
+
+def test_a_run_record_over_a_file_that_is_not_one_is_an_error(tmp_path) -> None:
+    out = tmp_path / "drift.json"
+    out.write_text("[1, 2]")
+    with pytest.raises(SiamgraspError, match="not a per-run record"):
+        write_run_record(out, {"run": 1})
+    out.write_text("{broken")
+    with pytest.raises(SiamgraspError, match="not a JSON record"):
+        write_run_record(out, {"run": 1})
+    assert out.read_text() == "{broken"  # left as it was
