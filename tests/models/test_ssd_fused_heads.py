@@ -1,4 +1,5 @@
-"""Training runs the heads' convs fused per feature map: the same numbers as the separate convs."""
+"""Training runs the heads' convs fused per feature map: the separate convs' numbers (the heads'
+weight gradients to float32 rounding where oneDNN blocks the stacked channels otherwise)."""
 
 import pytest
 import torch
@@ -36,8 +37,24 @@ def test_fused_heads_give_the_separate_heads_outputs_and_gradients(precision, fi
     out_b, grads_b = _outputs_and_grads(model, images, fused=False, precision=precision)
     assert all(torch.equal(a, b) for a, b in zip(out_a, out_b, strict=True))
     different = [name for name in grads_a if not torch.equal(grads_a[name], grads_b[name])]
-    assert different == []
+    # Every gradient but the heads' weights is bit-identical (the input's gradient is summed
+    # in autograd's order). The stacked weights' gradient is bit-identical where oneDNN blocks
+    # the stacked channels' reduction as it blocks each head's (AVX-512); on an AVX2 core it
+    # may differ in the last bits of a few weights, never by more than float32 rounding.
+    assert [name for name in different if not _is_head_weight(name)] == []
+    for name in different:
+        scale = grads_b[name].abs().max().item()
+        torch.testing.assert_close(grads_a[name], grads_b[name], rtol=0, atol=ROUNDING * scale)
     assert any(g.abs().sum() > 0 for g in grads_a.values())  # gradients flowed at all
+
+
+# float32 rounding of a sum, relative to the gradient's largest element (the last bits).
+ROUNDING = 1e-6
+_HEADS = ("loc_head.", "conf_head.", "theta_head.", "s_head.")
+
+
+def _is_head_weight(name: str) -> bool:
+    return name.startswith(_HEADS) and name.endswith(".weight")
 
 
 def test_eval_mode_runs_the_separate_heads():

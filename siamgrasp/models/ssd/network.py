@@ -79,7 +79,7 @@ class GraspSSD(nn.Module):
         return SSDOutput(loc=loc, conf_logits=conf, theta=theta, s_logit=s.squeeze(-1))
 
 
-# Training runs the heads fused (`_FusedHeads`) where that gives the separate convs' numbers
+# Training runs the heads fused (`_FusedHeads`) where that gives the separate convs' outputs
 # (a test): the small backbone's maps. VGG16's wider maps make oneDNN pick other forward
 # kernels for the stacked filters, so its heads stay separate.
 _FUSED_HEADS_BACKBONES = ("small",)
@@ -91,7 +91,9 @@ class _FusedHeads(torch.autograd.Function):
 
     Narrow convs (4-24 output channels) run far below oneDNN's rate, so the forward and the
     weights' gradient run as one conv of all the heads' channels: each output channel is
-    still its own sum over the same inputs, bit-identical to the separate convs (a test).
+    still its own sum over the same inputs. The outputs are bit-identical to the separate
+    convs; the weights' gradients are too on AVX-512 cores, while on AVX2 oneDNN blocks the
+    stacked channels' reduction otherwise and a few differ in the last bits (a test).
     The input's gradient is not fused: it sums over output channels, and the heads' four
     parts are added in the order autograd adds the separate convs' (s, theta, conf, loc), so
     the training step's numbers are those of the separate heads.
