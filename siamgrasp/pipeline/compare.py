@@ -239,7 +239,9 @@ def paired_markdown(summary: dict) -> str:
         if not paired or "cond1" not in paired:
             continue
         c1, c2 = paired["cond1"], paired.get("cond2")
-        interval = f"{100 * c1['mean']:+.1f} [{100 * c1['low']:+.1f}, {100 * c1['high']:+.1f}]"
+        interval = f"{100 * c1['mean']:+.1f} " + (
+            f"[{100 * c1['low']:+.1f}, {100 * c1['high']:+.1f}]" if c1["n"] > 1 else "(one seed)"
+        )
         verdict = _verdict(c1)
         per_seed = ", ".join(f"{100 * d:+.0f}" for d in c1["per_seed"])
         cond2 = f"{100 * c2['mean']:+.1f}" if c2 else "-"

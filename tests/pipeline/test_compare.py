@@ -9,7 +9,14 @@ import pytest
 
 from benchmarks import gather_compare
 from siamgrasp.errors import DatasetError
-from siamgrasp.pipeline.compare import EVENTS_FILE, PAIRED, compare, gather, paired_difference
+from siamgrasp.pipeline.compare import (
+    EVENTS_FILE,
+    PAIRED,
+    compare,
+    gather,
+    paired_difference,
+    paired_markdown,
+)
 from siamgrasp.pipeline.run_config import preset
 
 
@@ -86,3 +93,15 @@ def test_the_paired_difference_uses_only_the_seeds_both_methods_ran() -> None:
     assert paired["cond1"]["mean"] == pytest.approx(0.2) and paired["cond1"]["n"] == 2
     assert paired["cond1"]["low"] < 0.0 < paired["cond1"]["high"]  # t(0.975, 1) = 12.7
     assert paired["cond2"]["per_seed"] == [0.0, 0.0]
+
+
+def test_one_paired_seed_is_shown_without_an_interval() -> None:
+    def runs(figures: dict[int, float]) -> dict:
+        return {"runs": [{"seed": k, "cond1": v, "cond2": 1.0} for k, v in figures.items()]}
+
+    one = paired_difference(runs({0: 0.94}), runs({0: 0.67}))
+    two = paired_difference(runs({0: 0.94, 1: 0.9}), runs({0: 0.67, 1: 0.8}))
+    table = paired_markdown({"cylinder-right": {PAIRED: one}, "cylinder-left": {PAIRED: two}})
+    left, right = table.splitlines()[2:]
+    assert "| +27.0 (one seed) | +27 | n = 1: open |" in right
+    assert "| +18.5 [" in left and "| +27, +10 |" in left
