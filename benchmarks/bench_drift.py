@@ -14,13 +14,12 @@ With --out, the runs FILE.json already holds that are not under ROOT are kept be
 ones (run directories are not committed; `benchmarks.common.write_run_record`).
 """
 
-import argparse
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import write_run_record
+from benchmarks.common import run_record_from_command_line
 from siamgrasp.datasets import RunStore, VersionInfo, read_trial_table
 from siamgrasp.datasets.features import (
     ANGLE_ERROR,
@@ -117,16 +116,7 @@ def markdown(record: dict) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("root", type=Path, help="a compare root (<object>-<optimum>/<method>/..)")
-    parser.add_argument("--out", type=Path, default=None, help="write the record as JSON here")
-    args = parser.parse_args()
-    try:
-        record = drift(args.root)
-        if args.out is not None:
-            record = write_run_record(args.out, record)
-    except SiamgraspError as error:
-        parser.error(str(error))
+    record = run_record_from_command_line(__doc__.splitlines()[0], drift)
     print(markdown(record))
 
 

@@ -15,17 +15,15 @@ With --out, the runs FILE.json already holds that are not under ROOT are kept be
 ones (run directories are not committed; `benchmarks.common.write_run_record`).
 """
 
-import argparse
 from pathlib import Path
 
 import numpy as np
 from scipy.stats import spearmanr
 
 from benchmarks.bench_drift import latest_trials
-from benchmarks.common import write_run_record
+from benchmarks.common import run_record_from_command_line
 from siamgrasp.datasets import read_trial_table
 from siamgrasp.datasets.features import ANGLE_ERROR, POSITION_ERROR, SCORE, SUCCESS
-from siamgrasp.errors import SiamgraspError
 from siamgrasp.robot.conditions import STRICT_POSITION_CM
 
 
@@ -80,16 +78,7 @@ def _cell(value: float | None) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("root", type=Path, help="a compare root (or a gathered layout of one)")
-    parser.add_argument("--out", type=Path, help="write the record as JSON here too")
-    args = parser.parse_args()
-    try:
-        record = score_ranking(args.root)
-        if args.out is not None:
-            record = write_run_record(args.out, record)
-    except SiamgraspError as error:
-        parser.error(str(error))
+    record = run_record_from_command_line(__doc__.splitlines()[0], score_ranking)
     print(markdown(record), end="")
 
 

@@ -10,6 +10,7 @@ import math
 import os
 import platform
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 from typing import get_args
@@ -112,6 +113,22 @@ def world_settings(name: str, world: WorldConfig) -> dict:
         "noslip_iterations": world.physics.noslip_iterations,
         "noslip_while_closing": world.physics.noslip_while_closing,
     }
+
+
+def run_record_from_command_line(description: str, record_of: Callable[[Path], dict]) -> dict:
+    """The command line of a script that makes a per-run record of a compare root: `ROOT
+    [--out FILE.json]`; a bad root or record is one line and exit 2."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("root", type=Path, help="a compare root (or a gathered layout of one)")
+    parser.add_argument("--out", type=Path, help="write the record as JSON here too")
+    args = parser.parse_args()
+    try:
+        record = record_of(args.root)
+        if args.out is not None:
+            record = write_run_record(args.out, record)
+    except SiamgraspError as error:
+        parser.error(str(error))
+    return record
 
 
 def write_run_record(out: Path, record: dict) -> dict:
