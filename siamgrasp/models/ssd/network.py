@@ -96,7 +96,7 @@ class _FusedHeads(torch.autograd.Function):
     stacked channels' reduction otherwise and a few differ in the last bits (a test).
     The input's gradient is not fused: it sums over output channels, and the heads' four
     parts are added in the order autograd adds the separate convs' (s, theta, conf, loc), so
-    the training step's numbers are those of the separate heads.
+    the input's gradient, and the backbone's with it, are the separate heads' numbers.
     """
 
     @staticmethod
