@@ -144,11 +144,12 @@ def write_run_record(out: Path, record: dict) -> dict:
         if not isinstance(kept, dict):
             raise SiamgraspError(f"{out} is not a per-run record (a JSON object)")
         record = {**kept, **record}
+    from siamgrasp.models.checkpoint import atomic_write  # here: common.py loads no torch
+
     record = dict(sorted(record.items()))
     out.parent.mkdir(parents=True, exist_ok=True)
-    partial = out.with_name(out.name + ".partial")
-    partial.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
-    partial.replace(out)  # whole or not at all
+    text = json.dumps(record, indent=2, sort_keys=True) + "\n"
+    atomic_write(out, lambda tmp: tmp.write_text(text))  # whole or not at all
     return record
 
 

@@ -99,7 +99,7 @@ def test_a_run_record_keeps_the_runs_gathered_before(tmp_path) -> None:
         "cylinder-right/baseline/seed0",
     ]
     assert merged["cylinder-left/x"] == 4  # a run in both is the new one
-    assert not list(tmp_path.glob("*.partial"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["drift.json"]  # no temporary left
 
 
 def test_a_run_record_over_a_file_that_is_not_one_is_an_error(tmp_path) -> None:
