@@ -13,6 +13,7 @@ from siamgrasp.pipeline.compare import parse_designs, summarise
 from siamgrasp.pipeline.evaluate import figures_of
 from siamgrasp.pipeline.random_policy import RandomPolicyConfig
 from siamgrasp.robot import GraspOutcome
+from siamgrasp.robot.conditions import STRICT_POSITION_CM
 from siamgrasp.sim import PickingWorld, WorldConfig
 from siamgrasp.sim.config import kind_of_slot
 from siamgrasp.viz.figures import object_label
@@ -50,6 +51,17 @@ class WatchedWorld(PickingWorld):
 
     def mass(self, slot: int) -> float:
         return float(self.model.body_mass[self.model.body(f"obj{slot}").id])
+
+
+def assert_rates_of(records, rates: dict) -> None:
+    """One group's figures (a kind of a mix, a size) are those of its own trials."""
+    assert rates["trials"] == len(records)
+    assert rates["cond2"] == pytest.approx(np.mean([r.success for r in records]))
+    assert rates["cond1"] == pytest.approx(np.mean([r.success and r.sim.strict for r in records]))
+    errors = [r.sim.position_error_cm for r in records]
+    assert rates["median_position_error_cm"] == pytest.approx(np.median(errors), abs=1e-5)
+    near = [r.success and r.sim.position_error_cm <= STRICT_POSITION_CM for r in records]
+    assert rates["position_ok"] == pytest.approx(np.mean(near))
 
 
 def collect_scenes(store, world, config, episodes, make_robot=PickingWorld):
@@ -119,14 +131,7 @@ def test_figures_split_a_mix_per_kind(mixed_run) -> None:
     assert set(per_kind) == set(kinds) == set(MIX.kinds) and NO_KIND not in per_kind
     assert sum(v["trials"] for v in per_kind.values()) == figures["trials"] == len(records)
     for kind, rates in per_kind.items():
-        mine = [r for r, k in zip(records, kinds, strict=True) if k == kind]
-        assert rates["trials"] == len(mine)
-        assert rates["cond2"] == pytest.approx(np.mean([r.success for r in mine]))
-        assert rates["cond1"] == pytest.approx(np.mean([r.success and r.sim.strict for r in mine]))
-        errors = [r.sim.position_error_cm for r in mine]
-        assert rates["median_position_error_cm"] == pytest.approx(np.median(errors), abs=1e-5)
-        near = [r.success and r.sim.position_error_cm <= 1.0 for r in mine]
-        assert rates["position_ok"] == pytest.approx(np.mean(near))
+        assert_rates_of([r for r, k in zip(records, kinds, strict=True) if k == kind], rates)
 
 
 def test_single_kind_figures_keep_their_keys(tmp_path: Path) -> None:

@@ -6,7 +6,7 @@ import functools
 
 import numpy as np
 import pytest
-from test_mixed_collect import SINGLE_FIGURES, WatchedWorld, watched_collect
+from test_mixed_collect import SINGLE_FIGURES, WatchedWorld, assert_rates_of, watched_collect
 
 from siamgrasp.datasets import RunStore, read_trials
 from siamgrasp.datasets.metrics import NO_KIND
@@ -84,14 +84,7 @@ def test_figures_split_per_size(sized_run) -> None:
     sizes = [f"{_size_by_mass(world, r.sim.object_index):g}" for r in records]
     assert set(figures["per_size"]) == set(sizes) == {"0.7", "1.3"} and NO_KIND not in sizes
     for size, rates in figures["per_size"].items():
-        mine = [r for r, s in zip(records, sizes, strict=True) if s == size]
-        assert rates["trials"] == len(mine)
-        assert rates["cond2"] == pytest.approx(np.mean([r.success for r in mine]))
-        assert rates["cond1"] == pytest.approx(np.mean([r.success and r.sim.strict for r in mine]))
-        errors = [r.sim.position_error_cm for r in mine]
-        assert rates["median_position_error_cm"] == pytest.approx(np.median(errors), abs=1e-5)
-        near = [r.success and r.sim.position_error_cm <= 1.0 for r in mine]
-        assert rates["position_ok"] == pytest.approx(np.mean(near))
+        assert_rates_of([r for r, s in zip(records, sizes, strict=True) if s == size], rates)
 
 
 def test_labels_name_sizes_other_than_the_objects_own() -> None:
